@@ -1,0 +1,129 @@
+"""Scripted demonstrators (the "oracle") for every task, in pure JAX.
+
+They stand in for the paper's human expert. Each control step the oracle re-plans the
+shortest planar path of the moving object (hand for Reach, cube for Push) around the
+obstacles (``geometry.shortest_path_next``) and steers toward its first waypoint, so it is
+closed-loop: noise, drift and an imperfect push are corrected on the next step.
+
+``noise`` makes it human-like: an AR(1) (temporally correlated, like a hand on a joystick)
+perturbation of the action with standard deviation ``noise`` in action units, faded out within
+a few centimetres of an obstacle (people slow down and take care there). ``speed`` caps the
+action (a person on a joystick rarely moves at full throttle; it also sets how many steps a
+demo takes, hence how many stages a base-demo curriculum has). The pool keeps only
+successful demos, but the oracle is meant to succeed with noise too (tests pin >= 98 %).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+
+from envs.base import ObstacleEnv
+from envs.geometry import shortest_path_next
+from envs.rollout import run_episode
+from envs.trajectory import Trajectory
+
+NOISE_CORRELATION = 0.8  # AR(1) coefficient per control step (0.04 s)
+HUMAN_NOISE = 0.2  # the "human-like" noise level used for demo pools
+HUMAN_SPEED = 0.5  # the "human-like" speed cap used for demo pools
+NOISE_FADE = (0.01, 0.04)  # noise is 0 at this clearance (m) from an obstacle and full beyond
+# Planning margins (m): corners are placed CORNER_MARGIN outside the grown obstacle, and
+# corner-to-corner edges must clear it by EDGE_MARGIN (< the start validity margin, 0.01).
+CORNER_MARGIN = 0.025
+EDGE_MARGIN = 0.008
+SKIP_RADIUS = 0.02
+# Push choreography (EE heights; the EE is 1 cm above the fingertips' bottom).
+PUSH_Z = 0.015  # fingertips 5 mm above the table: the push acts low on the cube (0-0.04), so it does not tip
+TRANSIT_Z = 0.075  # fingertips 2.5 cm above the cube's top
+PUSH_LEAD = 0.03  # how far ahead of the pre-push pose the push target is (sets push speed)
+PUSH_GAP = 0.01  # clearance between fingers and cube in the pre-push pose
+PUSH_SPEED = 0.5  # action cap while pushing: a fast hit sends the cube sliding away
+RETREAT = 0.02  # how far the hand backs away from the cube while lifting
+
+
+def _toward(env: ObstacleEnv, target: jax.Array, ee: jax.Array) -> jax.Array:
+    """Action that moves the EE straight toward ``target``, at most one full step."""
+    delta = (target - ee) / env.spec.action_scale
+    return delta / jnp.maximum(1.0, jnp.max(jnp.abs(delta)))
+
+
+def _plan(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array) -> tuple[jax.Array, jax.Array]:
+    """Next waypoint of the moving footprint, and its clearance to the nearest obstacle."""
+    rect_c = env.obstacle_centers[:, :2]
+    rect_h = env.obstacle_halves[:, :2] + footprint_half
+    wp, _ = shortest_path_next(pos_xy, env.goal[:2], rect_c, rect_h, CORNER_MARGIN, EDGE_MARGIN, SKIP_RADIUS)
+    outside = jnp.maximum(jnp.abs(pos_xy - rect_c) - rect_h, 0.0)
+    clearance = jnp.min(jnp.linalg.norm(outside, axis=-1), initial=jnp.inf)
+    return wp, clearance
+
+
+def _hand_footprint(env: ObstacleEnv) -> jax.Array:
+    """Half-extent in xy of the whole hand around the EE."""
+    return jnp.max(jnp.abs(env.hand_offsets[:, :2]) + env.hand_halves[:, :2], axis=0)
+
+
+def reach_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
+    ee = env.state_of(env_state.pipeline_state)[:3]
+    wp, clearance = _plan(env, ee[:2], _hand_footprint(env))
+    return _toward(env, jnp.concatenate([wp, env.goal[2:3]]), ee), clearance
+
+
+def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
+    s = env.state_of(env_state.pipeline_state)
+    cube, ee = s[:3], s[3:6]
+    half = env.spec.cube_half
+    # Plan for the cube at any yaw: its footprint is at most half * sqrt(2).
+    wp, clearance = _plan(env, cube[:2], jnp.full(2, half * jnp.sqrt(2.0)))
+    d = wp - cube[:2]
+    d = d / jnp.maximum(jnp.linalg.norm(d), 1e-6)
+    perp = jnp.array([-d[1], d[0]])
+    fingers_half = jnp.max(jnp.abs(env.hand_offsets[1:, :2]) + env.hand_halves[1:, :2], axis=0)
+    # The cube's bounding radius (any yaw) keeps the descending hand from landing on a corner.
+    support = half * jnp.sqrt(2.0) + jnp.dot(fingers_half, jnp.abs(d))
+    offset = support + PUSH_GAP
+    pre_push = cube[:2] - d * offset
+    rel = ee[:2] - cube[:2]
+    along, lateral = jnp.dot(rel, d), jnp.dot(rel, perp)
+    low = ee[2] < PUSH_Z + 0.015
+    aligned = low & (jnp.abs(lateral) < 0.012) & (along < -half) & (along > -(offset + 0.02))
+    # Aim PUSH_LEAD ahead of the touching pose on the line through the cube's centre: this both
+    # pushes and corrects any lateral offset.
+    contact = half + jnp.dot(fingers_half, jnp.abs(d))
+    push_target = jnp.concatenate([cube[:2] + d * (PUSH_LEAD - contact), jnp.array([PUSH_Z])])
+
+    # Re-positioning: lift clear of the cube, travel above it, descend behind it.
+    xy_err = jnp.linalg.norm(ee[:2] - pre_push)
+    high = ee[2] > TRANSIT_Z - 0.01
+    descend = jnp.concatenate([pre_push, jnp.array([PUSH_Z])])
+    # Lift while backing away from the cube, so that friction does not drag it along.
+    away = rel / jnp.maximum(jnp.linalg.norm(rel), 1e-6)
+    lift = jnp.concatenate([ee[:2] + RETREAT * away, jnp.array([TRANSIT_Z])])
+    travel = jnp.concatenate([pre_push, jnp.array([TRANSIT_Z])])
+    reposition = jnp.where(xy_err < 0.008, descend, jnp.where(high, travel, lift))
+    target = jnp.where(aligned, push_target, reposition)
+    action = _toward(env, target, ee)
+    return jnp.where(aligned, PUSH_SPEED * action, action), clearance
+
+
+def make_policy(env: ObstacleEnv, noise: float | jax.Array = 0.0, speed: float | jax.Array = 1.0):
+    """The oracle as a ``rollout.Policy``; its carry is the AR(1) noise state (3,)."""
+    act = reach_action if env.spec.kind == "reach" else push_action
+    rho = NOISE_CORRELATION
+    lo, hi = NOISE_FADE
+
+    def policy(noise_state, env_state, key):
+        noise_state = rho * noise_state + jnp.sqrt(1 - rho**2) * noise * jax.random.normal(key, (3,))
+        action, clearance = act(env, env_state)
+        fade = jnp.clip((clearance - lo) / (hi - lo), 0.0, 1.0)
+        return jnp.clip(speed * action + fade * noise_state, -1.0, 1.0), noise_state
+
+    return policy
+
+
+def demonstrate(
+    env: ObstacleEnv, start: jax.Array, key: jax.Array, noise: float | jax.Array = 0.0, speed: float | jax.Array = 1.0
+) -> Trajectory:
+    """One oracle demonstration from ``start`` (vmap over starts/keys for a batch)."""
+    init_key, run_key = jax.random.split(key)
+    noise0 = noise * jax.random.normal(init_key, (3,))
+    return run_episode(env, make_policy(env, noise, speed), noise0, start, run_key)
