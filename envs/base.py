@@ -67,10 +67,13 @@ class ObstacleEnv(PipelineEnv):
         raise NotImplementedError
 
     # ----- Brax Env API ---------------------------------------------------------------------
-    def reset(self, rng: jax.Array) -> State:
-        """Samples rho_0: a uniform point on the task's start line."""
+    def sample_start(self, rng: jax.Array) -> jax.Array:
+        """A start from rho_0: a uniform point on the task's start line."""
         y = jax.random.uniform(rng, (), minval=-self.spec.start_half_width, maxval=self.spec.start_half_width)
-        return self.reset_to(rng, self.start_line(y))
+        return self.start_line(y)
+
+    def reset(self, rng: jax.Array) -> State:
+        return self.reset_to(rng, self.sample_start(rng))
 
     def reset_to(self, rng: jax.Array, start: jax.Array) -> State:
         """Starts an episode exactly at ``start`` (at rest). ``rng`` is kept for API symmetry."""

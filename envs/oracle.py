@@ -25,19 +25,26 @@ from envs.trajectory import Trajectory
 
 NOISE_CORRELATION = 0.8  # AR(1) coefficient per control step (0.04 s)
 HUMAN_NOISE = 0.2  # the "human-like" noise level used for demo pools
-HUMAN_SPEED = 0.5  # the "human-like" speed cap used for demo pools
+# The "human-like" speed cap used for demo pools: a careful half throttle when reaching; pushing
+# needs full throttle for the re-positioning moves to fit in the 120-step limit (pushes
+# themselves are capped by PUSH_SPEED).
+HUMAN_SPEED = {"reach": 0.5, "push": 1.0}
 NOISE_FADE = (0.01, 0.04)  # noise is 0 at this clearance (m) from an obstacle and full beyond
-# Planning margins (m): corners are placed CORNER_MARGIN outside the grown obstacle, and
-# corner-to-corner edges must clear it by EDGE_MARGIN (< the start validity margin, 0.01).
-CORNER_MARGIN = 0.025
-EDGE_MARGIN = 0.008
+# Planning margins (m), (corner, edge): corners are placed `corner` outside the grown obstacle,
+# and edges between corners must clear it by `edge`. The pushed cube drifts and turns more than
+# the hand does, so it keeps wider berths (this also closes gaps it cannot be pushed through
+# reliably, such as the slot between PushWithObstacleV1's bars).
+HAND_MARGINS = (0.025, 0.008)
+CUBE_MARGINS = (0.045, 0.015)
 SKIP_RADIUS = 0.02
 # Push choreography (EE heights; the EE is 1 cm above the fingertips' bottom).
 PUSH_Z = 0.015  # fingertips 5 mm above the table: the push acts low on the cube (0-0.04), so it does not tip
 TRANSIT_Z = 0.075  # fingertips 2.5 cm above the cube's top
 PUSH_LEAD = 0.03  # how far ahead of the pre-push pose the push target is (sets push speed)
 PUSH_GAP = 0.01  # clearance between fingers and cube in the pre-push pose
-PUSH_SPEED = 0.5  # action cap while pushing: a fast hit sends the cube sliding away
+PUSH_SPEED = 0.7  # action cap while pushing: a fast hit sends the cube sliding away
+REPULSION_RANGE = 0.03  # clearance (m) below which the cube is steered away from an obstacle
+REPULSION_GAIN = 1.0
 RETREAT = 0.02  # how far the hand backs away from the cube while lifting
 
 
@@ -47,11 +54,11 @@ def _toward(env: ObstacleEnv, target: jax.Array, ee: jax.Array) -> jax.Array:
     return delta / jnp.maximum(1.0, jnp.max(jnp.abs(delta)))
 
 
-def _plan(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array) -> tuple[jax.Array, jax.Array]:
+def _plan(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array, margins) -> tuple[jax.Array, jax.Array]:
     """Next waypoint of the moving footprint, and its clearance to the nearest obstacle."""
     rect_c = env.obstacle_centers[:, :2]
     rect_h = env.obstacle_halves[:, :2] + footprint_half
-    wp, _ = shortest_path_next(pos_xy, env.goal[:2], rect_c, rect_h, CORNER_MARGIN, EDGE_MARGIN, SKIP_RADIUS)
+    wp, _ = shortest_path_next(pos_xy, env.goal[:2], rect_c, rect_h, *margins, SKIP_RADIUS)
     outside = jnp.maximum(jnp.abs(pos_xy - rect_c) - rect_h, 0.0)
     clearance = jnp.min(jnp.linalg.norm(outside, axis=-1), initial=jnp.inf)
     return wp, clearance
@@ -64,8 +71,19 @@ def _hand_footprint(env: ObstacleEnv) -> jax.Array:
 
 def reach_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     ee = env.state_of(env_state.pipeline_state)[:3]
-    wp, clearance = _plan(env, ee[:2], _hand_footprint(env))
+    wp, clearance = _plan(env, ee[:2], _hand_footprint(env), HAND_MARGINS)
     return _toward(env, jnp.concatenate([wp, env.goal[2:3]]), ee), clearance
+
+
+def _repulsion(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array) -> jax.Array:
+    """Unit-free push away from obstacles closer than REPULSION_RANGE (0 beyond it)."""
+    rect_c = env.obstacle_centers[:, :2]
+    rect_h = env.obstacle_halves[:, :2] + footprint_half
+    closest = jnp.clip(pos_xy, rect_c - rect_h, rect_c + rect_h)
+    away = pos_xy - closest
+    dist = jnp.linalg.norm(away, axis=-1, keepdims=True)
+    strength = jnp.clip(1.0 - dist / REPULSION_RANGE, 0.0, 1.0)
+    return jnp.sum(strength * away / jnp.maximum(dist, 1e-6), axis=0)
 
 
 def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
@@ -73,8 +91,12 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     cube, ee = s[:3], s[3:6]
     half = env.spec.cube_half
     # Plan for the cube at any yaw: its footprint is at most half * sqrt(2).
-    wp, clearance = _plan(env, cube[:2], jnp.full(2, half * jnp.sqrt(2.0)))
+    wp, clearance = _plan(env, cube[:2], jnp.full(2, half * jnp.sqrt(2.0)), CUBE_MARGINS)
     d = wp - cube[:2]
+    d = d / jnp.maximum(jnp.linalg.norm(d), 1e-6)
+    # Pushes drift sideways (a single finger meets the cube when pushing along y); steer the
+    # cube away from any obstacle it has drifted close to.
+    d = d + REPULSION_GAIN * _repulsion(env, cube[:2], half * jnp.sqrt(2.0))
     d = d / jnp.maximum(jnp.linalg.norm(d), 1e-6)
     perp = jnp.array([-d[1], d[0]])
     fingers_half = jnp.max(jnp.abs(env.hand_offsets[1:, :2]) + env.hand_halves[1:, :2], axis=0)

@@ -1,0 +1,255 @@
+"""A thin Gymnasium view of the MJX tasks, for tools that speak Gymnasium (SB3, CleanRL, checkers).
+
+The Brax env stays the source of truth: these classes only jit its ``reset``/``reset_to``/``step``
+once per wrapper, keep the PRNG key on the host and convert results to NumPy. Gymnasium is an
+optional extra (``pip install -e .[gym]``); ``import envs`` never imports this module.
+
+    env = GymnasiumEnv("ReachWithObstacleV0", seed=0)
+    obs, info = env.reset(options={"start": [0.15, 0.0, 0.02]})   # start: like env.reset_to
+    vec = GymnasiumVectorEnv("ReachWithObstacleV0", num_envs=8, seed=0)  # jax.vmap, next-step autoreset
+    register_gymnasium(); gymnasium.make("clfd/ReachWithObstacleV0-v0", horizon=60)
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+try:
+    import gymnasium
+    from gymnasium import spaces
+    from gymnasium.vector.utils import batch_space
+except ImportError as err:  # pragma: no cover - depends on the environment
+    raise ImportError(
+        "envs.gym_wrapper needs gymnasium (an optional extra): pip install 'gymnasium>=1.0' or -e '.[gym]'"
+    ) from err
+
+import envs
+from envs.base import ObstacleEnv
+
+# Gymnasium >= 1.1 names its autoreset conventions; this vector env follows next-step autoreset.
+_AutoresetMode = getattr(gymnasium.vector, "AutoresetMode", None)
+ID_PREFIX = "clfd/"
+ID_VERSION = "-v0"
+
+
+def _build(name_or_env: str | ObstacleEnv, overrides: dict) -> ObstacleEnv:
+    if isinstance(name_or_env, str):
+        return envs.make(name_or_env, **overrides)
+    if overrides:
+        raise ValueError(f"overrides {sorted(overrides)} need a task name, not an already built env")
+    return name_or_env
+
+
+def _seed_key(seed: int | None) -> jax.Array:
+    """A JAX key from ``seed``, or from fresh OS entropy when ``seed`` is None (Gymnasium's convention)."""
+    if seed is None:
+        seed = int(np.random.SeedSequence().generate_state(1)[0])
+    return jax.random.PRNGKey(seed)
+
+
+def _spaces(env: ObstacleEnv) -> tuple[spaces.Box, spaces.Box]:
+    obs = spaces.Box(-np.inf, np.inf, (env.observation_size,), np.float32)
+    act = spaces.Box(-1.0, 1.0, (env.action_size,), np.float32)
+    return obs, act
+
+
+def _info(state) -> dict[str, np.ndarray]:
+    """Host-side info (numpy; batched if ``state`` is). ``is_success`` is what SB3 loggers read."""
+    m, i = state.metrics, state.info
+    scalar = lambda a: a[()] if a.ndim == 0 else a  # 0-d array -> numpy scalar (np.bool_, np.int64)
+    success = scalar(np.asarray(m["success"]) > 0)
+    return {
+        "success": success,
+        "is_success": success,
+        "touched": scalar(np.asarray(m["touched"]) > 0),
+        "truncated": scalar(np.asarray(m["truncated"]) > 0),
+        "achieved": np.asarray(i["achieved"], dtype=np.float32),
+        "steps": scalar(np.asarray(i["steps"]).astype(np.int64)),
+    }
+
+
+def _host(state) -> tuple[np.ndarray, dict, Any, Any]:
+    """One device->host transfer of what a step returns."""
+    obs, reward, metrics, info = jax.device_get((state.obs, state.reward, state.metrics, state.info))
+    host = state.replace(obs=obs, reward=reward, metrics=metrics, info=info)
+    return np.asarray(obs, dtype=np.float32), _info(host), reward, metrics
+
+
+class GymnasiumEnv(gymnasium.Env):
+    """One task as a ``gymnasium.Env``.
+
+    ``terminated`` = success or touch (no bootstrapping past it); ``truncated`` = the task's own
+    time limit (``TaskSpec.horizon``), so no ``TimeLimit`` wrapper is needed. Same seed and same
+    actions give the same observations: all randomness comes from the key kept here.
+    """
+
+    metadata = {"render_modes": []}
+
+    def __init__(self, name_or_env: str | ObstacleEnv, seed: int | None = None, **overrides):
+        self.env = _build(name_or_env, overrides)
+        self.observation_space, self.action_space = _spaces(self.env)
+        # Jitted once per wrapper: every later call reuses the compiled MJX functions.
+        self._reset = jax.jit(self.env.reset)
+        self._reset_to = jax.jit(self.env.reset_to)
+        self._step = jax.jit(self.env.step)
+        self._key = _seed_key(seed)
+        self._state = None
+
+    @property
+    def task_spec(self) -> envs.TaskSpec:
+        # ``spec`` is Gymnasium's EnvSpec (set by gymnasium.make); the task's own is here.
+        return self.env.spec
+
+    @property
+    def state(self):
+        """The current Brax state (e.g. for ``env.state_of`` or privileged policies)."""
+        return self._state
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._key = jax.random.PRNGKey(seed)
+        self._key, key = jax.random.split(self._key)
+        start = (options or {}).get("start")
+        if start is None:
+            self._state = self._reset(key)
+        else:
+            start = np.asarray(start, dtype=np.float32)
+            if start.shape != (self.env.start_size,):
+                raise ValueError(f"options['start'] must have shape ({self.env.start_size},), got {start.shape}")
+            self._state = self._reset_to(key, start)
+        obs, info, _, _ = _host(self._state)
+        return obs, info
+
+    def step(self, action):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        action = np.asarray(action, dtype=np.float32).reshape(self.action_space.shape)
+        self._state = self._step(self._state, action)
+        obs, info, reward, metrics = _host(self._state)
+        terminated = bool(metrics["success"] > 0 or metrics["touched"] > 0)
+        truncated = bool(metrics["truncated"] > 0)
+        return obs, float(reward), terminated, truncated, info
+
+
+class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
+    """``num_envs`` copies of one task in a single ``jax.vmap``-ed, jitted call.
+
+    Next-step autoreset (Gymnasium's default): the step after a sub-env terminates or truncates
+    ignores its action and returns its reset observation with reward 0 and both flags False.
+    ``reset(options={"start": starts})`` takes ``starts`` of shape (num_envs, start_size);
+    ``options={"reset_mask": mask}`` resets only the masked sub-envs.
+    """
+
+    def __init__(self, name_or_env: str | ObstacleEnv, num_envs: int, seed: int | None = None, **overrides):
+        super().__init__()
+        self.env = _build(name_or_env, overrides)
+        self.num_envs = int(num_envs)
+        self.single_observation_space, self.single_action_space = _spaces(self.env)
+        self.observation_space = batch_space(self.single_observation_space, self.num_envs)
+        self.action_space = batch_space(self.single_action_space, self.num_envs)
+        self.metadata = {"render_modes": []}
+        if _AutoresetMode is not None:
+            self.metadata["autoreset_mode"] = _AutoresetMode.NEXT_STEP
+        self._reset = jax.jit(jax.vmap(self.env.reset))
+        self._reset_to = jax.jit(jax.vmap(self.env.reset_to))
+        self._step = jax.jit(jax.vmap(self.env.step))
+        # Per-env select between two batched states: cheap to compile, keeps reset and step separate.
+        self._select = jax.jit(
+            lambda mask, a, b: jax.tree.map(lambda x, y: jnp.where(mask.reshape((-1,) + (1,) * (x.ndim - 1)), x, y), a, b)
+        )
+        self._key = _seed_key(seed)
+        self._state = None
+        self._autoreset = np.zeros(self.num_envs, dtype=bool)
+
+    @property
+    def task_spec(self) -> envs.TaskSpec:
+        return self.env.spec
+
+    @property
+    def state(self):
+        """The current batched Brax state."""
+        return self._state
+
+    def _keys(self) -> jax.Array:
+        self._key, key = jax.random.split(self._key)
+        return jax.random.split(key, self.num_envs)
+
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
+        super().reset(seed=seed)
+        if seed is not None:
+            self._key = jax.random.PRNGKey(seed)
+        options = options or {}
+        keys = self._keys()
+        start = options.get("start")
+        if start is None:
+            fresh = self._reset(keys)
+        else:
+            start = np.asarray(start, dtype=np.float32)
+            if start.shape != (self.num_envs, self.env.start_size):
+                raise ValueError(
+                    f"options['start'] must have shape ({self.num_envs}, {self.env.start_size}), got {start.shape}"
+                )
+            fresh = self._reset_to(keys, start)
+        mask = options.get("reset_mask")
+        if mask is None or self._state is None:
+            self._state = fresh
+            self._autoreset[:] = False
+        else:
+            mask = np.asarray(mask, dtype=bool).reshape(self.num_envs)
+            self._state = self._select(mask, fresh, self._state)
+            self._autoreset[mask] = False
+        obs, info, _, _ = _host(self._state)
+        return obs, info
+
+    def step(self, actions):
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        actions = np.asarray(actions, dtype=np.float32).reshape(self.action_space.shape)
+        state = self._step(self._state, actions)
+        redo = self._autoreset.copy()
+        if redo.any():
+            state = self._select(redo, self._reset(self._keys()), state)
+        self._state = state
+        obs, info, reward, metrics = _host(state)
+        terminated = (np.asarray(metrics["success"]) > 0) | (np.asarray(metrics["touched"]) > 0)
+        truncated = np.asarray(metrics["truncated"]) > 0
+        # A fresh reset state already has reward 0 and all flags 0; make it explicit anyway.
+        reward = np.where(redo, 0.0, np.asarray(reward)).astype(np.float32)
+        terminated &= ~redo
+        truncated &= ~redo
+        self._autoreset = terminated | truncated
+        return obs, reward, terminated, truncated, info
+
+
+def gym_id(name: str) -> str:
+    """The Gymnasium id of task ``name``, e.g. ``clfd/ReachWithObstacleV0-v0``."""
+    return f"{ID_PREFIX}{name}{ID_VERSION}"
+
+
+def register_gymnasium() -> list[str]:
+    """Registers every task with Gymnasium (idempotent); returns the ids.
+
+    ``gymnasium.make(id, **overrides)`` then builds a ``GymnasiumEnv`` and
+    ``gymnasium.make_vec(id, num_envs, vectorization_mode="vector_entry_point")`` a
+    ``GymnasiumVectorEnv``; keyword arguments are ``TaskSpec`` overrides (and ``seed``).
+    """
+    ids = []
+    for name in envs.names():
+        env_id = gym_id(name)
+        if env_id not in gymnasium.registry:
+            gymnasium.register(
+                id=env_id,
+                entry_point=f"{__name__}:GymnasiumEnv",
+                vector_entry_point=f"{__name__}:GymnasiumVectorEnv",
+                kwargs={"name_or_env": name},
+            )
+        ids.append(env_id)
+    return ids
+
+
+__all__ = ["GymnasiumEnv", "GymnasiumVectorEnv", "gym_id", "register_gymnasium"]

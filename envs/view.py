@@ -1,0 +1,263 @@
+"""Writes a viewable roll-out of a task: an interactive HTML page (Brax viewer) or a GIF/MP4.
+
+    python -m envs.view --task ReachWithObstacleV0 --out runs/view/reach.html
+    python -m envs.view --task PushWithObstacleV1 --format gif --seed 3 --start=-0.15,0.05,0.02,0.038,0,0.197
+
+The episode is the oracle's (``envs.oracle.demonstrate``). ``write_rollout`` takes any
+``rollout.Policy``, so learned policies can be viewed the same way. A ``Trajectory`` keeps only
+start vectors, while the viewers need full MJX states, so ``replay`` re-runs the episode step by
+step on the host with the same key use as ``rollout.run_episode`` and keeps every state.
+
+The HTML page loads Brax's viewer script from a CDN, so it needs a network connection to view;
+it shows geoms only, so the goal marker (a site) appears in GIF/MP4 but not in HTML.
+GIF/MP4 need an offscreen OpenGL context (EGL, else OSMesa); MP4 also needs imageio-ffmpeg.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import importlib.util
+import os
+import pathlib
+import subprocess
+import sys
+import tempfile
+from typing import Any
+
+import jax
+import mujoco
+import numpy as np
+
+import envs
+from envs import oracle
+from envs.base import ObstacleEnv
+from envs.rollout import Policy
+
+FORMATS = ("html", "gif", "mp4")
+_SUFFIXES = {".html": "html", ".htm": "html", ".gif": "gif", ".mp4": "mp4"}
+GL_BACKENDS = ("egl", "osmesa")
+
+
+class RenderUnavailable(RuntimeError):
+    """No offscreen OpenGL context (or no video writer): only HTML output is possible."""
+
+
+def replay(env: ObstacleEnv, policy: Policy, carry0: Any, start, key: jax.Array) -> tuple[list, dict]:
+    """Runs one episode like ``rollout.run_episode`` but on the host, keeping every pipeline state.
+
+    Returns the ``length + 1`` pipeline states (initial one included) and a summary dict.
+    """
+    reset_key, step_key = jax.random.split(key)
+    keys = jax.random.split(step_key, env.spec.horizon)
+    state = jax.jit(env.reset_to)(reset_key, np.asarray(start, dtype=np.float32))
+
+    @jax.jit
+    def act_and_step(env_state, carry, k):
+        action, carry = policy(carry, env_state, k)
+        return env.step(env_state, action), carry
+
+    pipeline_states = [state.pipeline_state]
+    carry, ret = carry0, 0.0
+    for t in range(env.spec.horizon):
+        state, carry = act_and_step(state, carry, keys[t])
+        pipeline_states.append(state.pipeline_state)
+        reward, done = jax.device_get((state.reward, state.done))
+        ret += float(reward)
+        if done > 0:
+            break
+    metrics = jax.device_get(state.metrics)
+    summary = {
+        "success": bool(metrics["success"] > 0),
+        "touched": bool(metrics["touched"] > 0),
+        "truncated": bool(metrics["truncated"] > 0),
+        "length": len(pipeline_states) - 1,
+        "return": ret,
+        "states": np.stack([np.asarray(env.state_of(ps)) for ps in pipeline_states]),
+    }
+    return pipeline_states, summary
+
+
+def write_html(env: ObstacleEnv, pipeline_states: list, out: pathlib.Path) -> None:
+    from brax.io import html
+
+    out.write_text(html.render(env.sys, pipeline_states))
+
+
+# Rendering runs in fresh interpreters: MuJoCo picks its OpenGL backend from MUJOCO_GL at import
+# time, and this process has imported mujoco already.
+_PROBE_CHILD = r"""
+import mujoco
+m = mujoco.MjModel.from_xml_string("<mujoco><worldbody><geom size='0.1'/></worldbody></mujoco>")
+r = mujoco.Renderer(m, 16, 16)
+r.update_scene(mujoco.MjData(m))
+r.render()  # some backends only fail at the first draw
+"""
+
+_RENDER_CHILD = r"""
+import sys
+import imageio
+import mujoco
+import numpy as np
+model_path, qpos_path, out, fmt, fps, width, height = sys.argv[1:8]
+m = mujoco.MjModel.from_binary_path(model_path)
+d = mujoco.MjData(m)
+renderer = mujoco.Renderer(m, int(height), int(width))
+cam = mujoco.MjvCamera()
+cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+cam.lookat[:] = (0.0, 0.0, 0.05)
+cam.distance, cam.azimuth, cam.elevation = 0.85, 150.0, -35.0
+frames = []
+for q in np.load(qpos_path):
+    d.qpos[:] = q
+    mujoco.mj_forward(m, d)
+    renderer.update_scene(d, camera=cam)
+    frames.append(renderer.render().copy())
+if fmt == "gif":
+    imageio.v2.mimsave(out, frames, duration=1000.0 / float(fps), loop=0)
+else:
+    imageio.v2.mimwrite(out, frames, fps=float(fps), macro_block_size=1)
+"""
+
+
+def _gl_env(gl: str) -> dict:
+    return dict(os.environ, MUJOCO_GL=gl, PYOPENGL_PLATFORM=gl)
+
+
+@functools.cache
+def gl_backend() -> str:
+    """The first MUJOCO_GL backend that renders offscreen here (only MUJOCO_GL itself if it is set)."""
+    user_gl = os.environ.get("MUJOCO_GL")
+    errors = []
+    for gl in (user_gl,) if user_gl else GL_BACKENDS:
+        proc = subprocess.run([sys.executable, "-c", _PROBE_CHILD], env=_gl_env(gl), capture_output=True, text=True)
+        if proc.returncode == 0:
+            return gl
+        errors.append(f"MUJOCO_GL={gl}: " + (proc.stderr.strip().splitlines() or ["failed"])[-1])
+    raise RenderUnavailable("offscreen rendering is unavailable (" + "; ".join(errors) + "). Use --format html instead.")
+
+
+def check_video(fmt: str) -> str:
+    """Fails fast (``RenderUnavailable``) if ``fmt`` cannot be written here; returns the GL backend."""
+    if fmt == "mp4" and importlib.util.find_spec("imageio_ffmpeg") is None:
+        raise RenderUnavailable("--format mp4 needs imageio-ffmpeg (pip install imageio-ffmpeg); or use gif or html")
+    return gl_backend()
+
+
+def write_video(
+    env: ObstacleEnv, pipeline_states: list, out: pathlib.Path, fmt: str, width: int = 640, height: int = 480
+) -> None:
+    """Renders the states with ``mujoco.Renderer`` (one frame per control step) to GIF or MP4."""
+    gl = check_video(fmt)
+    fps = 1.0 / float(env.dt)
+    with tempfile.TemporaryDirectory() as tmp:
+        model_path, qpos_path = os.path.join(tmp, "model.mjb"), os.path.join(tmp, "qpos.npy")
+        mujoco.mj_saveModel(env.mj_model, model_path)
+        np.save(qpos_path, np.stack([np.asarray(ps.qpos) for ps in pipeline_states]))
+        args = [model_path, qpos_path, str(out), fmt, str(fps), str(width), str(height)]
+        proc = subprocess.run([sys.executable, "-c", _RENDER_CHILD, *args], env=_gl_env(gl), capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise RuntimeError(f"rendering {fmt} with MUJOCO_GL={gl} failed:\n{proc.stderr}")
+
+
+def infer_format(out: str | os.PathLike, fmt: str | None = None) -> str:
+    """``fmt`` if given, else from the file suffix (``.html``, ``.gif``, ``.mp4``), else html."""
+    if fmt is not None:
+        if fmt not in FORMATS:
+            raise ValueError(f"unknown format {fmt!r}; choose from {', '.join(FORMATS)}")
+        return fmt
+    return _SUFFIXES.get(pathlib.Path(out).suffix.lower(), "html")
+
+
+def write_rollout(
+    env: ObstacleEnv,
+    policy: Policy,
+    carry0: Any,
+    start,
+    key: jax.Array,
+    out: str | os.PathLike,
+    fmt: str | None = None,
+) -> dict:
+    """Rolls ``policy`` out from ``start`` and writes it to ``out`` as html, gif or mp4.
+
+    Returns the episode summary (``replay``'s) plus ``path`` and ``format``.
+    """
+    fmt = infer_format(out, fmt)
+    out = pathlib.Path(out)
+    pipeline_states, summary = replay(env, policy, carry0, start, key)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if fmt == "html":
+        write_html(env, pipeline_states, out)
+    else:
+        write_video(env, pipeline_states, out, fmt)
+    return {**summary, "path": out, "format": fmt}
+
+
+def oracle_rollout_args(env: ObstacleEnv, key: jax.Array, noise: float, speed: float) -> tuple[Policy, Any, jax.Array]:
+    """(policy, carry0, run key) such that ``write_rollout`` replays ``oracle.demonstrate(env, start, key, ...)``."""
+    init_key, run_key = jax.random.split(key)
+    noise0 = noise * jax.random.normal(init_key, (3,))
+    return oracle.make_policy(env, noise, speed), noise0, run_key
+
+
+def _parse_start(text: str, size: int) -> np.ndarray:
+    try:
+        start = np.asarray([float(v) for v in text.split(",")], dtype=np.float32)
+    except ValueError:
+        raise ValueError(f"--start must be {size} comma-separated numbers, got {text!r}") from None
+    if start.shape != (size,):
+        raise ValueError(f"--start needs {size} numbers for this task, got {start.size}")
+    return start
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m envs.view", description=__doc__.split("\n\n")[0])
+    p.add_argument("--task", required=True, help=f"one of: {', '.join(envs.names())}")
+    p.add_argument("--out", help="output file (default: runs/view/<task>.<format>)")
+    p.add_argument(
+        "--start",
+        help="start vector, comma-separated (Reach: ee xyz; Push: cube xyz, ee xyz); write --start=-0.15,... "
+        "for a leading minus. Default: the centre of the task's start line",
+    )
+    p.add_argument("--noise", type=float, default=oracle.HUMAN_NOISE, help="oracle noise (default %(default)s)")
+    p.add_argument("--speed", type=float, default=1.0, help="oracle speed cap (default %(default)s)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--format", choices=FORMATS, help="default: from --out's suffix, else html")
+    args = p.parse_args(argv)
+
+    try:
+        env = envs.make(args.task)
+        start = env.start_line(0.0) if args.start is None else _parse_start(args.start, env.start_size)
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    start = np.asarray(start, dtype=np.float32)
+    if not bool(env.is_valid_start(start)):
+        print(f"warning: start {[round(float(v), 4) for v in start]} is outside the task's valid start set", file=sys.stderr)
+    fmt = args.format or (infer_format(args.out) if args.out else "html")
+    out = args.out or f"runs/view/{args.task}.{fmt}"
+
+    if fmt != "html":
+        try:
+            check_video(fmt)  # before the (slow) roll-out
+        except RenderUnavailable as e:
+            print(f"error: {e}", file=sys.stderr)
+            return 1
+    key = jax.random.PRNGKey(args.seed)
+    demo = jax.jit(lambda s, k: oracle.demonstrate(env, s, k, args.noise, args.speed))(start, key)
+    policy, carry0, run_key = oracle_rollout_args(env, key, args.noise, args.speed)
+    result = write_rollout(env, policy, carry0, start, run_key, out, fmt)
+    length = int(demo.length)
+    if result["length"] != length or bool(demo.success) != result["success"]:
+        print(
+            f"warning: the step-by-step replay ({result['length']} steps, success={result['success']}) "
+            f"differs from the jitted demo ({length} steps, success={bool(demo.success)})",
+            file=sys.stderr,
+        )
+    print(f"wrote {result['path']} ({fmt})")
+    print(f"{args.task}: success={bool(demo.success)} length={length} steps, start={[round(float(v), 4) for v in start]}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

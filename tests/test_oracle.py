@@ -1,0 +1,55 @@
+"""The scripted demonstrator: success rates, determinism, stable pushing, no recompiles."""
+
+from __future__ import annotations
+
+import jax
+import numpy as np
+import pytest
+
+import envs
+from envs import oracle, sampling
+
+N_STARTS = 200
+
+
+@pytest.mark.parametrize("name", envs.names())
+def test_oracle_succeeds_from_random_valid_starts(fns, name):
+    f = fns(name)
+    starts, ok = sampling.valid_uniform_starts(f.env, jax.random.PRNGKey(11), N_STARTS)
+    assert bool(ok.all())
+    speed = oracle.HUMAN_SPEED[f.env.spec.kind]
+    keys = jax.random.split(jax.random.PRNGKey(12), N_STARTS)
+    for noise in (0.0, oracle.HUMAN_NOISE):
+        tr = f.demos(starts, keys, noise, speed)
+        rate = float(np.mean(tr.success))
+        assert rate >= 0.98, f"{name} noise={noise}: oracle success {rate:.3f}"
+        # Padding is zeroed and lengths are consistent with the valid mask.
+        np.testing.assert_array_equal(np.asarray(tr.valid).sum(1), np.asarray(tr.length))
+        if f.env.spec.kind == "push":  # stable pushing: the cube is never launched
+            cube_speed = np.linalg.norm(np.asarray(tr.obs[..., 12:15]), axis=-1)
+            assert cube_speed.max() < 1.5, f"cube reached {cube_speed.max():.2f} m/s"
+    assert f.demos._cache_size() == 1  # the second noise level reused the compiled program
+
+
+def test_same_key_same_trajectory_and_no_recompile(fns):
+    f = fns("ReachWithObstacleV0")
+    starts, _ = sampling.valid_uniform_starts(f.env, jax.random.PRNGKey(5), 4)
+    keys = jax.random.split(jax.random.PRNGKey(6), 4)
+    a = f.demos(starts, keys, 0.2, 0.5)
+    b = f.demos(starts, keys, 0.2, 0.5)
+    c = f.demos(starts, jax.random.split(jax.random.PRNGKey(7), 4), 0.2, 0.5)
+    np.testing.assert_array_equal(np.asarray(a.action), np.asarray(b.action))
+    assert not np.array_equal(np.asarray(a.action), np.asarray(c.action))  # the key matters
+    before = f.demos._cache_size()
+    f.demos(starts + 0.001, keys, 0.1, 0.4)
+    assert f.demos._cache_size() == before
+
+
+def test_noise_makes_demos_differ_but_not_fail(fns):
+    f = fns("ReachWithObstacleV1")
+    start = f.env.start_line(jax.numpy.array(0.0))
+    starts = jax.numpy.stack([start] * 8)
+    keys = jax.random.split(jax.random.PRNGKey(1), 8)
+    tr = f.demos(starts, keys, oracle.HUMAN_NOISE, 0.5)
+    assert bool(tr.success.all())
+    assert len({tuple(np.asarray(x).round(4)) for x in tr.states[:, 3]}) > 1
