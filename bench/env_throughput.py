@@ -101,11 +101,11 @@ def _timed(fn, *args):
     return time.perf_counter() - t, out
 
 
-def _first_and_best(fn, *args, repeats: int = REPEATS) -> tuple[float, float]:
-    """(first call incl. compile, best of ``repeats`` later calls), seconds."""
-    first, _ = _timed(fn, *args)
+def _first_and_best(fn, *args, repeats: int = REPEATS):
+    """(first call incl. compile, best of ``repeats`` later calls) in seconds, and the output."""
+    first, out = _timed(fn, *args)
     best = min(_timed(fn, *args)[0] for _ in range(repeats))
-    return first, best
+    return first, best, out
 
 
 def make_rollout(env, mode: str, steps: int):
@@ -164,11 +164,10 @@ def compile_times(env, key) -> dict:
     reset = jax.jit(jax.vmap(env.reset))
     reset_to = jax.jit(jax.vmap(env.reset_to))
     step = jax.jit(jax.vmap(env.step))
-    r_first, r_best = _first_and_best(reset, keys)
-    rt_first, rt_best = _first_and_best(reset_to, keys, starts)
-    state = reset_to(keys, starts)
+    r_first, r_best, _ = _first_and_best(reset, keys)
+    rt_first, rt_best, state = _first_and_best(reset_to, keys, starts)
     actions = jax.random.uniform(key, (n, env.action_size), minval=-1.0, maxval=1.0)
-    s_first, s_best = _first_and_best(step, state, actions)
+    s_first, s_best, _ = _first_and_best(step, state, actions)
     return {
         "batch": n,
         "step_compile_s": s_first - s_best,
@@ -220,18 +219,23 @@ def bench_task(name: str, batch_sizes: list[int], steps: int, seed: int = 0, job
     per_batch = {}
     for b in batch_sizes:
         row = {"valid_starts": int(ok[:b].sum())}
+        final_qpos = {}
         for m in MODES:
             args = args_for(m, b)
             if (m, b) in compiled:
                 fn, compile_s = compiled[(m, b)]
-                _, best = _first_and_best(fn, *args)
+                _, best, out = _first_and_best(fn, *args)
             else:
-                first, best = _first_and_best(rollouts[m], *args)
+                first, best, out = _first_and_best(rollouts[m], *args)
                 compile_s = first - best
             row[m] = {"steps_per_s": b * steps / best, "best_s": best, "compile_s": compile_s}
-            del args
+            final_qpos[m] = out[0]
+            del args, out
         row["env_over_raw_random"] = row["random"]["steps_per_s"] / row["raw"]["steps_per_s"]
         row["env_over_raw_oracle"] = row["oracle"]["steps_per_s"] / row["raw"]["steps_per_s"]
+        # Same keys, same ctrl rule: raw MJX must retrace the random-action env rollout exactly.
+        row["raw_vs_random_max_qpos_diff"] = float(jnp.max(jnp.abs(final_qpos["raw"] - final_qpos["random"])))
+        del final_qpos
         per_batch[str(b)] = row
         log(f"[{name}] batch {b:>6}: oracle {row['oracle']['steps_per_s']:>12,.0f}  random "
             f"{row['random']['steps_per_s']:>12,.0f}  raw {row['raw']['steps_per_s']:>12,.0f} steps/s  "

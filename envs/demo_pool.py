@@ -44,7 +44,7 @@ class DemoPoolError(ValueError):
 
 
 def build(
-    env: ObstacleEnv, key: jax.Array, size: int = POOL_SIZE, noise: float = oracle.HUMAN_NOISE,
+    env: ObstacleEnv, key: jax.Array, size: int = POOL_SIZE, noise: float | None = None,
     speed: float | None = None, max_rounds: int = 10,
 ) -> Trajectory:
     """``size`` successful oracle demos from rho_0 (the start line), human-like by default.
@@ -52,7 +52,7 @@ def build(
     Demos are drawn in batches of ``size``; failures are discarded and more are drawn (at most
     ``max_rounds`` batches), as a person would repeat a failed attempt.
     """
-    speed = oracle.HUMAN_SPEED[env.spec.kind] if speed is None else speed
+    noise, speed = oracle.human_like(env, noise, speed)
     demo = jax.jit(jax.vmap(lambda k: oracle.demonstrate(env, env.sample_start(k), k, noise, speed)))
     kept: list[Trajectory] = []
     n_kept = 0
@@ -170,7 +170,7 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--task", required=True, help=f"one of {', '.join(envs.names())}")
     p.add_argument("--out", required=True, help="output .npz path")
     p.add_argument("--size", type=int, default=POOL_SIZE)
-    p.add_argument("--noise", type=float, default=oracle.HUMAN_NOISE)
+    p.add_argument("--noise", type=float, default=None, help="default: oracle.HUMAN_NOISE of the task kind")
     p.add_argument("--speed", type=float, default=None, help="default: oracle.HUMAN_SPEED of the task kind")
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)

@@ -159,9 +159,10 @@ class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
         self._reset_to = jax.jit(jax.vmap(self.env.reset_to))
         self._step = jax.jit(jax.vmap(self.env.step))
         # Per-env select between two batched states: cheap to compile, keeps reset and step separate.
-        self._select = jax.jit(
-            lambda mask, a, b: jax.tree.map(lambda x, y: jnp.where(mask.reshape((-1,) + (1,) * (x.ndim - 1)), x, y), a, b)
-        )
+        def select(mask, a, b):
+            return jax.tree.map(lambda x, y: jnp.where(mask.reshape((-1,) + (1,) * (x.ndim - 1)), x, y), a, b)
+
+        self._select = jax.jit(select)
         self._key = _seed_key(seed)
         self._state = None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)

@@ -24,11 +24,14 @@ from envs.rollout import run_episode
 from envs.trajectory import Trajectory
 
 NOISE_CORRELATION = 0.8  # AR(1) coefficient per control step (0.04 s)
-HUMAN_NOISE = 0.2  # the "human-like" noise level used for demo pools
+# The "human-like" noise level used for demo pools. Pushing is less forgiving (a perturbed
+# push loses contact and must be re-set), so its level is lower.
+HUMAN_NOISE = {"reach": 0.2, "push": 0.1}
 # The "human-like" speed cap used for demo pools: a careful half throttle when reaching; pushing
 # needs full throttle for the re-positioning moves to fit in the 120-step limit (pushes
 # themselves are capped by PUSH_SPEED).
 HUMAN_SPEED = {"reach": 0.5, "push": 1.0}
+NOISE_AXES = jnp.array([1.0, 1.0, 0.0])  # people steer in the table plane; height stays deliberate
 NOISE_FADE = (0.01, 0.04)  # noise is 0 at this clearance (m) from an obstacle and full beyond
 # Planning margins (m), (corner, edge): corners are placed `corner` outside the grown obstacle,
 # and edges between corners must clear it by `edge`. The pushed cube drifts and turns more than
@@ -107,7 +110,7 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     rel = ee[:2] - cube[:2]
     along, lateral = jnp.dot(rel, d), jnp.dot(rel, perp)
     low = ee[2] < PUSH_Z + 0.015
-    aligned = low & (jnp.abs(lateral) < 0.012) & (along < -half) & (along > -(offset + 0.02))
+    aligned = low & (jnp.abs(lateral) < 0.02) & (along < -half) & (along > -(offset + 0.02))
     # Aim PUSH_LEAD ahead of the touching pose on the line through the cube's centre: this both
     # pushes and corrects any lateral offset.
     contact = half + jnp.dot(fingers_half, jnp.abs(d))
@@ -127,6 +130,12 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     return jnp.where(aligned, PUSH_SPEED * action, action), clearance
 
 
+def human_like(env: ObstacleEnv, noise: float | None = None, speed: float | None = None) -> tuple[float, float]:
+    """(noise, speed), each defaulting to the task kind's human-like level."""
+    kind = env.spec.kind
+    return (HUMAN_NOISE[kind] if noise is None else noise, HUMAN_SPEED[kind] if speed is None else speed)
+
+
 def make_policy(env: ObstacleEnv, noise: float | jax.Array = 0.0, speed: float | jax.Array = 1.0):
     """The oracle as a ``rollout.Policy``; its carry is the AR(1) noise state (3,)."""
     act = reach_action if env.spec.kind == "reach" else push_action
@@ -137,7 +146,7 @@ def make_policy(env: ObstacleEnv, noise: float | jax.Array = 0.0, speed: float |
         noise_state = rho * noise_state + jnp.sqrt(1 - rho**2) * noise * jax.random.normal(key, (3,))
         action, clearance = act(env, env_state)
         fade = jnp.clip((clearance - lo) / (hi - lo), 0.0, 1.0)
-        return jnp.clip(speed * action + fade * noise_state, -1.0, 1.0), noise_state
+        return jnp.clip(speed * action + fade * NOISE_AXES * noise_state, -1.0, 1.0), noise_state
 
     return policy
 

@@ -134,7 +134,7 @@ def gl_backend() -> str:
         if proc.returncode == 0:
             return gl
         errors.append(f"MUJOCO_GL={gl}: " + (proc.stderr.strip().splitlines() or ["failed"])[-1])
-    raise RenderUnavailable("offscreen rendering is unavailable (" + "; ".join(errors) + "). Use --format html instead.")
+    raise RenderUnavailable(f"offscreen rendering is unavailable ({'; '.join(errors)}). Use --format html instead.")
 
 
 def check_video(fmt: str) -> str:
@@ -155,7 +155,8 @@ def write_video(
         mujoco.mj_saveModel(env.mj_model, model_path)
         np.save(qpos_path, np.stack([np.asarray(ps.qpos) for ps in pipeline_states]))
         args = [model_path, qpos_path, str(out), fmt, str(fps), str(width), str(height)]
-        proc = subprocess.run([sys.executable, "-c", _RENDER_CHILD, *args], env=_gl_env(gl), capture_output=True, text=True)
+        cmd = [sys.executable, "-c", _RENDER_CHILD, *args]
+        proc = subprocess.run(cmd, env=_gl_env(gl), capture_output=True, text=True)
     if proc.returncode != 0:
         raise RuntimeError(f"rendering {fmt} with MUJOCO_GL={gl} failed:\n{proc.stderr}")
 
@@ -184,6 +185,8 @@ def write_rollout(
     """
     fmt = infer_format(out, fmt)
     out = pathlib.Path(out)
+    if fmt != "html":
+        check_video(fmt)  # fail before the roll-out, not after
     pipeline_states, summary = replay(env, policy, carry0, start, key)
     out.parent.mkdir(parents=True, exist_ok=True)
     if fmt == "html":
@@ -219,8 +222,8 @@ def main(argv: list[str] | None = None) -> int:
         help="start vector, comma-separated (Reach: ee xyz; Push: cube xyz, ee xyz); write --start=-0.15,... "
         "for a leading minus. Default: the centre of the task's start line",
     )
-    p.add_argument("--noise", type=float, default=oracle.HUMAN_NOISE, help="oracle noise (default %(default)s)")
-    p.add_argument("--speed", type=float, default=1.0, help="oracle speed cap (default %(default)s)")
+    p.add_argument("--noise", type=float, help="oracle noise (default: oracle.HUMAN_NOISE of the task kind)")
+    p.add_argument("--speed", type=float, help="oracle speed cap (default: oracle.HUMAN_SPEED of the task kind)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--format", choices=FORMATS, help="default: from --out's suffix, else html")
     args = p.parse_args(argv)
@@ -232,8 +235,10 @@ def main(argv: list[str] | None = None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 2
     start = np.asarray(start, dtype=np.float32)
+    noise, speed = oracle.human_like(env, args.noise, args.speed)
     if not bool(env.is_valid_start(start)):
-        print(f"warning: start {[round(float(v), 4) for v in start]} is outside the task's valid start set", file=sys.stderr)
+        shown = [round(float(v), 4) for v in start]
+        print(f"warning: start {shown} is outside the task's valid start set", file=sys.stderr)
     fmt = args.format or (infer_format(args.out) if args.out else "html")
     out = args.out or f"runs/view/{args.task}.{fmt}"
 
@@ -244,8 +249,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: {e}", file=sys.stderr)
             return 1
     key = jax.random.PRNGKey(args.seed)
-    demo = jax.jit(lambda s, k: oracle.demonstrate(env, s, k, args.noise, args.speed))(start, key)
-    policy, carry0, run_key = oracle_rollout_args(env, key, args.noise, args.speed)
+    demo = jax.jit(lambda s, k: oracle.demonstrate(env, s, k, noise, speed))(start, key)
+    policy, carry0, run_key = oracle_rollout_args(env, key, noise, speed)
     result = write_rollout(env, policy, carry0, start, run_key, out, fmt)
     length = int(demo.length)
     if result["length"] != length or bool(demo.success) != result["success"]:
@@ -255,7 +260,8 @@ def main(argv: list[str] | None = None) -> int:
             file=sys.stderr,
         )
     print(f"wrote {result['path']} ({fmt})")
-    print(f"{args.task}: success={bool(demo.success)} length={length} steps, start={[round(float(v), 4) for v in start]}")
+    shown = [round(float(v), 4) for v in start]
+    print(f"{args.task}: success={bool(demo.success)} length={length} steps, start={shown}")
     return 0
 
 

@@ -1,0 +1,235 @@
+"""The Gymnasium view (envs/gym_wrapper.py) and the roll-out viewer (envs/view.py).
+
+MJX compiles are slow on CPU, so everything shares one short-horizon Reach env and one wrapper
+of each kind (module scope): each jitted function compiles once for the whole file.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import re
+import zlib
+
+import jax
+import numpy as np
+import pytest
+
+gymnasium = pytest.importorskip("gymnasium")
+
+import envs  # noqa: E402
+from envs import gym_wrapper, view  # noqa: E402
+
+TASK = "ReachWithObstacleV0"
+HORIZON = 6
+START = np.array([0.15, 0.05, 0.03], dtype=np.float32)
+NEAR_WALL = np.array([0.0, -0.1, 0.02], dtype=np.float32)  # 4 cm in front of the wall (x in [-0.06, -0.04])
+
+
+@pytest.fixture(scope="module")
+def env():
+    return envs.make(TASK, horizon=HORIZON)
+
+
+@pytest.fixture(scope="module")
+def genv(env):
+    return gym_wrapper.GymnasiumEnv(env, seed=0)
+
+
+@pytest.fixture(scope="module")
+def venv(env):
+    return gym_wrapper.GymnasiumVectorEnv(env, num_envs=2, seed=0)
+
+
+# ----- GymnasiumEnv ---------------------------------------------------------------------------
+def test_spaces_reset_and_info(genv, env):
+    assert genv.observation_space.shape == (env.observation_size,) == (10,)
+    assert genv.observation_space.dtype == np.float32
+    assert genv.action_space.shape == (3,) and genv.action_space.dtype == np.float32
+    np.testing.assert_array_equal(genv.action_space.low, -1.0)
+    np.testing.assert_array_equal(genv.action_space.high, 1.0)
+
+    obs, info = genv.reset(seed=1)
+    assert obs.shape == (10,) and obs.dtype == np.float32
+    assert genv.observation_space.contains(obs)
+    s = env.spec
+    # rho_0: on the start line, at rest, full time feature, goal appended.
+    assert obs[0] == pytest.approx(s.start_x) and obs[2] == pytest.approx(s.start_z)
+    assert abs(obs[1]) <= s.start_half_width
+    np.testing.assert_allclose(obs[3:6], 0.0)
+    assert obs[6] == 1.0
+    np.testing.assert_allclose(obs[7:10], s.goal, atol=1e-6)
+    for k in ("success", "touched", "truncated"):
+        assert isinstance(info[k], np.bool_) and not info[k]
+    assert isinstance(info["steps"], np.integer) and info["steps"] == 0
+    np.testing.assert_allclose(info["achieved"], obs[:3])
+
+
+def test_reset_options_start_places_the_ee(genv):
+    obs, info = genv.reset(options={"start": START})
+    np.testing.assert_allclose(obs[:3], START, atol=1e-6)
+    np.testing.assert_allclose(info["achieved"], START, atol=1e-6)
+    with pytest.raises(ValueError, match="shape"):
+        genv.reset(options={"start": [0.1, 0.0]})
+
+
+def test_step_types_and_time_limit_truncation(genv):
+    genv.reset(options={"start": START})
+    for t in range(1, HORIZON + 1):
+        obs, reward, terminated, truncated, info = genv.step(np.zeros(3))
+        assert obs.dtype == np.float32 and genv.observation_space.contains(obs)
+        assert type(reward) is float and type(terminated) is bool and type(truncated) is bool
+        assert reward == -1.0 and not terminated
+        assert info["steps"] == t
+        assert obs[6] == pytest.approx(1.0 - t / HORIZON, abs=1e-6)
+        assert truncated == (t == HORIZON) == bool(info["truncated"])
+
+
+def test_touching_the_wall_terminates(genv):
+    obs, _ = genv.reset(options={"start": NEAR_WALL})
+    for _ in range(HORIZON):
+        obs, reward, terminated, truncated, info = genv.step([-1.0, 0.0, 0.0])
+        if terminated:
+            break
+    assert terminated and not truncated
+    assert info["touched"] and not info["success"]
+    assert reward == envs.spec(TASK).reward_touch
+
+
+def _episode(genv, seed, actions):
+    obs, _ = genv.reset(seed=seed)
+    out = [obs]
+    for a in actions:
+        out.append(genv.step(a)[0])
+    return np.stack(out)
+
+
+def test_same_seed_same_observations(genv):
+    actions = [[-1.0, 0.0, 0.0], [0.0, 1.0, 0.5], [0.3, -0.2, 0.0]]
+    a = _episode(genv, 3, actions)
+    b = _episode(genv, 3, actions)
+    np.testing.assert_array_equal(a, b)
+    assert not np.allclose(a[0, :3], a[-1, :3])  # the actions did move the hand
+    c = _episode(genv, 4, actions)
+    assert a[0, 1] != c[0, 1]  # another seed, another start on the line
+    # Without a seed the key stream goes on: the next reset is a new start.
+    genv.reset(seed=3)
+    assert genv.reset()[0][1] != a[0, 1]
+
+
+def test_register_and_make(env):
+    ids = gym_wrapper.register_gymnasium()
+    assert gym_wrapper.register_gymnasium() == ids  # idempotent
+    assert ids == [f"clfd/{n}-v0" for n in envs.names()]
+    made = gymnasium.make("clfd/ReachWithObstacleV0-v0", horizon=7)
+    assert isinstance(made.unwrapped, gym_wrapper.GymnasiumEnv)
+    assert made.unwrapped.task_spec.horizon == 7
+    assert made.observation_space.shape == (10,) and made.action_space.shape == (3,)
+    with pytest.raises(ValueError, match="valid task names"):
+        gym_wrapper.GymnasiumEnv("NoSuchTask")
+
+
+# ----- GymnasiumVectorEnv ---------------------------------------------------------------------
+def test_vector_env_shapes_and_next_step_autoreset(venv, env):
+    assert isinstance(venv, gymnasium.vector.VectorEnv) and venv.num_envs == 2
+    assert venv.single_observation_space.shape == (10,) and venv.observation_space.shape == (2, 10)
+    assert venv.single_action_space.shape == (3,) and venv.action_space.shape == (2, 3)
+    mode = getattr(gymnasium.vector, "AutoresetMode", None)
+    if mode is not None:
+        assert venv.metadata["autoreset_mode"] == mode.NEXT_STEP
+
+    obs, info = venv.reset(seed=0)
+    assert obs.shape == (2, 10) and obs.dtype == np.float32 and venv.observation_space.contains(obs)
+    assert info["steps"].shape == (2,) and info["achieved"].shape == (2, 3)
+    assert obs[0, 1] != obs[1, 1]  # each sub-env draws its own start
+
+    starts = np.stack([START, START + np.float32([-0.05, -0.1, 0.0])])
+    obs, _ = venv.reset(options={"start": starts})
+    np.testing.assert_allclose(obs[:, :3], starts, atol=1e-6)
+
+    zeros = np.zeros((2, 3), np.float32)
+    for t in range(1, HORIZON + 1):
+        obs, reward, terminated, truncated, info = venv.step(zeros)
+        assert reward.shape == terminated.shape == truncated.shape == (2,)
+        assert terminated.dtype == truncated.dtype == np.bool_
+        assert not terminated.any() and truncated.all() == (t == HORIZON)
+    np.testing.assert_allclose(obs[:, :3], starts, atol=2e-3)  # zero actions: the hand stays put
+
+    # Next step: both sub-envs restart from rho_0, their actions are ignored, reward 0, no flags.
+    obs, reward, terminated, truncated, info = venv.step(np.ones((2, 3), np.float32))
+    np.testing.assert_array_equal(reward, 0.0)
+    assert not terminated.any() and not truncated.any()
+    np.testing.assert_array_equal(info["steps"], 0)
+    np.testing.assert_array_equal(obs[:, 6], 1.0)
+    np.testing.assert_allclose(obs[:, 0], env.spec.start_x, atol=1e-6)
+    np.testing.assert_allclose(obs[:, 3:6], 0.0)
+
+    # Then they run again, and a masked reset restarts only the chosen sub-env.
+    venv.step(zeros)
+    obs, info = venv.reset(options={"reset_mask": np.array([True, False])})
+    np.testing.assert_array_equal(info["steps"], [0, 1])
+
+
+# ----- viewer ---------------------------------------------------------------------------------
+def _html_states(text: str) -> list:
+    payload = re.search(r'var system = "([A-Za-z0-9+/=]+)"', text).group(1)
+    return json.loads(zlib.decompress(base64.b64decode(payload)))["states"]["x"]
+
+
+def test_write_rollout_html(env, tmp_path):
+    key = jax.random.PRNGKey(0)
+    policy, carry0, run_key = view.oracle_rollout_args(env, key, noise=0.0, speed=1.0)
+    start = env.start_line(0.0)
+    out = tmp_path / "sub" / "reach.html"
+    result = view.write_rollout(env, policy, carry0, start, run_key, out)
+    assert result["format"] == "html" and result["path"] == out
+    text = out.read_text()
+    assert out.stat().st_size > 0 and "<html" in text
+    n = result["length"]
+    assert 1 <= n <= HORIZON
+    assert result["success"] or result["truncated"] or result["touched"]
+    states = result["states"]
+    assert states.shape == (n + 1, 3)
+    np.testing.assert_allclose(states[0], np.asarray(start), atol=1e-6)
+    assert states[-1, 0] < states[0, 0] - 0.1  # the oracle heads for the goal (at x = -0.15)
+    # The page holds every replayed state: the hand body's position is the EE (MuJoCo's body
+    # poses lag qpos by one physics substep, <= 1 cm at full speed).
+    frames = np.array([f["pos"][0] for f in _html_states(text)])
+    assert frames.shape == (n + 1, 3)
+    np.testing.assert_allclose(frames[0], states[0], atol=1e-6)
+    np.testing.assert_allclose(frames, states, atol=0.012)
+
+
+def test_video_needs_a_gl_context(env, tmp_path, monkeypatch):
+    view.gl_backend.cache_clear()
+    monkeypatch.setenv("MUJOCO_GL", "no-such-backend")
+    try:
+        with pytest.raises(view.RenderUnavailable, match="--format html"):
+            view.write_video(env, [], tmp_path / "x.gif", "gif")
+    finally:
+        view.gl_backend.cache_clear()
+
+
+def test_write_gif_if_rendering_works(env, genv, tmp_path):
+    try:
+        view.check_video("gif")
+    except view.RenderUnavailable as e:
+        pytest.skip(str(e))
+    imageio = pytest.importorskip("imageio")
+    genv.reset(options={"start": START})
+    states = [genv.state.pipeline_state]
+    for _ in range(3):
+        genv.step([-1.0, 0.0, 0.0])
+        states.append(genv.state.pipeline_state)
+    out = tmp_path / "reach.gif"
+    view.write_video(env, states, out, "gif", width=64, height=48)
+    frames = imageio.v3.imread(out)
+    assert frames.shape[0] == 4 and frames.shape[1:3] == (48, 64)
+    assert not np.array_equal(frames[0], frames[-1])  # the hand moved
+
+
+def test_cli_errors_exit_2(capsys):
+    assert view.main(["--task", "NoSuchTask"]) == 2
+    assert "valid task names" in capsys.readouterr().err
+    assert view.main(["--task", TASK, "--start", "0.1,0.2"]) == 2
+    assert "--start" in capsys.readouterr().err
