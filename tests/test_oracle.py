@@ -24,16 +24,19 @@ def test_oracle_succeeds_from_random_valid_starts(fns, name):
     speed = oracle.HUMAN_SPEED[f.env.spec.kind]
     bound = MIN_SUCCESS.get(name, 0.98)
     keys = jax.random.split(jax.random.PRNGKey(12), N_STARTS)
+    compiled_before = None
     for noise in (0.0, oracle.HUMAN_NOISE[f.env.spec.kind]):
         tr = f.demos(starts, keys, noise, speed)
+        compiled_before = compiled_before or f.demos._cache_size()
         rate = float(np.mean(tr.success))
         assert rate >= bound, f"{name} noise={noise}: oracle success {rate:.3f}"
         # Padding is zeroed and lengths are consistent with the valid mask.
         np.testing.assert_array_equal(np.asarray(tr.valid).sum(1), np.asarray(tr.length))
         if f.env.spec.kind == "push":  # stable pushing: the cube is never launched
             cube_speed = np.linalg.norm(np.asarray(tr.obs[..., 12:15]), axis=-1)
-            assert cube_speed.max() < 1.5, f"cube reached {cube_speed.max():.2f} m/s"
-    assert f.demos._cache_size() == 1  # the second noise level reused the compiled program
+            # The hand tops out near 1 m/s; an unstable contact launched the cube at 2-6 m/s.
+            assert cube_speed.max() < 2.0, f"cube reached {cube_speed.max():.2f} m/s"
+    assert f.demos._cache_size() == compiled_before  # the second noise level reused the program
 
 
 def test_same_key_same_trajectory_and_no_recompile(fns):
