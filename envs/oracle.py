@@ -46,8 +46,8 @@ TRANSIT_Z = 0.075  # fingertips 2.5 cm above the cube's top
 PUSH_LEAD = 0.03  # how far ahead of the pre-push pose the push target is (sets push speed)
 PUSH_GAP = 0.01  # clearance between fingers and cube in the pre-push pose
 PUSH_SPEED = 0.7  # action cap while pushing: a fast hit sends the cube sliding away
-REPULSION_RANGE = 0.03  # clearance (m) below which the cube is steered away from an obstacle
-REPULSION_GAIN = 1.0
+REPULSION_RANGE = 0.05  # clearance (m) below which the cube is steered away from an obstacle
+REPULSION_GAIN = 1.5
 RETREAT = 0.02  # how far the hand backs away from the cube while lifting
 
 

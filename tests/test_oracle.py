@@ -10,10 +10,11 @@ import envs
 from envs import oracle, sampling
 
 N_STARTS = 200
-# The target is 98 % everywhere. PushWithObstacleV1 does not reach it yet (measured
-# 96.5 % without noise, 93.5 % with, seed 11): single-finger pushes along y drift the cube
-# into the second bar. Its bound pins today's level so that a regression still fails.
-MIN_SUCCESS = {"PushWithObstacleV1": 0.90}
+# The target is 98 % everywhere. PushWithObstacleV1 with human-like noise does not quite
+# reach it yet (measured 98.5 % without noise, 97.0 % with noise 0.1 on 200 starts): a push
+# along y meets the cube with one finger, and the cube can drift into the second bar on the
+# final approach. Its bound pins today's level so that a regression still fails.
+MIN_SUCCESS = {"PushWithObstacleV1": 0.95}
 
 
 @pytest.mark.parametrize("name", envs.names())
