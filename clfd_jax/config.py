@@ -1,0 +1,376 @@
+"""Run configuration: YAML files loaded into typed, frozen, validated dataclasses.
+
+    cfg = load_config("configs/push_v1/awac.yaml", ["learner.utd=2", "run.seed=3"])
+    cfg.learner.batch_size        # 1024 (int), cfg.learner.policy_hidden -> (256, 256, 256, 256)
+    save_config(cfg, "runs/x/config.yaml")   # the fully resolved config, loadable again
+
+Layering (keep it simple): ``configs/defaults.yaml`` holds every key; any other file is merged
+over it, section by section, and holds only what differs (``configs/<task>/<method>.yaml``);
+``section.key=value`` overrides come last, each value parsed with ``yaml.safe_load`` (so
+``learner.policy_hidden=[128,128]`` is a list and ``demos.noise=null`` is None).
+
+Every key is checked: an unknown section or key, a value of the wrong type, a choice outside
+its allowed values, a non-positive size, an unknown task or method all raise ``ConfigError``
+with a message that names the key, where it came from (file or override) and what is allowed.
+No key is silently ignored. Lists become tuples, so a ``Config`` is hashable and can be a
+static argument to ``jax.jit``.
+
+Tasks may be given by env name (``ReachWithObstacleV0``) or by the short name used for the
+config folders (``reach_v0``); ``env.task`` always holds the env name after loading.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import pathlib
+import types
+import typing
+from typing import Any, Optional, Union
+
+import yaml
+
+CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
+DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
+
+# Methods that a run may name; "clfd", "early" and "ddpgfd_bc" join when they are implemented.
+METHODS: tuple[str, ...] = ("awac",)
+# How AWAC turns advantages into policy weights: exp(A / lam) clipped to max_weight, or a softmax
+# of A / lam over the batch (scaled to mean 1), clipped to max_weight.
+WEIGHTINGS: tuple[str, ...] = ("softmax", "exp")
+# Config-folder names -> env names (envs.names()).
+TASK_ALIASES: dict[str, str] = {
+    "reach_v0": "ReachWithObstacleV0",
+    "reach_v1": "ReachWithObstacleV1",
+    "push_v0": "PushWithObstacleV0",
+    "push_v1": "PushWithObstacleV1",
+}
+
+
+class ConfigError(ValueError):
+    """A config file, override or value that is malformed or not allowed."""
+
+
+# ------------------------------------------------------------------------------------ schema
+def _f(help: str, *, check: str | None = None, choices: tuple[str, ...] | None = None):
+    """A field with a help string, an optional range check ("positive", "nonnegative",
+    "unit" = in [0, 1], "unit_open" = in (0, 1]) and optional allowed values."""
+    return dataclasses.field(metadata={"help": help, "check": check, "choices": choices})
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    name: Optional[str] = _f("run name (output folder under out_dir); null: <task>_<method>_s<seed>")
+    seed: int = _f("PRNG seed of the run", check="nonnegative")
+    out_dir: str = _f("root folder for run outputs")
+    total_env_steps: int = _f("stop after this many simulated env steps (all of them counted)", check="positive")
+    eval_every: int = _f("evaluate every this many env steps", check="positive")
+    eval_episodes: int = _f("evaluation episodes from the task's start distribution", check="positive")
+    checkpoint_every: int = _f("write a checkpoint every this many env steps", check="positive")
+    log_every: int = _f("write a metrics row every this many env steps", check="positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class EnvConfig:
+    task: str = _f("task: an env name (envs.names()) or its short name (reach_v0, ...)")
+
+
+@dataclasses.dataclass(frozen=True)
+class MethodConfig:
+    name: str = _f("learning method", choices=METHODS)
+
+
+@dataclasses.dataclass(frozen=True)
+class DemosConfig:
+    pool_size: int = _f("demos in the task's demo pool", check="positive")
+    num_offline_demos: int = _f("pool demos given to the learner up front", check="nonnegative")
+    noise: Optional[float] = _f("oracle noise; null: the task's human-like default", check="nonnegative")
+    speed: Optional[float] = _f("oracle speed cap; null: the task's human-like default", check="positive")
+    pool_path: Optional[str] = _f("load the demo pool from this .npz; null: build it with the oracle")
+
+
+@dataclasses.dataclass(frozen=True)
+class LearnerConfig:
+    policy_hidden: tuple[int, ...] = _f("policy MLP hidden widths", check="positive")
+    critic_hidden: tuple[int, ...] = _f("critic MLP hidden widths", check="positive")
+    num_critics: int = _f("critics in the ensemble (min over them for targets)", check="positive")
+    layer_norm: bool = _f("LayerNorm after each hidden layer of the critics")
+    weighting: str = _f("advantage weighting of the AWAC policy loss", choices=WEIGHTINGS)
+    max_weight: float = _f("clip of the advantage weights", check="positive")
+    lam: float = _f("AWAC temperature lambda", check="positive")
+    actor_lr: float = _f("policy learning rate", check="positive")
+    critic_lr: float = _f("critic learning rate", check="positive")
+    discount: float = _f("discount gamma", check="unit_open")
+    tau: float = _f("Polyak rate of the target critics", check="unit_open")
+    policy_weight_decay: float = _f("weight decay of the policy optimiser", check="nonnegative")
+    batch_size: int = _f("transitions per gradient update", check="positive")
+    demo_fraction: float = _f("share of each batch drawn from the demo buffer", check="unit")
+    utd: int = _f("gradient updates per env step of training roll-outs", check="positive")
+    buffer_capacity: int = _f("roll-out replay buffer capacity (transitions)", check="positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    episodes_per_iteration: int = _f("training episodes rolled out per iteration, in one vmapped call", check="positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class Config:
+    run: RunConfig
+    env: EnvConfig
+    method: MethodConfig
+    demos: DemosConfig
+    learner: LearnerConfig
+    train: TrainConfig
+
+
+SECTIONS: dict[str, type] = typing.get_type_hints(Config)  # section name -> its dataclass
+
+
+def _fields(section: str) -> dict[str, dataclasses.Field]:
+    return {f.name: f for f in dataclasses.fields(SECTIONS[section])}
+
+
+def _hints(section: str) -> dict[str, Any]:
+    return typing.get_type_hints(SECTIONS[section])
+
+
+# ------------------------------------------------------------------------------------ loading
+def _suggest(name: str, allowed) -> str:
+    close = difflib.get_close_matches(name, list(allowed), n=1)
+    return f" (did you mean {close[0]!r}?)" if close else ""
+
+
+def _read_yaml(path: pathlib.Path) -> dict:
+    if not path.is_file():
+        known = sorted(str(p.relative_to(CONFIG_DIR)) for p in CONFIG_DIR.glob("**/*.yaml")) if CONFIG_DIR.is_dir() else []
+        raise ConfigError(f"config file {str(path)!r} not found; configs in {CONFIG_DIR}: {', '.join(known)}")
+    try:
+        doc = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as e:
+        raise ConfigError(f"malformed YAML in {path}: {e}; fix the syntax there") from None
+    if doc is None:
+        return {}
+    if not isinstance(doc, dict):
+        raise ConfigError(
+            f"{path}: the top level must be a mapping of sections ({', '.join(SECTIONS)}), got {type(doc).__name__}"
+        )
+    return doc
+
+
+def _merge(tree: dict, doc: dict, origin: dict, source: str) -> None:
+    """Merges ``doc`` ({section: {key: value}}) into ``tree``, recording each key's source."""
+    for section, body in doc.items():
+        if section not in SECTIONS:
+            raise ConfigError(
+                f"{source}: unknown section {section!r}{_suggest(str(section), SECTIONS)}; "
+                f"allowed sections: {', '.join(SECTIONS)}"
+            )
+        if body is None:
+            continue
+        if not isinstance(body, dict):
+            raise ConfigError(f"{source}: section {section!r} must be a mapping of keys, got {body!r}")
+        fields = _fields(section)
+        for key, value in body.items():
+            if key not in fields:
+                raise ConfigError(
+                    f"{source}: unknown key {section}.{key}{_suggest(str(key), fields)}; "
+                    f"allowed keys in [{section}]: {', '.join(fields)}"
+                )
+            tree.setdefault(section, {})[key] = value
+            origin[(section, key)] = source
+
+
+def parse_override(text: str) -> tuple[str, str, Any]:
+    """``"section.key=value"`` -> (section, key, yaml.safe_load(value))."""
+    name, eq, raw = text.partition("=")
+    parts = name.strip().split(".")
+    if not eq or len(parts) != 2 or not all(parts):
+        raise ConfigError(f"override {text!r} must look like section.key=value (e.g. learner.utd=2)")
+    try:
+        value = yaml.safe_load(raw) if raw.strip() else None
+    except yaml.YAMLError as e:
+        raise ConfigError(f"override {text!r}: its value is not valid YAML ({e})") from None
+    return parts[0], parts[1], value
+
+
+# ---------------------------------------------------------------------------------- validation
+def _type_name(tp) -> str:
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    if origin in (Union, types.UnionType):
+        inner = [a for a in args if a is not type(None)]
+        return f"{_type_name(inner[0])} or null"
+    if origin is tuple:
+        return f"a list of {_type_name(args[0]).removeprefix('an ').removeprefix('a ')}s"
+    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[tp]
+
+
+def _coerce(value: Any, tp, where: str):
+    origin, args = typing.get_origin(tp), typing.get_args(tp)
+    bad = ConfigError(f"{where} must be {_type_name(tp)}, got {value!r} ({type(value).__name__})")
+    if origin in (Union, types.UnionType):
+        if value is None:
+            return None
+        (inner,) = [a for a in args if a is not type(None)]
+        try:
+            return _coerce(value, inner, where)
+        except ConfigError:
+            raise bad from None
+    if origin is tuple:
+        if not isinstance(value, (list, tuple)) or not value:
+            raise ConfigError(f"{where} must be a non-empty list, e.g. [256, 256], got {value!r}")
+        return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
+    if tp is bool:
+        if isinstance(value, bool):
+            return value
+        raise bad
+    if tp is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, str):  # PyYAML reads 1e6 (no dot) as a string
+            try:
+                value = float(value)
+            except ValueError:
+                raise bad from None
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        raise bad
+    if tp is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if isinstance(value, str):  # PyYAML reads 3e-4 (no dot) as a string
+            try:
+                return float(value)
+            except ValueError:
+                pass
+        raise bad
+    if tp is str:
+        if isinstance(value, str):
+            return value
+        raise bad
+    raise TypeError(f"unsupported config type {tp}")
+
+
+_CHECKS = {
+    "positive": (lambda v: v > 0, "> 0"),
+    "nonnegative": (lambda v: v >= 0, ">= 0"),
+    "unit": (lambda v: 0 <= v <= 1, "in [0, 1]"),
+    "unit_open": (lambda v: 0 < v <= 1, "in (0, 1]"),
+}
+
+
+def _check(value: Any, field: dataclasses.Field, where: str) -> None:
+    choices = field.metadata["choices"]
+    if choices is not None and value not in choices:
+        raise ConfigError(
+            f"{where} must be one of {', '.join(map(repr, choices))}, got {value!r}{_suggest(str(value), choices)}"
+        )
+    check = field.metadata["check"]
+    if check is not None and value is not None:
+        ok, text = _CHECKS[check]
+        for v in value if isinstance(value, tuple) else (value,):
+            if not ok(v):
+                raise ConfigError(f"{where} must be {text}, got {value!r}")
+
+
+def _resolve_task(task: str, where: str) -> str:
+    import envs  # lazily: it pulls in MuJoCo / MJX
+
+    if task in TASK_ALIASES:
+        task = TASK_ALIASES[task]
+    if task not in envs.names():
+        raise ConfigError(
+            f"{where}: unknown task {task!r}; valid tasks: {', '.join(envs.names())} "
+            f"(or their short names {', '.join(TASK_ALIASES)})"
+        )
+    return task
+
+
+def _build(tree: dict, origin: dict) -> Config:
+    sections = {}
+    for section, cls in SECTIONS.items():
+        body, hints, kwargs = tree.get(section, {}), _hints(section), {}
+        for key, field in _fields(section).items():
+            if key not in body:
+                raise ConfigError(f"missing key {section}.{key} ({field.metadata['help']}); add it to {DEFAULTS_PATH}")
+            try:
+                value = _coerce(body[key], hints[key], f"{section}.{key}")
+                _check(value, field, f"{section}.{key}")
+            except ConfigError as e:
+                raise ConfigError(f"{e}; set in {origin[(section, key)]}") from None
+            kwargs[key] = value
+        sections[section] = cls(**kwargs)
+    env = sections["env"]
+    sections["env"] = dataclasses.replace(env, task=_resolve_task(env.task, f"env.task (set in {origin[('env', 'task')]})"))
+    demos = sections["demos"]
+    if demos.num_offline_demos > demos.pool_size:
+        raise ConfigError(
+            f"demos.num_offline_demos ({demos.num_offline_demos}) must be <= demos.pool_size ({demos.pool_size})"
+        )
+    return Config(**sections)
+
+
+def load_config(
+    path: str | pathlib.Path | None = None, overrides: list[str] | tuple[str, ...] = (),
+    defaults: str | pathlib.Path = DEFAULTS_PATH,
+) -> Config:
+    """``defaults`` merged with the file at ``path`` (if any; not merged twice if it *is* the
+    defaults file), then with ``section.key=value`` overrides; validated and typed."""
+    tree: dict = {}
+    origin: dict = {}
+    defaults = pathlib.Path(defaults)
+    _merge(tree, _read_yaml(defaults), origin, str(defaults))
+    if path is not None:
+        path = pathlib.Path(path)
+        if not (path.is_file() and path.resolve() == defaults.resolve()):
+            _merge(tree, _read_yaml(path), origin, str(path))
+    for text in overrides:
+        section, key, value = parse_override(text)
+        _merge(tree, {section: {key: value}}, origin, f"override {text!r}")
+    return _build(tree, origin)
+
+
+def config_to_dict(cfg: Config) -> dict:
+    """Plain nested dict (tuples as lists), the form ``save_config`` writes."""
+
+    def plain(v):
+        return list(v) if isinstance(v, tuple) else v
+
+    return {s: {k: plain(v) for k, v in dataclasses.asdict(getattr(cfg, s)).items()} for s in SECTIONS}
+
+
+def save_config(cfg: Config, path: str | pathlib.Path) -> None:
+    """Writes the fully resolved config as YAML (``load_config(path)`` gives ``cfg`` back)."""
+    path = pathlib.Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False, default_flow_style=None))
+
+
+def run_name(cfg: Config) -> str:
+    """``run.name``, or ``<task>_<method>_s<seed>`` when it is null."""
+    if cfg.run.name:
+        return cfg.run.name
+    short = {v: k for k, v in TASK_ALIASES.items()}.get(cfg.env.task, cfg.env.task)
+    return f"{short}_{cfg.method.name}_s{cfg.run.seed}"
+
+
+__all__ = [
+    "CONFIG_DIR",
+    "DEFAULTS_PATH",
+    "METHODS",
+    "TASK_ALIASES",
+    "WEIGHTINGS",
+    "Config",
+    "ConfigError",
+    "DemosConfig",
+    "EnvConfig",
+    "LearnerConfig",
+    "MethodConfig",
+    "RunConfig",
+    "TrainConfig",
+    "config_to_dict",
+    "load_config",
+    "parse_override",
+    "run_name",
+    "save_config",
+]

@@ -1,0 +1,47 @@
+# Every config key with its default. Other files in configs/ are merged over this one and hold
+# only what differs; `section.key=value` overrides on the command line come last.
+# Help for each key: the field definitions in clfd_jax/config.py. Step counts are env steps.
+
+run:
+  name: null               # null: <task>_<method>_s<seed>
+  seed: 0
+  out_dir: runs
+  total_env_steps: 200000  # every simulated step counts (evaluation, training, demos)
+  eval_every: 1000
+  eval_episodes: 20
+  checkpoint_every: 10000
+  log_every: 1000
+
+env:
+  task: ReachWithObstacleV0  # an envs.names() entry or its short name (reach_v0, ...)
+
+method:
+  name: awac               # one of clfd_jax.config.METHODS
+
+demos:
+  pool_size: 60
+  num_offline_demos: 10
+  noise: null              # null: the task's human-like default
+  speed: null              # null: the task's human-like default
+  pool_path: null          # null: build the pool with the oracle
+
+learner:
+  policy_hidden: [256, 256, 256, 256]
+  critic_hidden: [256, 256]
+  num_critics: 2
+  layer_norm: true
+  weighting: softmax       # softmax | exp
+  max_weight: 100.0
+  lam: 0.3
+  actor_lr: 3.0e-4
+  critic_lr: 3.0e-4
+  discount: 0.99
+  tau: 0.005
+  policy_weight_decay: 1.0e-4
+  batch_size: 1024
+  demo_fraction: 0.5
+  utd: 1
+  buffer_capacity: 1_000_000
+
+train:
+  episodes_per_iteration: 20

@@ -1,0 +1,172 @@
+"""Configs: defaults and every shipped file load; overrides are typed; every mistake is a clear
+ConfigError that names the problem."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import pytest
+
+import envs
+from clfd_jax import config as C
+from clfd_jax.config import ConfigError, load_config
+
+SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml"))
+
+
+def test_defaults_load_with_the_documented_values():
+    cfg = load_config()
+    assert cfg.env.task == "ReachWithObstacleV0" and cfg.method.name == "awac"
+    L = cfg.learner
+    assert L.policy_hidden == (256, 256, 256, 256) and L.critic_hidden == (256, 256)
+    assert (L.num_critics, L.layer_norm, L.weighting) == (2, True, "softmax")
+    assert (L.max_weight, L.lam, L.actor_lr, L.critic_lr) == (100.0, 0.3, 3e-4, 3e-4)
+    assert (L.discount, L.tau, L.policy_weight_decay) == (0.99, 0.005, 1e-4)
+    assert (L.batch_size, L.demo_fraction, L.utd, L.buffer_capacity) == (1024, 0.5, 1, 1_000_000)
+    assert isinstance(L.max_weight, float) and isinstance(L.buffer_capacity, int)
+    d = cfg.demos
+    assert (d.pool_size, d.num_offline_demos, d.noise, d.speed, d.pool_path) == (60, 10, None, None, None)
+    r = cfg.run
+    assert (r.out_dir, r.eval_every, r.eval_episodes) == ("runs", 1000, 20)
+    assert cfg.train.episodes_per_iteration == 20
+    assert load_config(C.DEFAULTS_PATH) == cfg
+    hash(cfg)  # frozen, tuples: usable as a static jit argument
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.learner.utd = 3
+
+
+def test_shipped_configs_cover_the_four_tasks():
+    assert {p.parent.name for p in SHIPPED} >= set(C.TASK_ALIASES)
+
+
+@pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
+def test_every_shipped_config_loads(path):
+    cfg = load_config(path)
+    assert cfg.env.task in envs.names()
+    assert cfg.method.name in C.METHODS
+    if path.parent.name in C.TASK_ALIASES:
+        assert cfg.env.task == C.TASK_ALIASES[path.parent.name]
+        assert cfg.method.name == path.stem
+    # A task file overrides only what differs: everything else is the default.
+    assert cfg.learner == load_config().learner
+
+
+def test_overrides_are_typed():
+    cfg = load_config(
+        C.CONFIG_DIR / "push_v1" / "awac.yaml",
+        [
+            "learner.utd=4",
+            "learner.actor_lr=1e-4",  # PyYAML reads this as a string; still a float
+            "learner.max_weight=20",  # int where a float is expected
+            "learner.policy_hidden=[64, 32]",
+            "learner.layer_norm=false",
+            "learner.weighting=exp",
+            "demos.noise=0.2",
+            "run.name=my_run",
+            "run.total_env_steps=1e5",
+            "env.task=reach_v1",  # short name -> env name
+        ],
+    )
+    L = cfg.learner
+    assert L.utd == 4 and type(L.utd) is int
+    assert L.actor_lr == 1e-4 and type(L.actor_lr) is float
+    assert L.max_weight == 20.0 and type(L.max_weight) is float
+    assert L.policy_hidden == (64, 32) and L.layer_norm is False and L.weighting == "exp"
+    assert cfg.demos.noise == 0.2 and cfg.run.name == "my_run"
+    assert cfg.run.total_env_steps == 100_000 and type(cfg.run.total_env_steps) is int
+    assert cfg.env.task == "ReachWithObstacleV1"
+    assert C.run_name(cfg) == "my_run"
+    assert C.run_name(load_config(None, ["env.task=push_v0", "run.seed=3"])) == "push_v0_awac_s3"
+    # The last override wins; null resets an optional key.
+    cfg = load_config(None, ["demos.noise=0.1", "demos.noise=null", "run.seed=1", "run.seed=2"])
+    assert cfg.demos.noise is None and cfg.run.seed == 2
+
+
+def test_save_and_load_round_trip(tmp_path):
+    cfg = load_config(C.CONFIG_DIR / "reach_v0" / "awac.yaml", ["learner.critic_hidden=[8]", "demos.speed=0.7"])
+    out = tmp_path / "sub" / "config.yaml"
+    C.save_config(cfg, out)
+    assert load_config(out) == cfg
+    d = C.config_to_dict(cfg)
+    assert d["learner"]["critic_hidden"] == [8] and set(d) == set(C.SECTIONS)
+
+
+def _err(overrides=(), path=None, **kw) -> str:
+    with pytest.raises(ConfigError) as e:
+        load_config(path, list(overrides), **kw)
+    return str(e.value)
+
+
+def test_unknown_key_and_section():
+    msg = _err(["learner.batchsize=3"])
+    assert "learner.batchsize" in msg and "batch_size" in msg and "allowed keys" in msg
+    assert "override" in msg
+    msg = _err(["lerner.utd=3"])
+    assert "unknown section 'lerner'" in msg and "learner" in msg
+    msg = _err(["utd=3"])
+    assert "section.key=value" in msg
+
+
+def test_unknown_key_in_a_file_names_the_file(tmp_path):
+    p = tmp_path / "bad.yaml"
+    p.write_text("learner:\n  utd: 2\n  gamma: 0.9\n")
+    msg = _err(path=p)
+    assert str(p) in msg and "learner.gamma" in msg and "discount" in msg
+
+
+def test_wrong_types_name_the_expected_type():
+    msg = _err(["learner.batch_size=big"])
+    assert "learner.batch_size" in msg and "an integer" in msg and "'big'" in msg
+    assert "an integer" in _err(["learner.utd=1.5"])
+    assert "true or false" in _err(["learner.layer_norm=1"])
+    assert "a number or null" in _err(["demos.noise=abc"])
+    assert "list" in _err(["learner.policy_hidden=256"])
+    assert "learner.policy_hidden[1]" in _err(["learner.policy_hidden=[256, x]"])
+    assert "an integer" in _err(["run.seed=true"])  # bools are not integers
+
+
+def test_bad_values():
+    msg = _err(["learner.weighting=softmx"])
+    assert "learner.weighting" in msg and "'softmax'" in msg and "'exp'" in msg
+    msg = _err(["learner.batch_size=0"])
+    assert "learner.batch_size" in msg and "> 0" in msg
+    assert "> 0" in _err(["learner.policy_hidden=[256, -1]"])
+    assert "in [0, 1]" in _err(["learner.demo_fraction=1.5"])
+    assert "in (0, 1]" in _err(["learner.discount=0"])
+    assert "num_offline_demos" in _err(["demos.num_offline_demos=61"])
+
+
+def test_unknown_task_lists_the_tasks():
+    msg = _err(["env.task=ReachV9"])
+    assert "unknown task 'ReachV9'" in msg
+    for name in envs.names():
+        assert name in msg
+
+
+def test_unknown_method_lists_the_methods():
+    msg = _err(["method.name=clfd"])
+    assert "method.name" in msg and "'awac'" in msg and "'clfd'" in msg
+
+
+def test_malformed_yaml(tmp_path):
+    p = tmp_path / "broken.yaml"
+    p.write_text("learner:\n  utd: [1, 2\n")
+    msg = _err(path=p)
+    assert "malformed YAML" in msg and str(p) in msg and "line" in msg
+    p.write_text("- just\n- a list\n")
+    assert "mapping" in _err(path=p)
+    p.write_text("learner: 3\n")
+    assert "section 'learner' must be a mapping" in _err(path=p)
+    assert "not valid YAML" in _err(["learner.policy_hidden=[1, 2"])
+
+
+def test_missing_file_lists_the_configs(tmp_path):
+    msg = _err(path=tmp_path / "nope.yaml")
+    assert "not found" in msg and "reach_v0/awac.yaml" in msg
+
+
+def test_incomplete_defaults_are_reported(tmp_path):
+    p = tmp_path / "defaults.yaml"
+    p.write_text(C.DEFAULTS_PATH.read_text().replace("  utd: 1\n", ""))
+    msg = _err(defaults=p)
+    assert "missing key learner.utd" in msg
