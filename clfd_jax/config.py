@@ -37,7 +37,7 @@ DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 METHODS: tuple[str, ...] = ("awac",)
 # How AWAC turns advantages into policy weights: exp(A / lam) clipped to max_weight, or a softmax
 # of A / lam over the batch (scaled to mean 1), clipped to max_weight.
-WEIGHTINGS: tuple[str, ...] = ("softmax", "exp")
+WEIGHTINGS: tuple[str, ...] = ("softmax", "clip")  # must match clfd_jax.agents.awac.WEIGHTINGS
 # Config-folder names -> env names (envs.names()).
 TASK_ALIASES: dict[str, str] = {
     "reach_v0": "ReachWithObstacleV0",

@@ -30,7 +30,7 @@ learner:
   critic_hidden: [256, 256]
   num_critics: 2
   layer_norm: true
-  weighting: softmax       # softmax | exp
+  weighting: softmax       # softmax | clip
   max_weight: 100.0
   lam: 0.3
   actor_lr: 3.0e-4

@@ -60,7 +60,7 @@ def test_overrides_are_typed():
             "learner.max_weight=20",  # int where a float is expected
             "learner.policy_hidden=[64, 32]",
             "learner.layer_norm=false",
-            "learner.weighting=exp",
+            "learner.weighting=clip",
             "demos.noise=0.2",
             "run.name=my_run",
             "run.total_env_steps=1e5",
@@ -71,7 +71,7 @@ def test_overrides_are_typed():
     assert L.utd == 4 and type(L.utd) is int
     assert L.actor_lr == 1e-4 and type(L.actor_lr) is float
     assert L.max_weight == 20.0 and type(L.max_weight) is float
-    assert L.policy_hidden == (64, 32) and L.layer_norm is False and L.weighting == "exp"
+    assert L.policy_hidden == (64, 32) and L.layer_norm is False and L.weighting == "clip"
     assert cfg.demos.noise == 0.2 and cfg.run.name == "my_run"
     assert cfg.run.total_env_steps == 100_000 and type(cfg.run.total_env_steps) is int
     assert cfg.env.task == "ReachWithObstacleV1"
@@ -127,7 +127,7 @@ def test_wrong_types_name_the_expected_type():
 
 def test_bad_values():
     msg = _err(["learner.weighting=softmx"])
-    assert "learner.weighting" in msg and "'softmax'" in msg and "'exp'" in msg
+    assert "learner.weighting" in msg and "'softmax'" in msg and "'clip'" in msg
     msg = _err(["learner.batch_size=0"])
     assert "learner.batch_size" in msg and "> 0" in msg
     assert "> 0" in _err(["learner.policy_hidden=[256, -1]"])

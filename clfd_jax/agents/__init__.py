@@ -1,0 +1,1 @@
+"""Learners: pure-function RL agents (state in, new state and metrics out)."""

@@ -1,0 +1,503 @@
+"""AWAC (Nair et al., 2020) with RLPD-style LayerNorm critics, as pure functions.
+
+One file, read top to bottom: configuration -> networks -> losses -> update -> acting.
+
+    cfg = AWACConfig()                      # static (hashable): shapes and modes
+    hp = AWACHparams.default()              # traced float32 scalars: vmap a sweep over them
+    state = init(key, obs_size, action_size, cfg)
+    step = jax.jit(update, static_argnames="cfg")
+    state, metrics = step(state, batch, key, hp, cfg)
+
+What follows the AWAC reference code (rlkit ``AWACTrainer`` + ``GaussianPolicy``):
+  * policy: MLP -> tanh mean, state-independent log-std ``-6 + 6 * sigmoid(param)`` (so
+    std in (0.0025, 1), 0.05 at init); the distribution is a plain diagonal Normal around the
+    squashed mean (no tanh change of variables), log-probabilities of the dataset actions;
+  * twin critics, min over the ensemble both for the TD target and for the advantage;
+    V(s) = min_i Q_i(s, a') with a' ~ pi(s); no entropy term;
+  * both losses are computed from the *pre-update* parameters, then one Adam step each
+    (torch-style coupled L2 ``policy_weight_decay`` on the policy), then the Polyak update
+    ``target <- (1 - tau) target + tau online`` with the new online critic;
+  * weights ``softmax(A / lambda) * B`` over the batch (``weighting="softmax"``, the reference
+    default) or ``min(exp(A / lambda), max_weight)`` (``weighting="clip"``).
+What follows RLPD: LayerNorm after every hidden Dense of the critic, the ensemble as one
+``nn.vmap``-ed module.
+
+Sampled actions a' (for the TD target and for V) are clipped to [-1, 1], the action box the
+environment applies, so the critics are only ever queried inside the box.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
+
+import flax.linen as nn
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+Params = Any  # a flax variables dict, ``{"params": {...}}``
+
+WEIGHTINGS = ("softmax", "clip")
+_LOG_2PI = math.log(2.0 * math.pi)
+
+
+# --------------------------------------------------------------------------- configuration
+
+
+@dataclasses.dataclass(frozen=True)
+class AWACConfig:
+    """Static settings: they fix shapes or code paths (changing one recompiles)."""
+
+    policy_hidden: tuple[int, ...] = (256, 256, 256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256)
+    num_critics: int = 2
+    critic_layer_norm: bool = True  # RLPD: LayerNorm after every hidden Dense of the critic
+    policy_layer_norm: bool = False  # the AWAC policy has none
+    weighting: str = "softmax"  # "softmax": softmax(A / lam) * B; "clip": min(exp(A / lam), max_weight)
+    max_weight: float = 100.0  # cap of the "clip" weighting (unused by "softmax")
+    log_std_min: float = -6.0  # log std = min + (max - min) * sigmoid(param)
+    log_std_max: float = 0.0
+    value_samples: int = 1  # a' ~ pi(s) samples averaged into V(s)
+    out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale) (rlkit init_w)
+
+    def __post_init__(self):
+        if self.weighting not in WEIGHTINGS:
+            raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {self.weighting!r}")
+        if self.num_critics < 1:
+            raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
+        if self.value_samples < 1:
+            raise ValueError(f"value_samples must be >= 1, got {self.value_samples}")
+        if not self.max_weight > 0:
+            raise ValueError(f"max_weight must be > 0, got {self.max_weight}")
+        if not self.log_std_min < self.log_std_max:
+            raise ValueError("log_std_min must be below log_std_max")
+        # lists (e.g. from YAML) would make the config unhashable, hence unusable as a jit static.
+        object.__setattr__(self, "policy_hidden", tuple(int(h) for h in self.policy_hidden))
+        object.__setattr__(self, "critic_hidden", tuple(int(h) for h in self.critic_hidden))
+
+
+@struct.dataclass
+class AWACHparams:
+    """Traced hyperparameters: every field is a scalar array, so new values never recompile
+    and a sweep is ``jax.vmap`` over a stacked ``AWACHparams``. Build with ``create`` /
+    ``default`` (float32 arrays); a Python float would be weakly typed and recompile once."""
+
+    lam: jax.Array  # AWAC temperature lambda
+    actor_lr: jax.Array
+    critic_lr: jax.Array
+    discount: jax.Array
+    tau: jax.Array  # Polyak rate: target <- (1 - tau) target + tau online
+    policy_weight_decay: jax.Array  # coupled L2 on the policy (torch Adam weight_decay)
+
+    @classmethod
+    def create(
+        cls,
+        lam: float = 0.3,
+        actor_lr: float = 3e-4,
+        critic_lr: float = 3e-4,
+        discount: float = 0.99,
+        tau: float = 0.005,
+        policy_weight_decay: float = 1e-4,
+        dtype=jnp.float32,
+    ) -> AWACHparams:
+        values = dict(
+            lam=lam,
+            actor_lr=actor_lr,
+            critic_lr=critic_lr,
+            discount=discount,
+            tau=tau,
+            policy_weight_decay=policy_weight_decay,
+        )
+        return cls(**{k: jnp.asarray(v, dtype) for k, v in values.items()})
+
+    @classmethod
+    def default(cls) -> AWACHparams:
+        return cls.create()
+
+
+# --------------------------------------------------------------------------- networks
+
+
+def _symmetric_uniform(scale: float):
+    def init(key, shape, dtype=jnp.float32):
+        return jax.random.uniform(key, shape, dtype, -scale, scale)
+
+    return init
+
+
+class MLP(nn.Module):
+    """Dense -> [LayerNorm] -> ReLU per hidden layer, then an optional linear output layer."""
+
+    hidden: tuple[int, ...]
+    out_size: int | None = None
+    layer_norm: bool = False
+    out_init_scale: float = 3e-3
+
+    @nn.compact
+    def __call__(self, x):
+        for i, size in enumerate(self.hidden):
+            x = nn.Dense(size, name=f"dense_{i}")(x)
+            if self.layer_norm:
+                x = nn.LayerNorm(name=f"norm_{i}")(x)
+            x = nn.relu(x)
+        if self.out_size is not None:
+            x = nn.Dense(self.out_size, kernel_init=_symmetric_uniform(self.out_init_scale), name="out")(x)
+        return x
+
+
+class QNetwork(nn.Module):
+    """Q(s, a) -> [...] (leading axes of obs and action must match)."""
+
+    hidden: tuple[int, ...]
+    layer_norm: bool = True
+    out_init_scale: float = 3e-3
+
+    @nn.compact
+    def __call__(self, obs, action):
+        x = jnp.concatenate([obs, action], axis=-1)
+        return MLP(self.hidden, 1, self.layer_norm, self.out_init_scale, name="mlp")(x)[..., 0]
+
+
+class CriticEnsemble(nn.Module):
+    """``num_critics`` independent Q networks in one vmapped module: -> [num_critics, ...]."""
+
+    hidden: tuple[int, ...]
+    num_critics: int = 2
+    layer_norm: bool = True
+    out_init_scale: float = 3e-3
+
+    @nn.compact
+    def __call__(self, obs, action):
+        ensemble = nn.vmap(
+            QNetwork,
+            variable_axes={"params": 0},
+            split_rngs={"params": True},
+            in_axes=None,
+            out_axes=0,
+            axis_size=self.num_critics,
+        )
+        return ensemble(self.hidden, self.layer_norm, self.out_init_scale, name="ensemble")(obs, action)
+
+
+class GaussianPolicy(nn.Module):
+    """Diagonal Normal with tanh-squashed mean and state-independent log-std.
+
+    Returns ``(mean [..., A], log_std [A])``; log_std = min + (max - min) * sigmoid(param),
+    param initialised at 0 (the AWAC reference code)."""
+
+    hidden: tuple[int, ...]
+    action_size: int
+    layer_norm: bool = False
+    log_std_min: float = -6.0
+    log_std_max: float = 0.0
+    out_init_scale: float = 3e-3
+
+    @nn.compact
+    def __call__(self, obs):
+        pre = MLP(self.hidden, self.action_size, self.layer_norm, self.out_init_scale, name="mlp")(obs)
+        param = self.param("log_std", nn.initializers.zeros, (self.action_size,))
+        log_std = self.log_std_min + (self.log_std_max - self.log_std_min) * jax.nn.sigmoid(param)
+        return jnp.tanh(pre), log_std
+
+
+def make_policy(cfg: AWACConfig, action_size: int) -> GaussianPolicy:
+    return GaussianPolicy(
+        cfg.policy_hidden, action_size, cfg.policy_layer_norm, cfg.log_std_min, cfg.log_std_max, cfg.out_init_scale
+    )
+
+
+def make_critic(cfg: AWACConfig) -> CriticEnsemble:
+    return CriticEnsemble(cfg.critic_hidden, cfg.num_critics, cfg.critic_layer_norm, cfg.out_init_scale)
+
+
+def policy_dist(policy_params: Params, obs: jax.Array, cfg: AWACConfig) -> tuple[jax.Array, jax.Array]:
+    """(mean [..., A], log_std [..., A]) of pi(.|obs)."""
+    action_size = policy_params["params"]["log_std"].shape[-1]
+    mean, log_std = make_policy(cfg, action_size).apply(policy_params, obs)
+    return mean, jnp.broadcast_to(log_std, mean.shape)
+
+
+def log_prob(mean: jax.Array, log_std: jax.Array, action: jax.Array) -> jax.Array:
+    """log N(action; mean, exp(log_std)^2), summed over the last axis."""
+    z = (action - mean) * jnp.exp(-log_std)
+    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * _LOG_2PI, axis=-1)
+
+
+def q_values(critic_params: Params, obs: jax.Array, action: jax.Array, cfg: AWACConfig) -> jax.Array:
+    """Q_i(obs, action) for every critic: [num_critics, ...]."""
+    return make_critic(cfg).apply(critic_params, obs, action)
+
+
+# --------------------------------------------------------------------------- state
+
+
+@struct.dataclass
+class Batch:
+    """Transitions; ``done`` is 1 at a terminal step (no bootstrap past it)."""
+
+    obs: jax.Array  # [B, obs_size]
+    action: jax.Array  # [B, A]
+    reward: jax.Array  # [B]
+    next_obs: jax.Array  # [B, obs_size]
+    done: jax.Array  # [B] float (or bool)
+
+
+def as_batch(batch: Batch | Mapping | Any) -> Batch:
+    """A ``Batch`` from a dict or any object with the five fields (e.g. ``Trajectory``)."""
+    if isinstance(batch, Batch):
+        return batch
+    get = batch.__getitem__ if isinstance(batch, Mapping) else lambda k: getattr(batch, k)
+    return Batch(*(get(f.name) for f in dataclasses.fields(Batch)))
+
+
+@struct.dataclass
+class LearnerState:
+    policy_params: Params
+    critic_params: Params
+    target_critic_params: Params
+    policy_opt_state: optax.OptState
+    critic_opt_state: optax.OptState
+    step: jax.Array  # () int32, number of updates done
+
+
+# Adam's moment estimates only; the learning rate (and weight decay) come from the traced
+# ``AWACHparams`` at every update, so they are never baked into the compiled program.
+_ADAM = optax.scale_by_adam(b1=0.9, b2=0.999, eps=1e-8)
+
+
+def init(
+    key: jax.Array, obs_size: int, action_size: int, cfg: AWACConfig, hp: AWACHparams | None = None
+) -> LearnerState:
+    """Fresh learner. ``hp`` is accepted for symmetry with ``update`` but not needed: no part of
+    the state depends on hyperparameter values (learning rates are applied at update time)."""
+    del hp
+    k_policy, k_critic = jax.random.split(key)
+    obs = jnp.zeros((1, obs_size), jnp.float32)
+    action = jnp.zeros((1, action_size), jnp.float32)
+    policy_params = make_policy(cfg, action_size).init(k_policy, obs)
+    critic_params = make_critic(cfg).init(k_critic, obs, action)
+    return LearnerState(
+        policy_params=policy_params,
+        critic_params=critic_params,
+        target_critic_params=jax.tree.map(jnp.copy, critic_params),
+        policy_opt_state=_ADAM.init(policy_params),
+        critic_opt_state=_ADAM.init(critic_params),
+        step=jnp.zeros((), jnp.int32),
+    )
+
+
+# --------------------------------------------------------------------------- losses
+
+
+@struct.dataclass
+class CriticAux:
+    q_mean: jax.Array  # mean over critics and batch of Q_i(s, a)
+    q_target_mean: jax.Array  # mean TD target y
+
+
+@struct.dataclass
+class PolicyAux:
+    advantage_mean: jax.Array
+    advantage_std: jax.Array
+    weight_max: jax.Array
+    log_prob_mean: jax.Array  # mean log pi(a|s) of the dataset actions
+    log_std_mean: jax.Array
+
+
+@struct.dataclass
+class AWACMetrics:
+    critic_loss: jax.Array
+    policy_loss: jax.Array
+    q_mean: jax.Array
+    q_target_mean: jax.Array
+    advantage_mean: jax.Array
+    advantage_std: jax.Array
+    weight_max: jax.Array
+    log_prob_mean: jax.Array
+    log_std_mean: jax.Array
+    critic_grad_norm: jax.Array
+    policy_grad_norm: jax.Array
+    finite: jax.Array  # () bool: losses and gradient norms all finite
+
+
+def _sample_clipped(mean, log_std, noise):
+    return jnp.clip(mean + jnp.exp(log_std) * noise, -1.0, 1.0)
+
+
+def critic_loss(
+    critic_params: Params,
+    target_critic_params: Params,
+    policy_params: Params,
+    batch: Batch,
+    key: jax.Array,
+    hp: AWACHparams,
+    cfg: AWACConfig,
+) -> tuple[jax.Array, CriticAux]:
+    """TD loss, summed over critics of the batch-mean squared error:
+
+    y = r + discount * (1 - done) * min_i Q_target_i(s', a'),  a' ~ pi(s') (noise N(0, 1) drawn
+    as ``jax.random.normal(key, action.shape)``), a' clipped to [-1, 1]; y is a constant."""
+    mean, log_std = policy_dist(policy_params, batch.next_obs, cfg)
+    noise = jax.random.normal(key, mean.shape, mean.dtype)
+    next_action = jax.lax.stop_gradient(_sample_clipped(mean, log_std, noise))
+    next_q = jnp.min(q_values(target_critic_params, batch.next_obs, next_action, cfg), axis=0)
+    done = batch.done.astype(next_q.dtype)
+    target = jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - done) * next_q)
+    q = q_values(critic_params, batch.obs, batch.action, cfg)  # [n, B]
+    loss = jnp.sum(jnp.mean((q - target) ** 2, axis=-1))
+    return loss, CriticAux(q_mean=jnp.mean(q), q_target_mean=jnp.mean(target))
+
+
+def advantage_weights(advantage: jax.Array, lam: jax.Array, cfg: AWACConfig) -> jax.Array:
+    """AWAC weights of a batch of advantages [B] (no gradient flows through them).
+
+    "softmax": B * softmax(A / lam) (mean weight 1, as the AWAC reference code);
+    "clip": min(exp(A / lam), max_weight) (exponent capped first, so no overflow)."""
+    advantage = jax.lax.stop_gradient(advantage)
+    if cfg.weighting == "softmax":
+        return jax.nn.softmax(advantage / lam) * advantage.shape[0]
+    return jnp.exp(jnp.minimum(advantage / lam, math.log(cfg.max_weight)))
+
+
+def policy_loss(
+    policy_params: Params,
+    critic_params: Params,
+    batch: Batch,
+    key: jax.Array,
+    hp: AWACHparams,
+    cfg: AWACConfig,
+) -> tuple[jax.Array, PolicyAux]:
+    """-mean_b(log pi(a_b|s_b) * w_b), w from A = min_i Q_i(s, a) - V(s) (constants).
+
+    V(s) = mean over ``value_samples`` draws of min_i Q_i(s, a'), a' ~ pi(s) clipped to [-1, 1],
+    noise ``jax.random.normal(key, (value_samples, B, A))``."""
+    mean, log_std = policy_dist(policy_params, batch.obs, cfg)
+    logp = log_prob(mean, log_std, batch.action)  # [B]
+
+    k = cfg.value_samples
+    noise = jax.random.normal(key, (k, *mean.shape), mean.dtype)
+    sampled = _sample_clipped(jax.lax.stop_gradient(mean), jax.lax.stop_gradient(log_std), noise)
+    # Q at the dataset action and at the k policy samples in one critic call: [n, k + 1, B].
+    actions = jnp.concatenate([batch.action[None].astype(sampled.dtype), sampled], axis=0)
+    obs = jnp.broadcast_to(batch.obs, (k + 1, *batch.obs.shape))
+    q = jnp.min(q_values(critic_params, obs, actions, cfg), axis=0)  # [k + 1, B]
+    advantage = jax.lax.stop_gradient(q[0] - jnp.mean(q[1:], axis=0))
+
+    weights = advantage_weights(advantage, hp.lam, cfg)
+    loss = -jnp.mean(logp * weights)
+    aux = PolicyAux(
+        advantage_mean=jnp.mean(advantage),
+        advantage_std=jnp.std(advantage),
+        weight_max=jnp.max(weights),
+        log_prob_mean=jnp.mean(logp),
+        log_std_mean=jnp.mean(log_std),
+    )
+    return loss, aux
+
+
+# --------------------------------------------------------------------------- update
+
+
+def _adam_step(params, grads, opt_state, lr, weight_decay):
+    """One Adam step with traced lr and torch-style coupled L2 (g + wd * p enters the moments)."""
+    if weight_decay is not None:
+        grads = jax.tree.map(lambda g, p: g + weight_decay * p, grads, params)
+    updates, opt_state = _ADAM.update(grads, opt_state, params)
+    params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
+    return params, opt_state
+
+
+def polyak(target: Params, online: Params, tau: jax.Array) -> Params:
+    """target <- (1 - tau) target + tau online."""
+    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
+
+
+def update(
+    state: LearnerState, batch: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
+) -> tuple[LearnerState, AWACMetrics]:
+    """One AWAC update: critic and policy losses from the current parameters, one Adam step
+    each, then the Polyak target update. Jit with ``static_argnames="cfg"``.
+
+    ``key`` is split as ``k_critic, k_policy = jax.random.split(key)`` for the two losses."""
+    batch = as_batch(batch)
+    k_critic, k_policy = jax.random.split(key)
+    (c_loss, c_aux), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+        state.critic_params, state.target_critic_params, state.policy_params, batch, k_critic, hp, cfg
+    )
+    (p_loss, p_aux), p_grads = jax.value_and_grad(policy_loss, has_aux=True)(
+        state.policy_params, state.critic_params, batch, k_policy, hp, cfg
+    )
+    critic_params, critic_opt_state = _adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
+    policy_params, policy_opt_state = _adam_step(
+        state.policy_params, p_grads, state.policy_opt_state, hp.actor_lr, hp.policy_weight_decay
+    )
+    new_state = LearnerState(
+        policy_params=policy_params,
+        critic_params=critic_params,
+        target_critic_params=polyak(state.target_critic_params, critic_params, hp.tau),
+        policy_opt_state=policy_opt_state,
+        critic_opt_state=critic_opt_state,
+        step=state.step + 1,
+    )
+    c_norm, p_norm = optax.tree.norm(c_grads), optax.tree.norm(p_grads)
+    finite = jnp.all(jnp.isfinite(jnp.stack([c_loss, p_loss, c_norm, p_norm])))
+    metrics = AWACMetrics(
+        critic_loss=c_loss,
+        policy_loss=p_loss,
+        q_mean=c_aux.q_mean,
+        q_target_mean=c_aux.q_target_mean,
+        advantage_mean=p_aux.advantage_mean,
+        advantage_std=p_aux.advantage_std,
+        weight_max=p_aux.weight_max,
+        log_prob_mean=p_aux.log_prob_mean,
+        log_std_mean=p_aux.log_std_mean,
+        critic_grad_norm=c_norm,
+        policy_grad_norm=p_norm,
+        finite=finite,
+    )
+    return new_state, metrics
+
+
+def mean_metrics(stacked: AWACMetrics) -> AWACMetrics:
+    """Reduce metrics stacked over a leading axis: mean of each, ``finite`` = all finite."""
+    means = jax.tree.map(lambda x: jnp.mean(x, axis=0), stacked)
+    return means.replace(finite=jnp.all(stacked.finite, axis=0))
+
+
+def update_many(
+    state: LearnerState, batches: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
+) -> tuple[LearnerState, AWACMetrics]:
+    """``U`` sequential updates in one ``lax.scan`` (UTD = U): ``batches`` fields carry a
+    leading axis [U, B, ...]; returns the final state and ``mean_metrics`` over the U steps."""
+    batches = as_batch(batches)
+    num = batches.reward.shape[0]
+
+    def body(carry, xs):
+        batch, k = xs
+        return update(carry, batch, k, hp, cfg)
+
+    state, stacked = jax.lax.scan(body, state, (batches, jax.random.split(key, num)))
+    return state, mean_metrics(stacked)
+
+
+# --------------------------------------------------------------------------- acting
+
+
+def sample_action(
+    policy_params: Params, obs: jax.Array, key: jax.Array, cfg: AWACConfig, deterministic: bool | jax.Array = False
+) -> jax.Array:
+    """Action for a roll-out: tanh mean if ``deterministic`` (may be traced), else
+    mean + std * N(0, 1) clipped to [-1, 1]."""
+    mean, log_std = policy_dist(policy_params, obs, cfg)
+    noise = jax.random.normal(key, mean.shape, mean.dtype)
+    return jnp.where(deterministic, mean, _sample_clipped(mean, log_std, noise))
+
+
+def act(
+    state: LearnerState, obs: jax.Array, key: jax.Array, cfg: AWACConfig, deterministic: bool | jax.Array = False
+) -> jax.Array:
+    return sample_action(state.policy_params, obs, key, cfg, deterministic)
