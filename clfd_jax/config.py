@@ -33,8 +33,11 @@ import yaml
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
 DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 
-# Methods that a run may name; "clfd", "early" and "ddpgfd_bc" join when they are implemented.
-METHODS: tuple[str, ...] = ("awac",)
+# Methods that a run may name (clfd_jax.methods.REGISTRY); "early" and "ddpgfd_bc" join when implemented.
+METHODS: tuple[str, ...] = ("awac", "clfd")
+# Who answers a curriculum query: the demo pool's partial demo from the closest pool state (the
+# paper's simulated protocol) or the oracle from the exact queried start.
+DEMONSTRATORS: tuple[str, ...] = ("pool", "oracle")
 # How AWAC turns advantages into policy weights: exp(A / lam) clipped to max_weight, or a softmax
 # of A / lam over the batch (scaled to mean 1), clipped to max_weight.
 WEIGHTINGS: tuple[str, ...] = ("softmax", "clip")  # must match clfd_jax.agents.awac.WEIGHTINGS
@@ -111,7 +114,24 @@ class LearnerConfig:
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    episodes_per_iteration: int = _f("training episodes rolled out per iteration, in one vmapped call", check="positive")
+    episodes_per_iteration: int = _f(
+        "training episodes rolled out in one vmapped call before their updates (awac: one such call per iteration)",
+        check="positive",
+    )
+
+
+@dataclasses.dataclass(frozen=True)
+class CurriculumConfig:
+    n_eval: int = _f("N_eval: episodes per candidate curriculum evaluation", check="positive")
+    n_train: int = _f("N_train: training episodes from the selected curriculum per iteration", check="positive")
+    w: float = _f("success-rate threshold of the reachability score and of removal", check="unit_open")
+    delta_g: int = _f("stage update size of the base-demo and query-demo stages (steps)", check="positive")
+    demo_budget: int = _f("N_d: online demos the method may query", check="nonnegative")
+    query_every: int = _f("query every this many iterations (N_q = query_every * n_train episodes)", check="positive")
+    radius: Optional[float] = _f("curriculum disk radius (m); null: 0.10 for Reach (EE), 0.05 for Push (cube)", check="positive")
+    max_candidates: int = _f("capacity of the candidate curricula list (fixed shapes)", check="positive")
+    arc_samples: int = _f("query starts drawn on the arc; the one farthest from the base state is kept", check="positive")
+    demonstrator: str = _f("who answers queries", choices=DEMONSTRATORS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -122,6 +142,7 @@ class Config:
     demos: DemosConfig
     learner: LearnerConfig
     train: TrainConfig
+    curriculum: CurriculumConfig
 
 
 SECTIONS: dict[str, type] = typing.get_type_hints(Config)  # section name -> its dataclass
@@ -307,6 +328,12 @@ def _build(tree: dict, origin: dict) -> Config:
         raise ConfigError(
             f"demos.num_offline_demos ({demos.num_offline_demos}) must be <= demos.pool_size ({demos.pool_size})"
         )
+    cur, train = sections["curriculum"], sections["train"]
+    if cur.n_train % train.episodes_per_iteration:
+        raise ConfigError(
+            f"curriculum.n_train ({cur.n_train}) must be a multiple of train.episodes_per_iteration "
+            f"({train.episodes_per_iteration}): the clfd training episodes run in batches of that size"
+        )
     return Config(**sections)
 
 
@@ -357,11 +384,13 @@ def run_name(cfg: Config) -> str:
 __all__ = [
     "CONFIG_DIR",
     "DEFAULTS_PATH",
+    "DEMONSTRATORS",
     "METHODS",
     "TASK_ALIASES",
     "WEIGHTINGS",
     "Config",
     "ConfigError",
+    "CurriculumConfig",
     "DemosConfig",
     "EnvConfig",
     "LearnerConfig",

@@ -6,7 +6,7 @@ run:
   name: null               # null: <task>_<method>_s<seed>
   seed: 0
   out_dir: runs
-  total_env_steps: 200000  # every simulated step counts (evaluation, training, demos)
+  total_env_steps: 200000  # every step the method simulates counts (training, curriculum evaluation)
   eval_every: 1000
   eval_episodes: 20
   checkpoint_every: 10000
@@ -45,3 +45,15 @@ learner:
 
 train:
   episodes_per_iteration: 20
+
+curriculum:                # method clfd (the paper's Algorithm 1)
+  n_eval: 10
+  n_train: 20
+  w: 0.7
+  delta_g: 10
+  demo_budget: 10
+  query_every: 5           # iterations: N_q = 5 * 20 = 100 episodes (the prototype)
+  radius: null             # null: 0.10 m (Reach, EE) / 0.05 m (Push, cube)
+  max_candidates: 16
+  arc_samples: 10
+  demonstrator: pool       # pool | oracle

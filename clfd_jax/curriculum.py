@@ -1,0 +1,141 @@
+"""The curriculum rules of the paper's Algorithm 1, as pure functions over fixed-shape arrays.
+
+A curriculum is a start distribution around a centre state: the key position (EE for Reach,
+cube for Push: the first three entries of a start vector) uniform in a disk of ``radius``
+around the centre's, everything else as in the centre. The candidate list is a fixed-capacity
+table (``Candidates``) with an ``active`` mask, so that every rule here is jittable and
+vmappable over runs. ``clfd_jax.methods.clfd`` strings these rules into one training iteration.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from envs.base import ObstacleEnv
+from envs.sampling import rejection_sample
+
+ORIGIN_BASE, ORIGIN_QUERY = 0, 1
+SCORE_INACTIVE = -1
+DEFAULT_RADIUS = {"reach": 0.10, "push": 0.05}  # the prototype's disk radii (EE / cube)
+WORKSPACE_HALF = 0.25  # curriculum and query samples outside [-0.25, 0.25]^2 are rejected
+ARC_HALF_ANGLE = jnp.pi / 2  # query starts within +-90 degrees of the goal-to-state direction
+
+
+@struct.dataclass
+class Candidates:
+    """The candidate curricula list C as a table of ``capacity`` slots."""
+
+    centre: jax.Array  # [K, start_size]
+    active: jax.Array  # [K] bool
+    origin: jax.Array  # [K] int32: ORIGIN_BASE or ORIGIN_QUERY
+    success: jax.Array  # [K] float32: last measured success rate (NaN before the first)
+    score: jax.Array  # [K] int32: last reachability score (SCORE_INACTIVE when inactive)
+    dropped: jax.Array  # () int32: candidates that found no free slot (raise max_candidates)
+
+    @classmethod
+    def create(cls, capacity: int, start_size: int) -> "Candidates":
+        return cls(
+            centre=jnp.zeros((capacity, start_size), jnp.float32),
+            active=jnp.zeros((capacity,), bool),
+            origin=jnp.zeros((capacity,), jnp.int32),
+            success=jnp.full((capacity,), jnp.nan, jnp.float32),
+            score=jnp.full((capacity,), SCORE_INACTIVE, jnp.int32),
+            dropped=jnp.zeros((), jnp.int32),
+        )
+
+
+def add_candidate(c: Candidates, centre: jax.Array, origin: int | jax.Array, when: jax.Array | bool = True) -> Candidates:
+    """Puts a new active candidate in the first free slot (if ``when``); counts it as dropped
+    when the table is full."""
+    free = ~c.active
+    slot = jnp.argmax(free)
+    ok = jnp.asarray(when) & free[slot]
+    one = (jnp.arange(c.active.shape[0]) == slot) & ok
+    return c.replace(
+        centre=jnp.where(one[:, None], centre[None].astype(c.centre.dtype), c.centre),
+        active=c.active | one,
+        origin=jnp.where(one, jnp.asarray(origin, jnp.int32), c.origin),
+        success=jnp.where(one, jnp.nan, c.success),
+        dropped=c.dropped + (jnp.asarray(when) & ~free[slot]).astype(jnp.int32),
+    )
+
+
+def reachability_score(q: jax.Array, w: jax.Array) -> jax.Array:
+    """2 if q == 0 (not yet reachable), 3 if 0 < q < w (at the edge), 1 if q >= w (mastered)."""
+    return jnp.where(q >= w, 1, jnp.where(q > 0, 3, 2)).astype(jnp.int32)
+
+
+def select(key: jax.Array, score: jax.Array, active: jax.Array) -> jax.Array:
+    """Index of a highest-scoring active slot, uniformly at random among ties (0 if none active)."""
+    score = jnp.where(active, score, SCORE_INACTIVE)
+    best = score == jnp.max(score)
+    return jax.random.categorical(key, jnp.where(best, 0.0, -jnp.inf))
+
+
+def advance(stage: jax.Array, delta: jax.Array, base_length: jax.Array) -> jax.Array:
+    """min(stage + delta, T_b): stages never pass the start of the base demo."""
+    return jnp.minimum(stage + delta, base_length)
+
+
+def base_state(base_states: jax.Array, base_length: jax.Array, stage: jax.Array) -> jax.Array:
+    """s_base[T_b - stage] (``base_states`` is a trajectory's ``states``, [T + 1, start_size])."""
+    return base_states[jnp.clip(base_length - stage, 0, base_states.shape[0] - 1)]
+
+
+def _in_workspace(start: jax.Array) -> jax.Array:
+    return jnp.all(jnp.abs(start[:2]) <= WORKSPACE_HALF)
+
+
+def _valid(env: ObstacleEnv, start: jax.Array) -> jax.Array:
+    return env.is_valid_start(start) & _in_workspace(start)
+
+
+def _with_position(env: ObstacleEnv, centre: jax.Array, xy: jax.Array, angle: jax.Array | float = 0.0) -> jax.Array:
+    """``centre`` with its key position moved to ``xy``; for Push the hand moves with the cube,
+    its offset rotated by ``angle`` about z (so it stays on the same side of the cube)."""
+    start = centre.at[:2].set(xy)
+    if env.spec.kind == "push":
+        c, s = jnp.cos(angle), jnp.sin(angle)
+        dx, dy = centre[3] - centre[0], centre[4] - centre[1]
+        start = start.at[3:5].set(xy + jnp.array([c * dx - s * dy, s * dx + c * dy]))
+    return start
+
+
+def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax.Array | float, n: int) -> jax.Array:
+    """``n`` valid starts of rho_0(s_0 | centre); where too few proposals are valid, the
+    centre itself (itself a reached state) fills in."""
+
+    def propose(k):
+        k_r, k_a = jax.random.split(k)
+        r = radius * jnp.sqrt(jax.random.uniform(k_r))  # uniform over the disk's area
+        a = jax.random.uniform(k_a, minval=-jnp.pi, maxval=jnp.pi)
+        return _with_position(env, centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)]))
+
+    starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), n)
+    return jnp.where(ok[:, None], starts, centre[None])
+
+
+def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples: int) -> tuple[jax.Array, jax.Array]:
+    """A query start of the same difficulty as ``reference``: on the goal-centred arc through
+    it (radius = xy distance to the goal), within +-90 degrees of the goal-to-reference
+    direction; of ``n_samples`` valid proposals, the one farthest from ``reference``.
+
+    Returns (start, ok); ok is False if no proposal was valid (then start = reference)."""
+    goal = jnp.asarray(env.spec.goal[:2], jnp.float32)
+    rel = reference[:2] - goal
+    radius = jnp.linalg.norm(rel)
+    heading = jnp.arctan2(rel[1], rel[0])
+
+    def propose(k):
+        turn = jax.random.uniform(k, minval=-ARC_HALF_ANGLE, maxval=ARC_HALF_ANGLE)
+        xy = goal + radius * jnp.array([jnp.cos(heading + turn), jnp.sin(heading + turn)])
+        return _with_position(env, reference, xy, turn)
+
+    proposals = jax.vmap(propose)(jax.random.split(key, n_samples))
+    valid = jax.vmap(lambda s: _valid(env, s))(proposals)
+    dist = jnp.where(valid, jnp.linalg.norm(proposals[:, :2] - reference[:2], axis=-1), -1.0)
+    best = jnp.argmax(dist)
+    ok = valid[best]
+    return jnp.where(ok, proposals[best], reference), ok

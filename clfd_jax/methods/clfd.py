@@ -1,0 +1,202 @@
+"""The paper's method (Algorithm 1): active curriculum learning from online demonstrations.
+
+One call of ``iteration`` is one iteration k of Algorithm 1, entirely in-graph:
+
+1. evaluate every active candidate curriculum: ``n_eval`` episodes each from its disk, all
+   candidates in one vmapped roll-out (their steps enter R and count as env steps);
+2. reachability scores (2 / 3 / 1 around w), pick c* uniformly among the best;
+3. ``n_train`` training episodes from c*'s disk (rho_0 when no candidate is left) with AWAC
+   updates (``Trainer.train_on``);
+4. post-update evaluation of c*: removed if its success rate >= w; if c* came from the base
+   demo and g < T_b, g <- min(g + delta_g, T_b) and a candidate at s_base[T_b - g] is added;
+5. every ``query_every`` iterations while fewer than ``demo_budget`` demos were queried: a
+   start on the goal-centred arc through s_base[T_b - g~], answered by the demonstrator; the
+   demo goes to D, a candidate centred on the queried start is added, g~ <- min(g~ + delta_g, T_b).
+
+The demonstrator seam: ``answer_query`` takes any demo for a queried start, so a demonstrator
+outside the graph (a person) answers between iterations with the same function that the
+in-graph ones (``pool``: the partial pool demo from the closest pool state, the paper's
+protocol; ``oracle``: the scripted expert from the exact start) use inside it.
+
+Choices where the paper is silent (see docs/ARCHITECTURE.md): the base demo starts at the
+centre of the start line; g~ starts at 1 like g; queries come every ``query_every`` iterations
+(5 x N_train = 100 episodes, the prototype); queried demo steps count as env steps; the
+candidate-evaluation roll-outs use the stochastic policy, as training roll-outs do.
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from clfd_jax import buffers
+from clfd_jax import curriculum as C
+from clfd_jax.config import Config
+from envs import demo_pool, oracle
+from envs.trajectory import Trajectory
+
+
+@struct.dataclass
+class CLfDHparams:
+    """The traced knobs of Algorithm 1 (a sweep vmaps over them)."""
+
+    w: jax.Array  # () float32
+    delta_g: jax.Array  # () int32
+    radius: jax.Array  # () float32
+    demo_budget: jax.Array  # () int32, at most curriculum.demo_budget (the static capacity)
+    query_every: jax.Array  # () int32, iterations between queries
+
+
+@struct.dataclass
+class CLfDState:
+    candidates: C.Candidates
+    base_states: jax.Array  # [T + 1, start_size] states of the base demo
+    base_length: jax.Array  # () int32 T_b
+    stage: jax.Array  # () int32 g
+    query_stage: jax.Array  # () int32 g~
+    n_queried: jax.Array  # () int32
+    iteration: jax.Array  # () int32 k
+    query_starts: jax.Array  # [N_d, start_size] queried starts in order (the query trace)
+    query_env_steps: jax.Array  # [N_d] int32 env step at which each query was answered
+    pool: Trajectory  # the demo pool (the simulated demonstrator's knowledge)
+
+
+class CLfD:
+    def __init__(self, cfg: Config, env):
+        self.cfg, self.env, self.cur = cfg, env, cfg.curriculum
+        noise, speed = oracle.human_like(env, cfg.demos.noise, cfg.demos.speed)
+        self.oracle_noise, self.oracle_speed = noise, speed
+
+    def hparams(self) -> CLfDHparams:
+        cur = self.cur
+        radius = cur.radius if cur.radius is not None else C.DEFAULT_RADIUS[self.env.spec.kind]
+        return CLfDHparams(
+            w=jnp.asarray(cur.w, jnp.float32), delta_g=jnp.asarray(cur.delta_g, jnp.int32),
+            radius=jnp.asarray(radius, jnp.float32), demo_budget=jnp.asarray(cur.demo_budget, jnp.int32),
+            query_every=jnp.asarray(cur.query_every, jnp.int32),
+        )
+
+    def max_demos(self) -> int:
+        return 1 + self.cur.demo_budget  # the base demo and every queried one
+
+    # ------------------------------------------------------------------ demonstrators
+    def demonstrate(self, pool: Trajectory, start: jax.Array, key: jax.Array) -> Trajectory:
+        """The in-graph demonstrator's demo for a queried ``start``."""
+        if self.cur.demonstrator == "pool":
+            return demo_pool.partial_from_closest_state(pool, start, self.env.time_index)
+        return oracle.demonstrate(self.env, start, key, self.oracle_noise, self.oracle_speed)
+
+    def init(self, key: jax.Array, pool: Trajectory) -> tuple[CLfDState, Trajectory]:
+        """The base demo from the centre of the start line (retried with new keys if the
+        demonstrator fails), its first candidate at s_base[T_b - 1], an empty query trace."""
+        start = self.env.start_line(jnp.zeros(()))
+        for attempt in range(10):
+            base = self.demonstrate(pool, start, jax.random.fold_in(key, attempt))
+            if bool(base.success):
+                break
+        else:
+            raise RuntimeError("the demonstrator failed the base demo 10 times; lower demos.noise")
+        size = self.env.start_size
+        one = jnp.ones((), jnp.int32)
+        cands = C.add_candidate(C.Candidates.create(self.cur.max_candidates, size),
+                                C.base_state(base.states, base.length, one), C.ORIGIN_BASE)
+        n_d = max(self.cur.demo_budget, 1)
+        state = CLfDState(
+            candidates=cands, base_states=base.states, base_length=base.length, stage=one, query_stage=one,
+            n_queried=jnp.zeros((), jnp.int32), iteration=jnp.zeros((), jnp.int32),
+            query_starts=jnp.full((n_d, size), jnp.nan, jnp.float32), query_env_steps=jnp.full((n_d,), -1, jnp.int32),
+            pool=pool,
+        )
+        return state, jax.tree.map(lambda x: x[None], base)
+
+    # ------------------------------------------------------------------ queries
+    def query_start(self, s: CLfDState, key: jax.Array) -> tuple[jax.Array, jax.Array]:
+        """(start, ok): a start on the arc of the same difficulty as s_base[T_b - g~]."""
+        reference = C.base_state(s.base_states, s.base_length, s.query_stage)
+        return C.sample_arc(self.env, key, reference, self.cur.arc_samples)
+
+    def answer_query(self, state, start: jax.Array, demo: Trajectory, accept: jax.Array, hp):
+        """Adds ``demo`` (answering a query at ``start``) if ``accept``: to D, as a new
+        candidate centred on ``start``, to the query trace; advances g~. Its steps count."""
+        s: CLfDState = state.strategy
+        accept = accept & demo.success
+        demo_buffer = buffers.add_trajectories(state.demo_buffer, demo.replace(valid=demo.valid & accept))
+        slot = jnp.minimum(s.n_queried, s.query_starts.shape[0] - 1)
+        s = s.replace(
+            candidates=C.add_candidate(s.candidates, start, C.ORIGIN_QUERY, when=accept),
+            query_stage=jnp.where(accept, C.advance(s.query_stage, hp.delta_g, s.base_length), s.query_stage),
+            n_queried=s.n_queried + accept.astype(jnp.int32),
+            query_starts=jnp.where(accept, s.query_starts.at[slot].set(start), s.query_starts),
+            query_env_steps=jnp.where(accept, s.query_env_steps.at[slot].set(state.env_steps), s.query_env_steps),
+        )
+        steps = jnp.where(accept, demo.length, 0).astype(jnp.int32)
+        return state.replace(strategy=s, demo_buffer=demo_buffer, env_steps=state.env_steps + steps)
+
+    def wants_query(self, s: CLfDState, any_active: jax.Array, hp: CLfDHparams) -> jax.Array:
+        return any_active & (s.iteration % hp.query_every == 0) & (s.n_queried < hp.demo_budget)
+
+    # ------------------------------------------------------------------ one iteration
+    def _success_rates(self, trainer, learner, starts: jax.Array, key: jax.Array):
+        """Stochastic-policy roll-outs from starts [K, n, d]: (success rate [K], Trajectory [K*n])."""
+        k, n, d = starts.shape
+        traj = trainer.rollouts(learner, starts.reshape(k * n, d), key, deterministic=False)
+        return jnp.mean(traj.success.reshape(k, n), axis=1), traj
+
+    def iteration(self, trainer, state, hp):
+        cur, env, h = self.cur, self.env, hp.method
+        s: CLfDState = state.strategy
+        key, k_disk, k_eval, k_sel, k_train, k_post, k_post_roll, k_arc, k_demo = jax.random.split(state.key, 9)
+        cands = s.candidates
+        any_active = jnp.any(cands.active)
+        K = cands.active.shape[0]
+
+        # 1. evaluate every candidate (inactive slots are simulated too: fixed shapes; they are
+        # masked out of R, the scores and the step count).
+        disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval))
+        eval_starts = disk(cands.centre, jax.random.split(k_disk, K))
+        q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval)
+        counted = jnp.repeat(cands.active, cur.n_eval)
+        rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj.replace(valid=traj.valid & counted[:, None]))
+        eval_steps = jnp.sum(jnp.where(counted, traj.length, 0)).astype(jnp.int32)
+        score = jnp.where(cands.active, C.reachability_score(q, h.w), C.SCORE_INACTIVE)
+        cands = cands.replace(success=jnp.where(cands.active, q, cands.success), score=score)
+        i = C.select(k_sel, score, cands.active)
+
+        # 2-3. train from c* (or rho_0 when the list is empty).
+        k_c, k_rho = jax.random.split(k_train)
+        from_curriculum = C.sample_disk(env, k_c, cands.centre[i], h.radius, cur.n_train)
+        from_rho0 = jax.vmap(env.sample_start)(jax.random.split(k_rho, cur.n_train))
+        train_starts = jnp.where(any_active, from_curriculum, from_rho0)
+        state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + eval_steps)
+        state, metrics = trainer.train_on(state, train_starts, hp)
+
+        # 4. post-update evaluation of c*, removal, base-demo stage.
+        post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval)
+        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll)
+        q_post = q_post[0]
+        post_steps = jnp.where(any_active, jnp.sum(post.length), 0).astype(jnp.int32)
+        remove = any_active & (q_post >= h.w)
+        cands = cands.replace(active=cands.active & ~((jnp.arange(K) == i) & remove))
+        advance_base = any_active & (cands.origin[i] == C.ORIGIN_BASE) & (s.stage < s.base_length)
+        stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, s.base_length), s.stage)
+        cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
+        s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1)
+        state = state.replace(strategy=s, env_steps=state.env_steps + post_steps)
+
+        # 5. query.
+        want = self.wants_query(s, any_active, h)
+        start, ok = self.query_start(s, k_arc)
+        demo = self.demonstrate(s.pool, start, k_demo)
+        before = s.n_queried
+        state = self.answer_query(state, start, demo, want & ok, h)
+        s = state.strategy
+
+        metrics.update(
+            curriculum_active=any_active, selected=i, selected_score=score[i], selected_success=q[i],
+            post_success=q_post, removed=remove, stage=s.stage, query_stage=s.query_stage,
+            candidates=jnp.sum(s.candidates.active), queried=s.n_queried > before, n_queried=s.n_queried,
+            query_start=start[:3], eval_steps=eval_steps, post_steps=post_steps,
+            candidates_dropped=s.candidates.dropped, base_length=s.base_length,
+        )
+        return state, metrics

@@ -1,0 +1,45 @@
+"""Run metrics: one JSON line per event in ``metrics.jsonl``, mirrored to TensorBoard."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+from typing import Any
+
+import numpy as np
+
+
+def to_python(value: Any) -> Any:
+    """JSON-ready: numpy/JAX scalars become numbers, arrays become lists."""
+    value = np.asarray(value)
+    return value.item() if value.ndim == 0 else value.tolist()
+
+
+class MetricsLog:
+    """Appends rows ``{"kind": ..., **row}``; scalar entries also go to TensorBoard
+    (tensorboardX) as ``<kind>/<name>`` against ``row["env_steps"]``."""
+
+    def __init__(self, out_dir: pathlib.Path):
+        from tensorboardX import SummaryWriter
+
+        self.file = open(out_dir / "metrics.jsonl", "a")
+        self.tb = SummaryWriter(str(out_dir / "tb"))
+
+    def write(self, kind: str, row: dict[str, Any]) -> dict[str, Any]:
+        row = {k: to_python(v) for k, v in row.items()}
+        self.file.write(json.dumps({"kind": kind, **row}) + "\n")
+        self.file.flush()
+        for k, v in row.items():
+            if k != "env_steps" and isinstance(v, (int, float)):
+                self.tb.add_scalar(f"{kind}/{k}", v, row["env_steps"])
+        return row
+
+    def close(self) -> None:
+        self.file.close()
+        self.tb.close()
+
+
+def read(path: str | pathlib.Path, kind: str | None = None) -> list[dict[str, Any]]:
+    """The rows of a ``metrics.jsonl`` (of one ``kind`` if given)."""
+    rows = [json.loads(line) for line in pathlib.Path(path).read_text().splitlines() if line.strip()]
+    return [r for r in rows if kind is None or r["kind"] == kind]

@@ -1,0 +1,183 @@
+"""The shared, jitted machinery of every method: roll-outs, training on starts, evaluation.
+
+A method (``clfd_jax.methods``) decides *where episodes start* and *what enters the demo
+buffer*; everything else is here and identical for all methods, so comparisons are fair:
+
+- ``rollouts``: one vmapped call of ``envs.rollout.run_episode`` over a batch of starts;
+- ``train_on``: roll out episodes from given starts in batches of
+  ``train.episodes_per_iteration``, insert only their real steps into the roll-out buffer R,
+  then run as many AWAC updates as there were real steps (times ``learner.utd``), each on a
+  balanced batch (``learner.demo_fraction`` from the demo buffer D);
+- ``evaluate``: the evaluation protocol, ``run.eval_episodes`` starts evenly spaced on the
+  task's start line, deterministic policy.
+
+Env-step accounting: ``TrainState.env_steps`` counts every step a method simulates (training
+roll-outs, curriculum-evaluation roll-outs, steps of demos queried online), the x-axis of every
+curve; demos given before training (offline demos, the base demo) start it at 0.
+Evaluation-protocol steps are a measurement, not part of any method, and are counted
+separately in ``eval_env_steps`` (counting them would make the x-axis depend on how often one
+looks).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+import envs
+from clfd_jax import buffers
+from clfd_jax.agents import awac
+from clfd_jax.config import Config
+from envs.rollout import run_episode
+from envs.trajectory import Trajectory
+
+
+@struct.dataclass
+class TrainState:
+    learner: awac.LearnerState
+    demo_buffer: buffers.ReplayBuffer
+    rollout_buffer: buffers.ReplayBuffer
+    strategy: Any  # the method's own state (a pytree; empty for offline-demo methods)
+    key: jax.Array
+    env_steps: jax.Array  # () int32: every step the method simulated
+    eval_env_steps: jax.Array  # () int32: steps of evaluation-protocol roll-outs
+    episodes: jax.Array  # () int32: training episodes so far
+
+
+@struct.dataclass
+class Hparams:
+    """Every traced hyperparameter of a run: a sweep vmaps over a stack of these."""
+
+    learner: awac.AWACHparams
+    method: Any  # the method's traced knobs (e.g. w, delta_g for clfd); None when it has none
+
+
+def awac_settings(cfg: Config) -> tuple[awac.AWACConfig, awac.AWACHparams]:
+    """The learner's static config and traced hyperparameters from a run config."""
+    L = cfg.learner
+    static = awac.AWACConfig(
+        policy_hidden=L.policy_hidden, critic_hidden=L.critic_hidden, num_critics=L.num_critics,
+        critic_layer_norm=L.layer_norm, weighting=L.weighting, max_weight=L.max_weight,
+    )
+    hp = awac.AWACHparams.create(
+        lam=L.lam, actor_lr=L.actor_lr, critic_lr=L.critic_lr, discount=L.discount, tau=L.tau,
+        policy_weight_decay=L.policy_weight_decay,
+    )
+    return static, hp
+
+
+_METRIC_NAMES = tuple(f.name for f in dataclasses.fields(awac.AWACMetrics))
+
+
+class Trainer:
+    """Builds a run's env, method and jitted functions once; every function is pure."""
+
+    def __init__(self, cfg: Config):
+        from clfd_jax import methods  # methods import this module
+
+        self.cfg = cfg
+        self.env = envs.make(cfg.env.task)
+        self.awac_cfg, learner_hp = awac_settings(cfg)
+        self.method = methods.make(cfg, self.env)
+        self.hp = Hparams(learner=learner_hp, method=self.method.hparams())
+        self.iteration = jax.jit(self._iteration)
+        self.evaluate = jax.jit(self._evaluate)
+
+    # ------------------------------------------------------------------ state
+    def init(self, key: jax.Array, pool: Trajectory) -> TrainState:
+        """Fresh learner and buffers; the method picks its demos from the demo ``pool``."""
+        L, env = self.cfg.learner, self.env
+        k_learner, k_method, key = jax.random.split(key, 3)
+        learner = awac.init(k_learner, env.observation_size, env.action_size, self.awac_cfg)
+        strategy, demos = self.method.init(k_method, pool)
+        # Static capacity (a run can be vmapped): every step of every demo the method may add.
+        demo_buffer = buffers.ReplayBuffer.create(self.method.max_demos() * env.spec.horizon, env.observation_size)
+        demo_buffer = buffers.add_trajectories(demo_buffer, demos)
+        rollout_buffer = buffers.ReplayBuffer.create(L.buffer_capacity, env.observation_size)
+        zero = jnp.zeros((), jnp.int32)
+        return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero)
+
+    # ------------------------------------------------------------------ pieces
+    def rollouts(self, learner: awac.LearnerState, starts: jax.Array, key: jax.Array, deterministic: bool) -> Trajectory:
+        """One episode per start ([N, start_size]), in one vmapped call."""
+
+        def policy(carry, env_state, k):
+            return awac.act(learner, env_state.obs, k, self.awac_cfg, deterministic), carry
+
+        keys = jax.random.split(key, starts.shape[0])
+        return jax.vmap(lambda s, k: run_episode(self.env, policy, jnp.zeros(()), s, k))(starts, keys)
+
+    def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp):
+        """``n_updates`` (traced) AWAC updates on balanced batches; returns summed metrics."""
+        L = self.cfg.learner
+
+        def body(i, carry):
+            learner, sums = carry
+            k_batch, k_step = jax.random.split(jax.random.fold_in(key, i))
+            batch = buffers.sample_balanced(demo_buffer, rollout_buffer, k_batch, L.batch_size, L.demo_fraction)
+            learner, m = awac.update(learner, batch, k_step, hp.learner, self.awac_cfg)
+            flat = {n: jnp.asarray(getattr(m, n), jnp.float32) for n in _METRIC_NAMES}
+            return learner, jax.tree.map(jnp.add, sums, flat)
+
+        zeros = {n: jnp.zeros((), jnp.float32) for n in _METRIC_NAMES}
+        return jax.lax.fori_loop(0, n_updates, body, (learner, zeros))
+
+    def train_on(self, state: TrainState, starts: jax.Array, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
+        """Training episodes from ``starts`` [N, start_size], in batches of
+        ``train.episodes_per_iteration`` (N must be a multiple), each batch followed by as many
+        updates as its real steps times ``utd``. Metrics: means over all updates."""
+        batch = self.cfg.train.episodes_per_iteration
+        chunks = starts.reshape(-1, batch, starts.shape[-1])
+
+        def chunk(carry, xs):
+            learner, rollout_buffer, sums, n_updates_total = carry
+            chunk_starts, key = xs
+            k_roll, k_upd = jax.random.split(key)
+            traj = self.rollouts(learner, chunk_starts, k_roll, deterministic=False)
+            rollout_buffer = buffers.add_trajectories(rollout_buffer, traj)
+            n_steps = jnp.sum(traj.length)
+            n_updates = n_steps * self.cfg.learner.utd
+            learner, chunk_sums = self._updates(learner, state.demo_buffer, rollout_buffer, n_updates, k_upd, hp)
+            sums = jax.tree.map(jnp.add, sums, chunk_sums)
+            out = (n_steps, jnp.sum(traj.success), jnp.sum(traj.reward))
+            return (learner, rollout_buffer, sums, n_updates_total + n_updates), out
+
+        key, sub = jax.random.split(state.key)
+        zeros = {n: jnp.zeros((), jnp.float32) for n in _METRIC_NAMES}
+        init = (state.learner, state.rollout_buffer, zeros, jnp.zeros((), jnp.int32))
+        (learner, rollout_buffer, sums, n_updates), (steps, successes, returns) = jax.lax.scan(
+            chunk, init, (chunks, jax.random.split(sub, chunks.shape[0]))
+        )
+        n_eps, n_steps = starts.shape[0], jnp.sum(steps).astype(jnp.int32)
+        metrics = {k: v / jnp.maximum(n_updates, 1) for k, v in sums.items()}
+        metrics["finite"] = jnp.where(n_updates > 0, metrics["finite"], 1.0)  # no updates: nothing diverged
+        metrics.update(
+            updates=n_updates, train_steps=n_steps, train_success=jnp.sum(successes) / n_eps,
+            train_return=jnp.sum(returns) / n_eps, train_length=n_steps / n_eps,
+        )
+        new = state.replace(
+            learner=learner, rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + n_steps,
+            episodes=state.episodes + n_eps,
+        )
+        return new, metrics
+
+    def _iteration(self, state: TrainState, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
+        state, metrics = self.method.iteration(self, state, hp)
+        metrics["env_steps"] = state.env_steps
+        return state, metrics
+
+    # ------------------------------------------------------------------ evaluation protocol
+    def eval_starts(self) -> jax.Array:
+        """``run.eval_episodes`` starts evenly spaced on the task's start line."""
+        w = self.env.spec.start_half_width
+        return jax.vmap(self.env.start_line)(jnp.linspace(-w, w, self.cfg.run.eval_episodes))
+
+    def _evaluate(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
+        key, k = jax.random.split(state.key)
+        traj = self.rollouts(state.learner, self.eval_starts(), k, deterministic=True)
+        metrics = {"success_rate": jnp.mean(traj.success), "eval_length": jnp.mean(traj.length)}
+        return state.replace(key=key, eval_env_steps=state.eval_env_steps + jnp.sum(traj.length)), metrics
