@@ -7,6 +7,7 @@ shows progress and stops at ``run.total_env_steps``.
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import math
 import pathlib
@@ -15,6 +16,7 @@ from typing import Any
 
 import jax
 
+from clfd_jax import analysis
 from clfd_jax.config import Config, run_name, save_config
 from clfd_jax.metrics_log import MetricsLog
 from clfd_jax.trainer import Trainer
@@ -43,14 +45,17 @@ def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
     return fix
 
 
-def run(cfg: Config, progress: bool = True) -> dict[str, Any]:
-    """Trains one run to ``run.total_env_steps``; writes config, metrics, summary; returns the summary."""
+def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None) -> dict[str, Any]:
+    """Trains one run to ``run.total_env_steps``; writes config, metrics, summary; returns the
+    summary. Pass the ``trainer`` of an earlier run whose config differs only in ``run.*``
+    (e.g. another seed) to reuse its compiled functions."""
     from tqdm import tqdm
 
     out_dir = pathlib.Path(cfg.run.out_dir) / run_name(cfg)
     out_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out_dir / "config.yaml")
-    trainer = Trainer(cfg)
+    if trainer is None or dataclasses.replace(trainer.cfg, run=cfg.run) != cfg:
+        trainer = Trainer(cfg)
     k_pool, k_init = jax.random.split(jax.random.PRNGKey(cfg.run.seed))
     state = trainer.init(k_init, load_pool(cfg, trainer.env, k_pool))
     log = MetricsLog(out_dir)
@@ -88,7 +93,9 @@ def run(cfg: Config, progress: bool = True) -> dict[str, Any]:
     summary = {
         "run": run_name(cfg), "task": cfg.env.task, "method": cfg.method.name, "seed": cfg.run.seed,
         "env_steps": int(state.env_steps), "final_success": evals[-1]["success_rate"],
-        "best_success": max(e["success_rate"] for e in evals), "wall_s": round(time.perf_counter() - t0, 1),
+        "best_success": max(e["success_rate"] for e in evals),
+        "convergence_step": analysis.convergence_step([e["env_steps"] for e in evals], [e["success_rate"] for e in evals]),
+        "wall_s": round(time.perf_counter() - t0, 1),
         "out_dir": str(out_dir),
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))

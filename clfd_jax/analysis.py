@@ -1,0 +1,38 @@
+"""Curve statistics shared by the runner, the benchmarks and the comparison plots."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+CONVERGENCE_WINDOW = 10_000  # env steps (the paper: "over 10 x 10^3 consecutive steps")
+CONVERGENCE_TOLERANCE = 0.05  # success-rate spread allowed inside the window
+
+
+def convergence_step(
+    env_steps: Sequence[float], success: Sequence[float], window: int = CONVERGENCE_WINDOW,
+    tolerance: float = CONVERGENCE_TOLERANCE,
+) -> int | None:
+    """First evaluation step t after which the success rate stays within ``tolerance``
+    (max - min) over [t, t + window] and stays there to the end of the curve; None if the
+    curve never settles or is shorter than ``window`` past t.
+
+    The paper says "variance within 5 % over 10k consecutive steps"; we read it as the spread,
+    and require the settled level to hold to the end so that a lucky plateau before a
+    collapse does not count."""
+    steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
+    for i in range(len(steps)):
+        if steps[-1] - steps[i] < window:
+            return None
+        inside = (steps >= steps[i]) & (steps <= steps[i] + window)
+        if np.ptp(succ[inside]) <= tolerance and np.all(np.abs(succ[i:] - succ[inside].mean()) <= tolerance):
+            return int(steps[i])
+    return None
+
+
+def success_at(env_steps: Sequence[float], success: Sequence[float], grid: Sequence[float]) -> np.ndarray:
+    """The success rate of the last evaluation at or before each grid step (NaN before the first)."""
+    steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
+    idx = np.searchsorted(steps, np.asarray(grid, float), side="right") - 1
+    return np.where(idx >= 0, succ[np.clip(idx, 0, None)], np.nan)
