@@ -1,0 +1,148 @@
+"""Methods end to end on tiny networks: Algorithm 1's iteration-level rules, env-step
+accounting, no recompiles, and short ``train.py`` runs of every method."""
+
+from __future__ import annotations
+
+import json
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import train
+from clfd_jax import curriculum as C
+from clfd_jax import metrics_log
+from clfd_jax.config import METHODS, load_config
+from clfd_jax.trainer import Trainer
+from envs import demo_pool
+
+TINY = [
+    "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
+    "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
+    "curriculum.n_eval=2", "curriculum.n_train=2", "train.episodes_per_iteration=2",
+    "curriculum.max_candidates=4", "curriculum.demo_budget=2",
+]
+
+
+@pytest.fixture(scope="module")
+def clfd(fns):
+    cfg = load_config("configs/reach_v0/clfd.yaml", TINY)
+    trainer = Trainer(cfg)
+    pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
+    return trainer, trainer.init(jax.random.PRNGKey(1), pool)
+
+
+def _with(trainer, **method_hp):
+    return trainer.hp.replace(method=trainer.hp.method.replace(**{k: jnp.asarray(v, getattr(trainer.hp.method, k).dtype) for k, v in method_hp.items()}))
+
+
+def test_init_puts_the_base_demo_in_D_and_one_candidate(clfd):
+    trainer, state = clfd
+    s = state.strategy
+    assert int(state.demo_buffer.size) == int(s.base_length) > 0
+    assert np.asarray(s.candidates.active).tolist() == [True, False, False, False]
+    np.testing.assert_allclose(s.candidates.centre[0], s.base_states[s.base_length - 1])
+    assert int(s.stage) == 1 and int(s.query_stage) == 1 and int(state.env_steps) == 0
+
+
+def test_iteration_counts_every_step_and_advances_the_base_stage(clfd):
+    trainer, state = clfd
+    hp = _with(trainer, query_every=1000)  # no query in this iteration
+    new, m = trainer.iteration(state, hp)
+    n_active_before = int(jnp.sum(state.strategy.candidates.active))
+    assert int(m["eval_steps"]) > 0 and n_active_before == 1
+    assert int(new.env_steps) == int(m["eval_steps"]) + int(m["train_steps"]) + int(m["post_steps"])
+    assert int(m["updates"]) == int(m["train_steps"])  # utd 1: one update per training step
+    # eval roll-outs of the active candidate and the training roll-outs entered R
+    assert int(new.rollout_buffer.size) == int(m["eval_steps"]) + int(m["train_steps"])
+    # c* came from the base demo: g advanced by delta_g (capped at T_b), a new base candidate
+    T_b = int(state.strategy.base_length)
+    assert int(new.strategy.stage) == min(1 + 10, T_b)
+    removed = bool(m["removed"])
+    assert int(jnp.sum(new.strategy.candidates.active)) == 1 + 1 - int(removed)
+
+
+@pytest.mark.parametrize("w", [1.0, 0.5, 1e-6])
+def test_removal_exactly_when_post_update_success_reaches_w(clfd, w):
+    trainer, state = clfd
+    new, m = trainer.iteration(state, _with(trainer, w=w, query_every=1000))
+    removed = float(m["post_success"]) >= w
+    assert bool(m["removed"]) == removed
+    old = state.strategy.candidates.centre[int(m["selected"])]
+    cands = new.strategy.candidates
+    still_there = bool(jnp.any(cands.active & jnp.all(cands.centre == old, axis=1)))
+    assert still_there == (not removed)  # (a freed slot may hold the next base candidate)
+
+
+def test_empty_list_trains_from_rho0_without_queries(clfd):
+    trainer, state = clfd
+    s = state.strategy
+    empty = state.replace(strategy=s.replace(candidates=s.candidates.replace(active=jnp.zeros_like(s.candidates.active))))
+    new, m = trainer.iteration(empty, _with(trainer, query_every=1))
+    assert not bool(m["curriculum_active"])
+    assert int(m["eval_steps"]) == 0 and int(m["post_steps"]) == 0
+    assert int(new.strategy.n_queried) == 0 and int(new.strategy.stage) == 1
+    assert int(new.env_steps) == int(m["train_steps"]) > 0
+
+
+def test_queries_respect_the_budget_and_feed_D_and_C(clfd):
+    trainer, state = clfd
+    hp = _with(trainer, query_every=1, demo_budget=1, w=1.0)  # w = 1: candidates stay, queries can happen
+    d_before = int(state.demo_buffer.size)
+    queried = []
+    for _ in range(3):
+        state, m = trainer.iteration(state, hp)
+        queried.append(bool(m["queried"]))
+    s = state.strategy
+    assert int(s.n_queried) == sum(queried) == 1 and queried[0]
+    assert int(state.demo_buffer.size) > d_before
+    assert int(jnp.sum(s.candidates.origin[s.candidates.active] == C.ORIGIN_QUERY)) == 1
+    np.testing.assert_allclose(s.query_starts[0], s.candidates.centre[jnp.argmax(s.candidates.origin == C.ORIGIN_QUERY)])
+    assert int(s.query_stage) == min(1 + 10, int(s.base_length))
+    assert bool(jnp.all(jnp.isnan(s.query_starts[1:])))
+
+
+def test_no_recompile_across_iterations_and_hparams(clfd):
+    trainer, state = clfd
+    state, _ = trainer.iteration(state, trainer.hp)
+    n = trainer.iteration._cache_size()
+    for w in (0.5, 0.9):
+        state, _ = trainer.iteration(state, _with(trainer, w=w, delta_g=5))
+    state, _ = trainer.evaluate(state)
+    assert trainer.iteration._cache_size() == n == 1
+
+
+def test_same_seed_same_result(clfd):
+    trainer, state = clfd
+    a, ma = trainer.iteration(state, trainer.hp)
+    b, mb = trainer.iteration(state, trainer.hp)
+    assert float(ma["critic_loss"]) == float(mb["critic_loss"])
+    np.testing.assert_array_equal(a.learner.policy_params["params"]["log_std"], b.learner.policy_params["params"]["log_std"])
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_train_py_short_run(method, tmp_path, capsys):
+    rc = train.main([
+        "--config", f"configs/reach_v0/{method}.yaml", *TINY, "run.total_env_steps=100", "run.eval_every=50",
+        "run.eval_episodes=4", f"run.out_dir={tmp_path}",
+    ])
+    out, err = capsys.readouterr()
+    assert rc == 0, err
+    summary = json.loads(out.split("summary: ", 1)[1])
+    run_dir = tmp_path / f"reach_v0_{method}_s0"
+    assert summary["env_steps"] >= 100 and summary["method"] == method
+    evals = metrics_log.read(run_dir / "metrics.jsonl", "eval")
+    trains = metrics_log.read(run_dir / "metrics.jsonl", "train")
+    assert len(evals) >= 2 and trains and all(r["finite"] == 1.0 for r in trains)
+    assert (run_dir / "config.yaml").is_file() and any((run_dir / "tb").iterdir())
+    assert "step" in err and "success=" in err  # the progress bar
+
+
+def test_train_py_reports_bad_configs(capsys):
+    assert train.main(["learner.batch_size=0"]) == 2
+    assert "learner.batch_size must be > 0" in capsys.readouterr().err
+    assert train.main(["method.name=dagger"]) == 2
+    assert "awac" in capsys.readouterr().err
+    assert train.main(["--config", "configs/reach_v0/clfd.yaml", "curriculum.n_train=3"]) == 2
+    assert "multiple of train.episodes_per_iteration" in capsys.readouterr().err
