@@ -96,7 +96,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None) -> d
         "best_success": max(e["success_rate"] for e in evals),
         "convergence_step": analysis.convergence_step([e["env_steps"] for e in evals], [e["success_rate"] for e in evals]),
         "wall_s": round(time.perf_counter() - t0, 1),
-        "out_dir": str(out_dir),
+        "out_dir": str(out_dir), **trainer.method.artifacts(state, out_dir),
     }
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary

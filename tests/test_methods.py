@@ -137,6 +137,8 @@ def test_train_py_short_run(method, tmp_path, capsys):
     assert len(evals) >= 2 and trains and all(r["finite"] == 1.0 for r in trains)
     assert (run_dir / "config.yaml").is_file() and any((run_dir / "tb").iterdir())
     assert "step" in err and "success=" in err  # the progress bar
+    if method == "clfd":
+        assert (run_dir / "query_trace.png").stat().st_size > 0 and summary["base_length"] > 0
 
 
 def test_train_py_reports_bad_configs(capsys):

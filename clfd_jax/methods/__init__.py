@@ -6,6 +6,7 @@ A method is one module with a class that has
     max_demos() -> int                          # demo-buffer capacity, in episodes (static)
     init(key, pool) -> (strategy_state, demos)  # demos: Trajectory [N, T] put in D up front
     iteration(trainer, state, hp) -> (state, metrics)   # one jitted training iteration
+    artifacts(state, out_dir) -> dict           # end of run: its plots, and facts for the summary
 
 and one entry in ``REGISTRY`` (plus its name in ``clfd_jax.config.METHODS`` and a config file
 per task). Everything shared (roll-outs, buffers, AWAC updates, evaluation) is in

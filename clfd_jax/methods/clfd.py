@@ -110,6 +110,16 @@ class CLfD:
         )
         return state, jax.tree.map(lambda x: x[None], base)
 
+    def artifacts(self, state, out_dir) -> dict:
+        """The query trace plot of a finished run and the queried starts as JSON-ready lists."""
+        from clfd_jax import plots
+
+        s = jax.device_get(state.strategy)
+        plots.query_trace(self.env.spec, s.base_states, s.base_length, s.query_starts, out_dir / "query_trace.png")
+        done = s.query_env_steps >= 0
+        return {"queries": [{"env_steps": int(t), "start": q.tolist()} for t, q in zip(s.query_env_steps[done], s.query_starts[done])],
+                "base_length": int(s.base_length), "final_stage": int(s.stage)}
+
     # ------------------------------------------------------------------ queries
     def query_start(self, s: CLfDState, key: jax.Array) -> tuple[jax.Array, jax.Array]:
         """(start, ok): a start on the arc of the same difficulty as s_base[T_b - g~]."""
@@ -192,9 +202,12 @@ class CLfD:
         state = self.answer_query(state, start, demo, want & ok, h)
         s = state.strategy
 
+        nan = jnp.float32(jnp.nan)  # no candidate was selected when the list was empty
         metrics.update(
-            curriculum_active=any_active, selected=i, selected_score=score[i], selected_success=q[i],
-            post_success=q_post, removed=remove, stage=s.stage, query_stage=s.query_stage,
+            curriculum_active=any_active, selected=jnp.where(any_active, i, -1),
+            selected_score=jnp.where(any_active, score[i], C.SCORE_INACTIVE),
+            selected_success=jnp.where(any_active, q[i], nan), post_success=jnp.where(any_active, q_post, nan),
+            removed=remove, stage=s.stage, query_stage=s.query_stage,
             candidates=jnp.sum(s.candidates.active), queried=s.n_queried > before, n_queried=s.n_queried,
             query_start=start[:3], eval_steps=eval_steps, post_steps=post_steps,
             candidates_dropped=s.candidates.dropped, base_length=s.base_length,

@@ -23,6 +23,9 @@ class OfflineDemos:
         pick = jax.random.choice(key, pool.length.shape[0], (n,), replace=False)
         return (), jax.tree.map(lambda x: x[pick], pool)
 
+    def artifacts(self, state, out_dir) -> dict:
+        return {}
+
     def iteration(self, trainer, state, hp):
         key, sub = jax.random.split(state.key)
         starts = jax.vmap(self.env.sample_start)(jax.random.split(sub, self.cfg.train.episodes_per_iteration))

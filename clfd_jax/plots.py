@@ -1,0 +1,72 @@
+"""Figures: the query trace of a curriculum run (like the paper's Fig. 5) and learning curves."""
+
+from __future__ import annotations
+
+import pathlib
+from collections.abc import Mapping, Sequence
+
+import matplotlib
+
+matplotlib.use("Agg")  # files only: runs happen on servers without a display
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+from matplotlib.patches import Circle, Rectangle  # noqa: E402
+
+
+def _table(ax, spec) -> None:
+    """Top view of a task: workspace, obstacles, goal disk, start line."""
+    half = spec.start_area_half
+    ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=False, ls=":", color="0.5"))
+    for box in spec.obstacles:
+        (cx, cy, _), (hx, hy, _) = box.center, box.half
+        ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.3"))
+    ax.add_patch(Circle(spec.goal[:2], spec.success_radius, color="tab:green", alpha=0.4, label="goal"))
+    w = spec.start_half_width
+    ax.plot([spec.start_x, spec.start_x], [-w, w], color="tab:blue", lw=3, alpha=0.4, label="start line (rho_0)")
+    ax.set_xlim(-half - 0.02, half + 0.02)
+    ax.set_ylim(-half - 0.02, half + 0.02)
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+
+
+def query_trace(spec, base_states: np.ndarray, base_length: int, query_starts: np.ndarray, path: str | pathlib.Path,
+                title: str | None = None) -> None:
+    """The base demo's path and the queried starts (key positions), numbered and coloured by order."""
+    fig, ax = plt.subplots(figsize=(5, 5))
+    _table(ax, spec)
+    base = np.asarray(base_states)[: int(base_length) + 1, :2]
+    ax.plot(base[:, 0], base[:, 1], "k.-", ms=3, lw=1, label="base demo")
+    q = np.asarray(query_starts)
+    q = q[~np.isnan(q[:, 0])]
+    if len(q):
+        order = np.arange(1, len(q) + 1)
+        sc = ax.scatter(q[:, 0], q[:, 1], c=order, cmap="viridis", s=60, edgecolors="k", zorder=3, label="queried starts")
+        for i, (x, y) in zip(order, q[:, :2]):
+            ax.annotate(str(i), (x, y), textcoords="offset points", xytext=(5, 5), fontsize=8)
+        fig.colorbar(sc, ax=ax, shrink=0.7, label="query order")
+    ax.legend(loc="lower left", fontsize=7)
+    ax.set_title(title or f"{spec.name}: query trace")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def learning_curves(curves: Mapping[str, tuple[Sequence[float], np.ndarray]], path: str | pathlib.Path, title: str) -> None:
+    """One line per label: the mean over seeds of success rate vs env steps, shaded min-max.
+    ``curves[label] = (grid, per_seed)`` with ``per_seed`` of shape [seeds, len(grid)]."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    for label, (grid, per_seed) in curves.items():
+        per_seed = np.asarray(per_seed, float)
+        mean = np.nanmean(per_seed, axis=0)
+        line, = ax.plot(grid, mean, label=f"{label} ({per_seed.shape[0]} seeds)")
+        ax.fill_between(grid, np.nanmin(per_seed, axis=0), np.nanmax(per_seed, axis=0), color=line.get_color(), alpha=0.2)
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend()
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
