@@ -33,8 +33,8 @@ import yaml
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
 DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 
-# Methods that a run may name (clfd_jax.methods.REGISTRY); "early" and "ddpgfd_bc" join when implemented.
-METHODS: tuple[str, ...] = ("awac", "clfd")
+# Methods that a run may name (clfd_jax.methods.REGISTRY).
+METHODS: tuple[str, ...] = ("awac", "clfd", "early", "ddpgfd_bc")
 # Who answers a curriculum query: the demo pool's partial demo from the closest pool state (the
 # paper's simulated protocol) or the oracle from the exact queried start.
 DEMONSTRATORS: tuple[str, ...] = ("pool", "oracle")
@@ -135,6 +135,18 @@ class CurriculumConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class EarlyConfig:
+    rho: float = _f("EARLY: query when the episode's TD error is in the top rho of the pool", check="unit_open")
+    pool_size: int = _f("EARLY: FIFO pool of the last (TD error, start) pairs", check="positive")
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPGfDBCConfig:
+    lambda1: float = _f("DDPGfD-BC: weight of the Q term of the actor loss", check="nonnegative")
+    exploration_std: float = _f("DDPGfD-BC: std of the Gaussian action noise in training roll-outs", check="nonnegative")
+
+
+@dataclasses.dataclass(frozen=True)
 class Config:
     run: RunConfig
     env: EnvConfig
@@ -143,6 +155,8 @@ class Config:
     learner: LearnerConfig
     train: TrainConfig
     curriculum: CurriculumConfig
+    early: EarlyConfig
+    ddpgfd_bc: DDPGfDBCConfig
 
 
 SECTIONS: dict[str, type] = typing.get_type_hints(Config)  # section name -> its dataclass
@@ -391,7 +405,9 @@ __all__ = [
     "Config",
     "ConfigError",
     "CurriculumConfig",
+    "DDPGfDBCConfig",
     "DemosConfig",
+    "EarlyConfig",
     "EnvConfig",
     "LearnerConfig",
     "MethodConfig",

@@ -22,13 +22,16 @@ class MetricsLog:
     def __init__(self, out_dir: pathlib.Path):
         from tensorboardX import SummaryWriter
 
-        self.file = open(out_dir / "metrics.jsonl", "a")
+        path = out_dir / "metrics.jsonl"
+        self.rows = len(path.read_text().splitlines()) if path.exists() else 0  # rows in the file so far
+        self.file = open(path, "a")
         self.tb = SummaryWriter(str(out_dir / "tb"))
 
     def write(self, kind: str, row: dict[str, Any]) -> dict[str, Any]:
         row = {k: to_python(v) for k, v in row.items()}
         self.file.write(json.dumps({"kind": kind, **row}) + "\n")
         self.file.flush()
+        self.rows += 1
         for k, v in row.items():
             if k != "env_steps" and isinstance(v, (int, float)):
                 self.tb.add_scalar(f"{kind}/{k}", v, row["env_steps"])

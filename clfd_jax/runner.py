@@ -17,7 +17,8 @@ from typing import Any
 import jax
 
 from clfd_jax import analysis
-from clfd_jax.config import Config, run_name, save_config
+from clfd_jax.checkpoint import RunCheckpoints
+from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
 from clfd_jax.metrics_log import MetricsLog
 from clfd_jax.trainer import Trainer
 from envs import demo_pool
@@ -45,23 +46,68 @@ def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
     return fix
 
 
-def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None) -> dict[str, Any]:
-    """Trains one run to ``run.total_env_steps``; writes config, metrics, summary; returns the
-    summary. Pass the ``trainer`` of an earlier run whose config differs only in ``run.*``
-    (e.g. another seed) to reuse its compiled functions."""
+RESUMABLE_CHANGES = ("run.total_env_steps", "run.out_dir", "run.name")  # where the run lives, how long it goes
+
+
+class ResumeError(RuntimeError):
+    """A resume that cannot continue the run it names."""
+
+
+def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool) -> None:
+    has_ckpt = any((out_dir / "checkpoints").glob("*")) if (out_dir / "checkpoints").is_dir() else False
+    if has_ckpt and not resume:
+        raise ResumeError(
+            f"{out_dir} already holds a run with checkpoints; continue it with `python train.py --resume {out_dir}`, "
+            f"or start a new one elsewhere (run.name=... or run.out_dir=...)"
+        )
+    if resume:
+        if not has_ckpt:
+            raise ResumeError(f"no checkpoint in {out_dir / 'checkpoints'} to resume from")
+        saved = load_config(out_dir / "config.yaml")
+        now = config_to_dict(cfg)
+        diff = [f"{sec}.{k}: {v!r} -> {now[sec][k]!r}" for sec, body in config_to_dict(saved).items()
+                for k, v in body.items() if now[sec][k] != v and f"{sec}.{k}" not in RESUMABLE_CHANGES]
+        if diff:
+            raise ResumeError(
+                f"refusing to resume {out_dir}: the config differs from the one it was trained with "
+                f"({'; '.join(diff)}); only {', '.join(RESUMABLE_CHANGES)} may change on resume"
+            )
+
+
+def _truncate_lines(path: pathlib.Path, n: int) -> None:
+    """Drops metric rows written after the checkpoint being resumed (they will be redone)."""
+    if path.exists():
+        lines = path.read_text().splitlines(keepends=True)[:n]
+        path.write_text("".join(lines))
+
+
+def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resume: bool = False) -> dict[str, Any]:
+    """Trains one run to ``run.total_env_steps``; writes config, metrics, checkpoints and the
+    summary; returns the summary. ``resume`` continues from the run folder's newest complete
+    checkpoint (bitwise the same metrics as an uninterrupted run). Pass the ``trainer`` of an
+    earlier run whose config differs only in ``run.*`` (e.g. another seed) to reuse its
+    compiled functions."""
     from tqdm import tqdm
 
     out_dir = pathlib.Path(cfg.run.out_dir) / run_name(cfg)
+    _check_resumable(cfg, out_dir, resume)
     out_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out_dir / "config.yaml")
     if trainer is None or dataclasses.replace(trainer.cfg, run=cfg.run) != cfg:
         trainer = Trainer(cfg)
     k_pool, k_init = jax.random.split(jax.random.PRNGKey(cfg.run.seed))
     state = trainer.init(k_init, load_pool(cfg, trainer.env, k_pool))
+    ckpts = RunCheckpoints(out_dir)
+    next_eval, evals, wall0 = 0, [], 0.0
+    if resume:
+        state, meta = ckpts.latest(state)
+        next_eval, evals, wall0 = meta["next_eval"], meta["evals"], meta["wall_s"]
+        _truncate_lines(out_dir / "metrics.jsonl", meta["metric_rows"])
     log = MetricsLog(out_dir)
-    total, every = cfg.run.total_env_steps, cfg.run.eval_every
-    bar = tqdm(total=total, unit="step", disable=not progress, dynamic_ncols=True)
-    t0, next_eval, evals = time.perf_counter(), 0, []
+    total, every, ckpt_every = cfg.run.total_env_steps, cfg.run.eval_every, cfg.run.checkpoint_every
+    bar = tqdm(total=total, initial=min(int(state.env_steps), total), unit="step", disable=not progress, dynamic_ncols=True)
+    t0 = time.perf_counter() - wall0
+    next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
 
     def evaluate():
         nonlocal state
@@ -69,27 +115,41 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None) -> d
         row = {"env_steps": state.env_steps, **m, "wall_s": time.perf_counter() - t0}
         evals.append(log.write("eval", row))
 
+    def checkpoint():
+        meta = {"next_eval": next_eval, "evals": evals, "wall_s": time.perf_counter() - t0, "metric_rows": log.rows}
+        ckpts.save(int(state.env_steps), state, meta)
+
     try:
         while int(state.env_steps) < total:
             if int(state.env_steps) >= next_eval:
                 evaluate()
                 next_eval = (int(state.env_steps) // every + 1) * every
             before = int(state.env_steps)
-            state, m = trainer.iteration(state, trainer.hp)
+            new_state, m = trainer.iteration(state, trainer.hp)
             m = jax.device_get(m)
             if not m["finite"] >= 1.0:
                 raise TrainingDiverged(
                     f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])}; lower "
                     f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun "
-                    f"(metrics so far: {out_dir / 'metrics.jsonl'})"
+                    f"(metrics so far: {out_dir / 'metrics.jsonl'}; the last checkpoint holds the state before)"
                 )
+            state = new_state
             log.write("train", m)
             bar.update(min(int(m["env_steps"]), total) - bar.n)
             bar.set_postfix(_postfix(m, evals[-1]["success_rate"] if evals else math.nan), refresh=False)
+            if int(state.env_steps) >= next_ckpt:
+                checkpoint()
+                next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
         evaluate()
+        next_eval = (int(state.env_steps) // every + 1) * every  # a resume that goes on does not redo it
+        checkpoint()
+    except KeyboardInterrupt:
+        checkpoint()  # ``state`` is always the last complete iteration's
+        raise
     finally:
         bar.close()
         log.close()
+        ckpts.close()
     summary = {
         "run": run_name(cfg), "task": cfg.env.task, "method": cfg.method.name, "seed": cfg.run.seed,
         "env_steps": int(state.env_steps), "final_success": evals[-1]["success_rate"],

@@ -6,10 +6,13 @@ buffer*; everything else is here and identical for all methods, so comparisons a
 - ``rollouts``: one vmapped call of ``envs.rollout.run_episode`` over a batch of starts;
 - ``train_on``: roll out episodes from given starts in batches of
   ``train.episodes_per_iteration``, insert only their real steps into the roll-out buffer R,
-  then run as many AWAC updates as there were real steps (times ``learner.utd``), each on a
-  balanced batch (``learner.demo_fraction`` from the demo buffer D);
+  then run as many learner updates as there were real steps (times ``learner.utd``), each on a
+  balanced batch (``learner.demo_fraction`` from the demo buffer D, its rows flagged);
 - ``evaluate``: the evaluation protocol, ``run.eval_episodes`` starts evenly spaced on the
   task's start line, deterministic policy.
+
+The learner is a seam too (``clfd_jax.agents.Learner``): AWAC (``awac_learner``) unless the
+method brings its own through an optional ``learner()`` (DDPGfD-BC does).
 
 Env-step accounting: ``TrainState.env_steps`` counts every step a method simulates (training
 roll-outs, curriculum-evaluation roll-outs, steps of demos queried online), the x-axis of every
@@ -30,7 +33,7 @@ from flax import struct
 
 import envs
 from clfd_jax import buffers
-from clfd_jax.agents import awac
+from clfd_jax.agents import Learner, awac
 from clfd_jax.config import Config
 from envs.rollout import run_episode
 from envs.trajectory import Trajectory
@@ -38,7 +41,7 @@ from envs.trajectory import Trajectory
 
 @struct.dataclass
 class TrainState:
-    learner: awac.LearnerState
+    learner: Any  # the learner's state (awac.LearnerState by default)
     demo_buffer: buffers.ReplayBuffer
     rollout_buffer: buffers.ReplayBuffer
     strategy: Any  # the method's own state (a pytree; empty for offline-demo methods)
@@ -52,7 +55,7 @@ class TrainState:
 class Hparams:
     """Every traced hyperparameter of a run: a sweep vmaps over a stack of these."""
 
-    learner: awac.AWACHparams
+    learner: Any  # the learner's traced knobs (awac.AWACHparams by default)
     method: Any  # the method's traced knobs (e.g. w, delta_g for clfd); None when it has none
 
 
@@ -70,7 +73,15 @@ def awac_settings(cfg: Config) -> tuple[awac.AWACConfig, awac.AWACHparams]:
     return static, hp
 
 
-_METRIC_NAMES = tuple(f.name for f in dataclasses.fields(awac.AWACMetrics))
+def awac_learner(cfg: Config) -> Learner:
+    """The default learner (methods awac, clfd, early): AWAC with the run's ``learner`` settings."""
+    static, hparams = awac_settings(cfg)
+    return Learner(
+        init=lambda key, obs_size, action_size: awac.init(key, obs_size, action_size, static),
+        update=lambda state, batch, is_demo, key, hp: awac.update(state, batch, key, hp, static),
+        act=lambda state, obs, key, deterministic: awac.act(state, obs, key, static, deterministic),
+        hparams=hparams, metrics=awac.AWACMetrics,
+    )
 
 
 class Trainer:
@@ -81,9 +92,11 @@ class Trainer:
 
         self.cfg = cfg
         self.env = envs.make(cfg.env.task)
-        self.awac_cfg, learner_hp = awac_settings(cfg)
         self.method = methods.make(cfg, self.env)
-        self.hp = Hparams(learner=learner_hp, method=self.method.hparams())
+        own_learner = getattr(self.method, "learner", None)
+        self.learner: Learner = own_learner() if own_learner else awac_learner(cfg)
+        self._metric_names = tuple(f.name for f in dataclasses.fields(self.learner.metrics))
+        self.hp = Hparams(learner=self.learner.hparams, method=self.method.hparams())
         self.iteration = jax.jit(self._iteration)
         self.evaluate = jax.jit(self._evaluate)
 
@@ -92,7 +105,7 @@ class Trainer:
         """Fresh learner and buffers; the method picks its demos from the demo ``pool``."""
         L, env = self.cfg.learner, self.env
         k_learner, k_method, key = jax.random.split(key, 3)
-        learner = awac.init(k_learner, env.observation_size, env.action_size, self.awac_cfg)
+        learner = self.learner.init(k_learner, env.observation_size, env.action_size)
         strategy, demos = self.method.init(k_method, pool)
         # Static capacity (a run can be vmapped): every step of every demo the method may add.
         demo_buffer = buffers.ReplayBuffer.create(self.method.max_demos() * env.spec.horizon, env.observation_size)
@@ -102,34 +115,50 @@ class Trainer:
         return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero)
 
     # ------------------------------------------------------------------ pieces
-    def rollouts(self, learner: awac.LearnerState, starts: jax.Array, key: jax.Array, deterministic: bool) -> Trajectory:
+    def rollouts(self, learner, starts: jax.Array, key: jax.Array, deterministic: bool) -> Trajectory:
         """One episode per start ([N, start_size]), in one vmapped call."""
 
         def policy(carry, env_state, k):
-            return awac.act(learner, env_state.obs, k, self.awac_cfg, deterministic), carry
+            return self.learner.act(learner, env_state.obs, k, deterministic), carry
 
         keys = jax.random.split(key, starts.shape[0])
         return jax.vmap(lambda s, k: run_episode(self.env, policy, jnp.zeros(()), s, k))(starts, keys)
 
     def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp):
-        """``n_updates`` (traced) AWAC updates on balanced batches; returns summed metrics."""
+        """``n_updates`` (traced) learner updates on balanced batches; returns summed metrics."""
         L = self.cfg.learner
 
         def body(i, carry):
             learner, sums = carry
             k_batch, k_step = jax.random.split(jax.random.fold_in(key, i))
-            batch = buffers.sample_balanced(demo_buffer, rollout_buffer, k_batch, L.batch_size, L.demo_fraction)
-            learner, m = awac.update(learner, batch, k_step, hp.learner, self.awac_cfg)
-            flat = {n: jnp.asarray(getattr(m, n), jnp.float32) for n in _METRIC_NAMES}
+            batch, is_demo = buffers.sample_balanced_tagged(demo_buffer, rollout_buffer, k_batch, L.batch_size, L.demo_fraction)
+            learner, m = self.learner.update(learner, batch, is_demo, k_step, hp.learner)
+            flat = {n: jnp.asarray(getattr(m, n), jnp.float32) for n in self._metric_names}
             return learner, jax.tree.map(jnp.add, sums, flat)
 
-        zeros = {n: jnp.zeros((), jnp.float32) for n in _METRIC_NAMES}
-        return jax.lax.fori_loop(0, n_updates, body, (learner, zeros))
+        return jax.lax.fori_loop(0, n_updates, body, (learner, self._zero_metrics()))
+
+    def _zero_metrics(self) -> dict[str, jax.Array]:
+        return {n: jnp.zeros((), jnp.float32) for n in self._metric_names}
+
+    @staticmethod
+    def _means(sums: dict[str, jax.Array], n_updates: jax.Array) -> dict[str, jax.Array]:
+        """Per-update means of summed metrics (``finite`` is 1 when there was no update)."""
+        metrics = {k: v / jnp.maximum(n_updates, 1) for k, v in sums.items()}
+        metrics["finite"] = jnp.where(n_updates > 0, metrics["finite"], 1.0)  # no updates: nothing diverged
+        metrics["updates"] = n_updates
+        return metrics
 
     def train_on(self, state: TrainState, starts: jax.Array, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
         """Training episodes from ``starts`` [N, start_size], in batches of
         ``train.episodes_per_iteration`` (N must be a multiple), each batch followed by as many
         updates as its real steps times ``utd``. Metrics: means over all updates."""
+        return self.train_episodes(state, starts, hp)[:2]
+
+    def train_episodes(
+        self, state: TrainState, starts: jax.Array, hp: Hparams
+    ) -> tuple[TrainState, dict[str, jax.Array], Trajectory]:
+        """``train_on``, also returning the episodes it rolled out ([N, T], in ``starts`` order)."""
         batch = self.cfg.train.episodes_per_iteration
         chunks = starts.reshape(-1, batch, starts.shape[-1])
 
@@ -143,27 +172,36 @@ class Trainer:
             n_updates = n_steps * self.cfg.learner.utd
             learner, chunk_sums = self._updates(learner, state.demo_buffer, rollout_buffer, n_updates, k_upd, hp)
             sums = jax.tree.map(jnp.add, sums, chunk_sums)
-            out = (n_steps, jnp.sum(traj.success), jnp.sum(traj.reward))
-            return (learner, rollout_buffer, sums, n_updates_total + n_updates), out
+            return (learner, rollout_buffer, sums, n_updates_total + n_updates), traj
 
         key, sub = jax.random.split(state.key)
-        zeros = {n: jnp.zeros((), jnp.float32) for n in _METRIC_NAMES}
-        init = (state.learner, state.rollout_buffer, zeros, jnp.zeros((), jnp.int32))
-        (learner, rollout_buffer, sums, n_updates), (steps, successes, returns) = jax.lax.scan(
+        init = (state.learner, state.rollout_buffer, self._zero_metrics(), jnp.zeros((), jnp.int32))
+        (learner, rollout_buffer, sums, n_updates), traj = jax.lax.scan(
             chunk, init, (chunks, jax.random.split(sub, chunks.shape[0]))
         )
-        n_eps, n_steps = starts.shape[0], jnp.sum(steps).astype(jnp.int32)
-        metrics = {k: v / jnp.maximum(n_updates, 1) for k, v in sums.items()}
-        metrics["finite"] = jnp.where(n_updates > 0, metrics["finite"], 1.0)  # no updates: nothing diverged
+        traj = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), traj)
+        n_eps, n_steps = starts.shape[0], jnp.sum(traj.length).astype(jnp.int32)
+        metrics = self._means(sums, n_updates)
         metrics.update(
-            updates=n_updates, train_steps=n_steps, train_success=jnp.sum(successes) / n_eps,
-            train_return=jnp.sum(returns) / n_eps, train_length=n_steps / n_eps,
+            train_steps=n_steps,
+            train_success=jnp.mean(traj.success), train_return=jnp.sum(traj.reward) / n_eps, train_length=n_steps / n_eps,
         )
         new = state.replace(
             learner=learner, rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + n_steps,
             episodes=state.episodes + n_eps,
         )
-        return new, metrics
+        return new, metrics, traj
+
+    def extra_updates(
+        self, state: TrainState, n_updates: jax.Array, hp: Hparams, metrics: dict[str, jax.Array]
+    ) -> tuple[TrainState, dict[str, jax.Array]]:
+        """``n_updates`` (traced) more updates after ``train_on`` (e.g. EARLY trains on a queried
+        demo's steps), folded into its ``metrics``: means over all updates, ``updates`` the total."""
+        key, sub = jax.random.split(state.key)
+        learner, sums = self._updates(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp)
+        before = metrics["updates"]
+        sums = {n: metrics[n] * before + sums[n] for n in self._metric_names}
+        return state.replace(learner=learner, key=key), {**metrics, **self._means(sums, before + n_updates)}
 
     def _iteration(self, state: TrainState, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
         state, metrics = self.method.iteration(self, state, hp)
@@ -177,7 +215,8 @@ class Trainer:
         return jax.vmap(self.env.start_line)(jnp.linspace(-w, w, self.cfg.run.eval_episodes))
 
     def _evaluate(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
-        key, k = jax.random.split(state.key)
+        # Its own key, not drawn from the run's: evaluating (or not, or twice) never changes training.
+        k = jax.random.fold_in(state.key, 0x5EED)
         traj = self.rollouts(state.learner, self.eval_starts(), k, deterministic=True)
         metrics = {"success_rate": jnp.mean(traj.success), "eval_length": jnp.mean(traj.length)}
-        return state.replace(key=key, eval_env_steps=state.eval_env_steps + jnp.sum(traj.length)), metrics
+        return state.replace(eval_env_steps=state.eval_env_steps + jnp.sum(traj.length)), metrics

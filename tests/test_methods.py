@@ -3,6 +3,7 @@ accounting, no recompiles, and short ``train.py`` runs of every method."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 
 import jax
@@ -148,3 +149,26 @@ def test_train_py_reports_bad_configs(capsys):
     assert "awac" in capsys.readouterr().err
     assert train.main(["--config", "configs/reach_v0/clfd.yaml", "curriculum.n_train=3"]) == 2
     assert "multiple of train.episodes_per_iteration" in capsys.readouterr().err
+
+
+def _curve(run_dir):
+    return [{k: v for k, v in r.items() if k != "wall_s"} for r in metrics_log.read(run_dir / "metrics.jsonl")]
+
+
+def test_resume_equals_an_uninterrupted_run(clfd, tmp_path):
+    from clfd_jax import runner
+
+    trainer, _ = clfd
+    common = [*TINY, "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"]
+    whole = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=600", "run.name=whole"])
+    runner.run(whole, progress=False, trainer=trainer)
+    first = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=250", "run.name=split"])
+    runner.run(first, progress=False, trainer=trainer)
+    with pytest.raises(runner.ResumeError, match="--resume"):  # a fresh start must not clobber it
+        runner.run(first, progress=False, trainer=trainer)
+    mismatched = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=600", "run.name=split", "curriculum.w=0.5"])
+    with pytest.raises(runner.ResumeError, match="curriculum.w"):
+        runner.run(mismatched, progress=False, trainer=trainer, resume=True)
+    runner.run(dataclasses.replace(first, run=whole.run.__class__(**{**dataclasses.asdict(whole.run), "name": "split"})),
+               progress=False, trainer=trainer, resume=True)
+    assert _curve(tmp_path / "split") == _curve(tmp_path / "whole")

@@ -266,7 +266,7 @@ class LearnerState:
 
 # Adam's moment estimates only; the learning rate (and weight decay) come from the traced
 # ``AWACHparams`` at every update, so they are never baked into the compiled program.
-_ADAM = optax.scale_by_adam(b1=0.9, b2=0.999, eps=1e-8)
+ADAM = optax.scale_by_adam(b1=0.9, b2=0.999, eps=1e-8)
 
 
 def init(
@@ -284,8 +284,8 @@ def init(
         policy_params=policy_params,
         critic_params=critic_params,
         target_critic_params=jax.tree.map(jnp.copy, critic_params),
-        policy_opt_state=_ADAM.init(policy_params),
-        critic_opt_state=_ADAM.init(critic_params),
+        policy_opt_state=ADAM.init(policy_params),
+        critic_opt_state=ADAM.init(critic_params),
         step=jnp.zeros((), jnp.int32),
     )
 
@@ -328,6 +328,19 @@ def _sample_clipped(mean, log_std, noise):
     return jnp.clip(mean + jnp.exp(log_std) * noise, -1.0, 1.0)
 
 
+def td_target(
+    target_critic_params: Params, policy_params: Params, batch: Batch, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
+) -> jax.Array:
+    """y = r + discount * (1 - done) * min_i Q_target_i(s', a'),  a' ~ pi(s') (noise N(0, 1) drawn
+    as ``jax.random.normal(key, action.shape)``), a' clipped to [-1, 1]; a constant [B]."""
+    mean, log_std = policy_dist(policy_params, batch.next_obs, cfg)
+    noise = jax.random.normal(key, mean.shape, mean.dtype)
+    next_action = _sample_clipped(mean, log_std, noise)
+    next_q = jnp.min(q_values(target_critic_params, batch.next_obs, next_action, cfg), axis=0)
+    done = batch.done.astype(next_q.dtype)
+    return jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - done) * next_q)
+
+
 def critic_loss(
     critic_params: Params,
     target_critic_params: Params,
@@ -337,16 +350,8 @@ def critic_loss(
     hp: AWACHparams,
     cfg: AWACConfig,
 ) -> tuple[jax.Array, CriticAux]:
-    """TD loss, summed over critics of the batch-mean squared error:
-
-    y = r + discount * (1 - done) * min_i Q_target_i(s', a'),  a' ~ pi(s') (noise N(0, 1) drawn
-    as ``jax.random.normal(key, action.shape)``), a' clipped to [-1, 1]; y is a constant."""
-    mean, log_std = policy_dist(policy_params, batch.next_obs, cfg)
-    noise = jax.random.normal(key, mean.shape, mean.dtype)
-    next_action = jax.lax.stop_gradient(_sample_clipped(mean, log_std, noise))
-    next_q = jnp.min(q_values(target_critic_params, batch.next_obs, next_action, cfg), axis=0)
-    done = batch.done.astype(next_q.dtype)
-    target = jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - done) * next_q)
+    """TD loss, summed over critics of the batch-mean squared error against ``td_target``."""
+    target = td_target(target_critic_params, policy_params, batch, key, hp, cfg)
     q = q_values(critic_params, batch.obs, batch.action, cfg)  # [n, B]
     loss = jnp.sum(jnp.mean((q - target) ** 2, axis=-1))
     return loss, CriticAux(q_mean=jnp.mean(q), q_target_mean=jnp.mean(target))
@@ -402,11 +407,11 @@ def policy_loss(
 # --------------------------------------------------------------------------- update
 
 
-def _adam_step(params, grads, opt_state, lr, weight_decay):
+def adam_step(params, grads, opt_state, lr, weight_decay):
     """One Adam step with traced lr and torch-style coupled L2 (g + wd * p enters the moments)."""
     if weight_decay is not None:
         grads = jax.tree.map(lambda g, p: g + weight_decay * p, grads, params)
-    updates, opt_state = _ADAM.update(grads, opt_state, params)
+    updates, opt_state = ADAM.update(grads, opt_state, params)
     params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
     return params, opt_state
 
@@ -431,8 +436,8 @@ def update(
     (p_loss, p_aux), p_grads = jax.value_and_grad(policy_loss, has_aux=True)(
         state.policy_params, state.critic_params, batch, k_policy, hp, cfg
     )
-    critic_params, critic_opt_state = _adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
-    policy_params, policy_opt_state = _adam_step(
+    critic_params, critic_opt_state = adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
+    policy_params, policy_opt_state = adam_step(
         state.policy_params, p_grads, state.policy_opt_state, hp.actor_lr, hp.policy_weight_decay
     )
     new_state = LearnerState(

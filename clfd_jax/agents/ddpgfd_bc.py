@@ -1,0 +1,199 @@
+"""DDPGfD-BC (Nair et al., 2018): DDPG with a Q-filtered behaviour-cloning term on demo rows.
+
+Pure functions, like ``awac`` (whose networks, Adam step and Polyak update it reuses):
+
+    cfg = DDPGfDBCConfig()                  # static: shapes and the exploration noise
+    hp = DDPGfDBCHparams.create()           # traced float32 scalars
+    state = init(key, obs_size, action_size, cfg)
+    state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: [B] bool
+
+  * actor: deterministic ``tanh(MLP(s))``; twin critics (``awac.CriticEnsemble``, LayerNorm),
+    a target actor and target critics, both Polyak-averaged;
+  * critic: y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s'));
+  * actor loss = -lambda1 * mean_B Q(s, pi(s)) + lambda2 * sum_{demo rows} m_i ||pi(s_i) - a_i||^2,
+    lambda2 = 1 / N_D (N_D demo rows in the batch), Q-filter m_i = 1[Q(s_i, a_i) > Q(s_i, pi(s_i))];
+  * Q = min over the critics everywhere (as the AWAC learner; Nair et al. had one critic);
+  * as in ``awac.update``, both losses come from the pre-update parameters.
+Acting: pi(s) + N(0, exploration_std^2) clipped to [-1, 1] for training, pi(s) for evaluation.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+
+import jax
+import jax.numpy as jnp
+import optax
+from flax import struct
+
+from clfd_jax.agents import awac
+from clfd_jax.agents.awac import Params
+
+
+@dataclasses.dataclass(frozen=True)
+class DDPGfDBCConfig:
+    """Static settings: they fix shapes or code paths (changing one recompiles)."""
+
+    actor_hidden: tuple[int, ...] = (256, 256, 256)
+    critic_hidden: tuple[int, ...] = (256, 256, 256)
+    num_critics: int = 2
+    critic_layer_norm: bool = True
+    exploration_std: float = 0.1  # Gaussian action noise of training roll-outs
+    out_init_scale: float = 3e-3
+
+    def __post_init__(self):
+        if self.num_critics < 1:
+            raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
+        if self.exploration_std < 0:
+            raise ValueError(f"exploration_std must be >= 0, got {self.exploration_std}")
+        # lists (e.g. from YAML) would make the config unhashable, hence unusable as a jit static.
+        object.__setattr__(self, "actor_hidden", tuple(int(h) for h in self.actor_hidden))
+        object.__setattr__(self, "critic_hidden", tuple(int(h) for h in self.critic_hidden))
+
+
+@struct.dataclass
+class DDPGfDBCHparams:
+    """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack."""
+
+    actor_lr: jax.Array
+    critic_lr: jax.Array
+    discount: jax.Array
+    tau: jax.Array  # Polyak rate of both targets
+    lambda1: jax.Array  # weight of the Q term of the actor loss
+
+    @classmethod
+    def create(
+        cls, actor_lr: float = 1e-3, critic_lr: float = 1e-3, discount: float = 0.99, tau: float = 0.005,
+        lambda1: float = 1e-3,
+    ) -> DDPGfDBCHparams:
+        values = dict(actor_lr=actor_lr, critic_lr=critic_lr, discount=discount, tau=tau, lambda1=lambda1)
+        return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
+
+
+@struct.dataclass
+class LearnerState:
+    actor_params: Params
+    critic_params: Params
+    target_actor_params: Params
+    target_critic_params: Params
+    actor_opt_state: optax.OptState
+    critic_opt_state: optax.OptState
+    step: jax.Array  # () int32
+
+
+@struct.dataclass
+class DDPGfDBCMetrics:
+    critic_loss: jax.Array
+    actor_loss: jax.Array
+    q_mean: jax.Array  # mean over critics and batch of Q_i(s, a)
+    q_target_mean: jax.Array
+    q_pi_mean: jax.Array  # mean of Q(s, pi(s))
+    bc_loss: jax.Array  # lambda2 * sum of the filtered squared errors
+    q_filter_rate: jax.Array  # share of demo rows the Q-filter keeps
+    critic_grad_norm: jax.Array
+    actor_grad_norm: jax.Array
+    finite: jax.Array  # () bool: losses and gradient norms all finite
+
+
+def _actor(cfg: DDPGfDBCConfig, action_size: int) -> awac.MLP:
+    return awac.MLP(cfg.actor_hidden, action_size, False, cfg.out_init_scale)
+
+
+def _critic(cfg: DDPGfDBCConfig) -> awac.CriticEnsemble:
+    return awac.CriticEnsemble(cfg.critic_hidden, cfg.num_critics, cfg.critic_layer_norm, cfg.out_init_scale)
+
+
+def policy(actor_params: Params, obs: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
+    """pi(obs) = tanh(MLP(obs)), [..., A]."""
+    action_size = actor_params["params"]["out"]["bias"].shape[-1]
+    return jnp.tanh(_actor(cfg, action_size).apply(actor_params, obs))
+
+
+def min_q(critic_params: Params, obs: jax.Array, action: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
+    """min_i Q_i(obs, action), [...]."""
+    return jnp.min(_critic(cfg).apply(critic_params, obs, action), axis=0)
+
+
+def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCConfig) -> LearnerState:
+    k_actor, k_critic = jax.random.split(key)
+    obs = jnp.zeros((1, obs_size), jnp.float32)
+    action = jnp.zeros((1, action_size), jnp.float32)
+    actor_params = _actor(cfg, action_size).init(k_actor, obs)
+    critic_params = _critic(cfg).init(k_critic, obs, action)
+    return LearnerState(
+        actor_params=actor_params, critic_params=critic_params,
+        target_actor_params=jax.tree.map(jnp.copy, actor_params),
+        target_critic_params=jax.tree.map(jnp.copy, critic_params),
+        actor_opt_state=awac.ADAM.init(actor_params), critic_opt_state=awac.ADAM.init(critic_params),
+        step=jnp.zeros((), jnp.int32),
+    )
+
+
+def critic_loss(critic_params, target_actor_params, target_critic_params, batch, hp, cfg):
+    """Sum over critics of the batch-mean squared TD error; the target is a constant."""
+    next_q = min_q(target_critic_params, batch.next_obs, policy(target_actor_params, batch.next_obs, cfg), cfg)
+    target = jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - batch.done.astype(next_q.dtype)) * next_q)
+    q = _critic(cfg).apply(critic_params, batch.obs, batch.action)  # [n, B]
+    return jnp.sum(jnp.mean((q - target) ** 2, axis=-1)), (jnp.mean(q), jnp.mean(target))
+
+
+def q_filter(q_data: jax.Array, q_pi: jax.Array, is_demo: jax.Array) -> jax.Array:
+    """m_i = 1[Q(s_i, a_i) > Q(s_i, pi(s_i))] on demo rows, 0 elsewhere (float, [B])."""
+    return (is_demo & (q_data > q_pi)).astype(q_data.dtype)
+
+
+def bc_loss(pi: jax.Array, action: jax.Array, mask: jax.Array, is_demo: jax.Array) -> jax.Array:
+    """lambda2 * sum_i m_i ||pi(s_i) - a_i||^2 with lambda2 = 1 / N_D (N_D = demo rows, at least 1)."""
+    n_demo = jnp.maximum(jnp.sum(is_demo), 1).astype(pi.dtype)
+    return jnp.sum(mask * jnp.sum((pi - action) ** 2, axis=-1)) / n_demo
+
+
+def actor_loss(actor_params, critic_params, batch, is_demo, hp, cfg):
+    """-lambda1 * mean_B Q(s, pi(s)) + the Q-filtered BC term (filter and Q's are constants
+    except through pi)."""
+    pi = policy(actor_params, batch.obs, cfg)
+    q_pi = min_q(critic_params, batch.obs, pi, cfg)
+    q_data = min_q(critic_params, batch.obs, batch.action, cfg)
+    mask = jax.lax.stop_gradient(q_filter(q_data, q_pi, is_demo))
+    bc = bc_loss(pi, batch.action, mask, is_demo)
+    keep_rate = jnp.sum(mask) / jnp.maximum(jnp.sum(is_demo), 1)
+    return -hp.lambda1 * jnp.mean(q_pi) + bc, (jnp.mean(q_pi), bc, keep_rate)
+
+
+def update(
+    state: LearnerState, batch, is_demo: jax.Array, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCConfig
+) -> tuple[LearnerState, DDPGfDBCMetrics]:
+    """One update: both losses from the current parameters, one Adam step each, then Polyak on
+    both targets. ``key`` is unused (DDPG's update is deterministic) and kept for the seam."""
+    del key
+    batch = awac.as_batch(batch)
+    (c_loss, (q_mean, q_target_mean)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
+        state.critic_params, state.target_actor_params, state.target_critic_params, batch, hp, cfg
+    )
+    (a_loss, (q_pi_mean, bc, keep_rate)), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(
+        state.actor_params, state.critic_params, batch, is_demo, hp, cfg
+    )
+    critic_params, critic_opt = awac.adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
+    actor_params, actor_opt = awac.adam_step(state.actor_params, a_grads, state.actor_opt_state, hp.actor_lr, None)
+    new = LearnerState(
+        actor_params=actor_params, critic_params=critic_params,
+        target_actor_params=awac.polyak(state.target_actor_params, actor_params, hp.tau),
+        target_critic_params=awac.polyak(state.target_critic_params, critic_params, hp.tau),
+        actor_opt_state=actor_opt, critic_opt_state=critic_opt, step=state.step + 1,
+    )
+    c_norm, a_norm = optax.tree.norm(c_grads), optax.tree.norm(a_grads)
+    metrics = DDPGfDBCMetrics(
+        critic_loss=c_loss, actor_loss=a_loss, q_mean=q_mean, q_target_mean=q_target_mean, q_pi_mean=q_pi_mean,
+        bc_loss=bc, q_filter_rate=keep_rate, critic_grad_norm=c_norm, actor_grad_norm=a_norm,
+        finite=jnp.all(jnp.isfinite(jnp.stack([c_loss, a_loss, c_norm, a_norm]))),
+    )
+    return new, metrics
+
+
+def act(
+    state: LearnerState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCConfig, deterministic: bool | jax.Array = False
+) -> jax.Array:
+    """pi(obs) if ``deterministic`` (may be traced), else pi(obs) + N(0, exploration_std^2) clipped."""
+    pi = policy(state.actor_params, obs, cfg)
+    noisy = jnp.clip(pi + cfg.exploration_std * jax.random.normal(key, pi.shape, pi.dtype), -1.0, 1.0)
+    return jnp.where(deterministic, pi, noisy)

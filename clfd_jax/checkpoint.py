@@ -1,0 +1,41 @@
+"""Run checkpoints with orbax: the complete ``TrainState`` plus the host loop's bookkeeping.
+
+Orbax writes each checkpoint to a temporary folder and renames it when complete, so a run
+killed at any moment (also mid-save) leaves its last complete checkpoint readable; ``latest``
+only ever sees complete ones. The resolved config is stored beside the checkpoints
+(``config.yaml`` in the run folder) and a resume with a different one is refused.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from typing import Any
+
+import orbax.checkpoint as ocp
+
+KEEP = 2  # the newest two: one can be mid-write while the other is complete
+
+
+class RunCheckpoints:
+    """``save(step, state, meta)`` / ``latest(template) -> (state, meta) | None`` under ``<run>/checkpoints``."""
+
+    def __init__(self, run_dir: pathlib.Path):
+        options = ocp.CheckpointManagerOptions(max_to_keep=KEEP, create=True)
+        self.manager = ocp.CheckpointManager((run_dir / "checkpoints").absolute(), options=options)
+
+    def save(self, step: int, state: Any, meta: dict) -> None:
+        self.manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
+        self.manager.wait_until_finished()
+
+    def latest(self, template: Any) -> tuple[Any, dict] | None:
+        """The newest complete checkpoint restored into the structure/dtypes of ``template``."""
+        step = self.manager.latest_step()
+        if step is None:
+            return None
+        restored = self.manager.restore(
+            step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore())
+        )
+        return restored.state, restored.meta
+
+    def close(self) -> None:
+        self.manager.close()
