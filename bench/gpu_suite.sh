@@ -35,15 +35,15 @@ case $phase in
       || echo "clfd curve rc=$?"
     ;;
   all)
-    timeout 130 python3 bench/env_throughput.py --tasks all --batch-sizes 256,4096 --steps 50 --jobs 12 \
+    timeout 110 python3 bench/env_throughput.py --tasks all --batch-sizes 256,4096 --steps 50 --jobs 12 \
       --out "$out/env_throughput_gpu.json" > "$out/env_throughput_gpu.log" 2>&1 || echo "env bench rc=$?"
-    timeout 80 python3 bench/awac_updates.py --repeats 2 --out "$out/awac_updates_gpu.json" > "$out/awac_updates_gpu.log" 2>&1 \
+    timeout 70 python3 bench/awac_updates.py --repeats 2 --out "$out/awac_updates_gpu.json" > "$out/awac_updates_gpu.log" 2>&1 \
       || echo "awac bench rc=$?"
-    timeout 60 python3 bench/clfd_iteration.py --out "$out/clfd_iteration_gpu.json" > "$out/clfd_iteration_gpu.log" 2>&1 \
-      || echo "clfd iteration rc=$?"
-    timeout 270 python3 bench/learning_curve.py --config configs/reach_v0/clfd.yaml --seeds 0,1,2,3,4 \
+    timeout 250 python3 bench/learning_curve.py --config configs/reach_v0/clfd.yaml --seeds 0,1,2,3,4 \
       --out "$out/clfd_reach_v0_gpu.json" run.total_env_steps=40000 run.out_dir=/tmp/runs > "$out/clfd_curve.log" 2>&1 \
       || echo "clfd curve rc=$?"
+    timeout 90 python3 bench/clfd_iteration.py --out "$out/clfd_iteration_gpu.json" > "$out/clfd_iteration_gpu.log" 2>&1 \
+      || echo "clfd iteration rc=$?"
     ;;
   *) echo "unknown phase $phase"; exit 2 ;;
 esac
