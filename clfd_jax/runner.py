@@ -53,8 +53,12 @@ class ResumeError(RuntimeError):
     """A resume that cannot continue the run it names."""
 
 
+def has_checkpoint(out_dir: pathlib.Path) -> bool:
+    return (out_dir / "checkpoints").is_dir() and any((out_dir / "checkpoints").glob("*"))
+
+
 def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool) -> None:
-    has_ckpt = any((out_dir / "checkpoints").glob("*")) if (out_dir / "checkpoints").is_dir() else False
+    has_ckpt = has_checkpoint(out_dir)
     if has_ckpt and not resume:
         raise ResumeError(
             f"{out_dir} already holds a run with checkpoints; continue it with `python train.py --resume {out_dir}`, "
@@ -140,7 +144,8 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             if int(state.env_steps) >= next_ckpt:
                 checkpoint()
                 next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
-        evaluate()
+        if not evals or evals[-1]["env_steps"] != int(state.env_steps):  # (a resumed finished run has it)
+            evaluate()
         next_eval = (int(state.env_steps) // every + 1) * every  # a resume that goes on does not redo it
         checkpoint()
     except KeyboardInterrupt:
