@@ -115,7 +115,8 @@ class LearnerConfig:
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     episodes_per_iteration: int = _f(
-        "training episodes rolled out in one vmapped call before their updates (awac: one such call per iteration)",
+        "training episodes rolled out in one vmapped call before their updates (awac, early, ddpgfd_bc: one "
+        "such call per iteration)",
         check="positive",
     )
 

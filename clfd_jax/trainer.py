@@ -131,7 +131,9 @@ class Trainer:
         def body(i, carry):
             learner, sums = carry
             k_batch, k_step = jax.random.split(jax.random.fold_in(key, i))
-            batch, is_demo = buffers.sample_balanced_tagged(demo_buffer, rollout_buffer, k_batch, L.batch_size, L.demo_fraction)
+            batch, is_demo = buffers.sample_balanced_tagged(
+                demo_buffer, rollout_buffer, k_batch, L.batch_size, L.demo_fraction
+            )
             learner, m = self.learner.update(learner, batch, is_demo, k_step, hp.learner)
             flat = {n: jnp.asarray(getattr(m, n), jnp.float32) for n in self._metric_names}
             return learner, jax.tree.map(jnp.add, sums, flat)

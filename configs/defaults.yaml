@@ -46,7 +46,7 @@ learner:
 train:
   episodes_per_iteration: 20
 
-curriculum:                # method clfd (the paper's Algorithm 1)
+curriculum:                # method clfd (the paper's Algorithm 1); early reads demo_budget, demonstrator
   n_eval: 10
   n_train: 20
   w: 0.7
@@ -57,3 +57,11 @@ curriculum:                # method clfd (the paper's Algorithm 1)
   max_candidates: 16
   arc_samples: 10
   demonstrator: pool       # pool | oracle
+
+early:                     # method early (EARLY, Hou et al. 2024)
+  rho: 0.3                 # 0.30-0.55 on EARLY's navigation tasks
+  pool_size: 20
+
+ddpgfd_bc:                 # method ddpgfd_bc (DDPGfD-BC, Nair et al. 2018); networks and rates: [learner]
+  lambda1: 1.0e-3          # lambda2 = 1 / (demo rows per batch), not a key
+  exploration_std: 0.1

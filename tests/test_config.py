@@ -144,8 +144,8 @@ def test_unknown_task_lists_the_tasks():
 
 
 def test_unknown_method_lists_the_methods():
-    msg = _err(["method.name=clfd"])
-    assert "method.name" in msg and "'awac'" in msg and "'clfd'" in msg
+    msg = _err(["method.name=dagger"])
+    assert "method.name" in msg and all(f"'{m}'" in msg for m in C.METHODS)
 
 
 def test_malformed_yaml(tmp_path):

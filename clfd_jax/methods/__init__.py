@@ -7,9 +7,10 @@ A method is one module with a class that has
     init(key, pool) -> (strategy_state, demos)  # demos: Trajectory [N, T] put in D up front
     iteration(trainer, state, hp) -> (state, metrics)   # one jitted training iteration
     artifacts(state, out_dir) -> dict           # end of run: its plots, and facts for the summary
+    learner() -> agents.Learner                 # optional: its own learner (default: AWAC)
 
 and one entry in ``REGISTRY`` (plus its name in ``clfd_jax.config.METHODS`` and a config file
-per task). Everything shared (roll-outs, buffers, AWAC updates, evaluation) is in
+per task). Everything shared (roll-outs, buffers, learner updates, evaluation) is in
 ``clfd_jax.trainer``.
 """
 
@@ -17,9 +18,10 @@ from __future__ import annotations
 
 from clfd_jax.config import Config
 from clfd_jax.methods.clfd import CLfD
-from clfd_jax.methods.offline import OfflineDemos
+from clfd_jax.methods.early import Early
+from clfd_jax.methods.offline import DDPGfDBC, OfflineDemos
 
-REGISTRY = {"awac": OfflineDemos, "clfd": CLfD}
+REGISTRY = {"awac": OfflineDemos, "clfd": CLfD, "early": Early, "ddpgfd_bc": DDPGfDBC}
 
 
 def make(cfg: Config, env):

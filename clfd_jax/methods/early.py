@@ -1,0 +1,201 @@
+"""EARLY (Hou et al., HAI 2024): query a demo from the start of the most uncertain recent episode.
+
+One call of ``iteration``, entirely in-graph (fixed shapes, vmappable over runs):
+
+1. ``train.episodes_per_iteration`` training episodes from rho_0 with their AWAC updates
+   (``Trainer.train_episodes``);
+2. for each of them in turn, with the critics after those updates: its uncertainty U (the mean
+   absolute TD error over its real steps, ``episode_uncertainty``) and its start s_0 enter a
+   FIFO pool of the last ``early.pool_size`` pairs; once the pool is full the episode queries if
+   U >= the rho-quantile from the top of the pool (``threshold``) and fewer than
+   ``curriculum.demo_budget`` demos were queried; the query is the s_0 of the highest U in
+   the pool, the current episode included (``query_start``);
+3. the demonstrator answers all queries of the iteration in one vmapped call (``pool``: the
+   pool demo whose start is closest, ``demo_pool.closest_start``; ``oracle``: the scripted
+   expert from the exact start). Successful demos go to D, their steps count as env steps and
+   are trained on: as many extra updates as demo steps (times ``learner.utd``).
+
+Choices where the reference is silent: D starts with ONE pool demo (the one starting closest
+to the centre of the start line, like clfd's base demo; balanced batches need a non-empty D),
+counted neither in the budget nor in env steps; a pool entry stays after its start was queried
+(a start that stays on top can be queried again); the queries of one iteration are all decided
+with the same critics and their updates follow them; a failed oracle demo is discarded without
+using the budget or counting its steps (as in clfd).
+"""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+from flax import struct
+
+from clfd_jax import buffers
+from clfd_jax.agents import awac
+from clfd_jax.config import Config
+from clfd_jax.trainer import awac_settings
+from envs import demo_pool, oracle
+from envs.trajectory import Trajectory
+
+# float32 rho * size can land just below an integer (0.35 * 20 = 6.9999995); EARLY's reference
+# code computes int(size * rho) in float64, which this tolerance reproduces for decimal rho.
+_FLOOR_TOLERANCE = 1e-4
+
+
+# --------------------------------------------------------------------------- pure rules
+
+
+@struct.dataclass
+class UncertaintyPool:
+    """FIFO of the last P (U, s_0) pairs; the newest is at index P - 1, empty slots hold -inf."""
+
+    u: jax.Array  # [P] float32
+    start: jax.Array  # [P, start_size]
+    count: jax.Array  # () int32, pairs held (at most P)
+
+    @classmethod
+    def create(cls, size: int, start_size: int) -> UncertaintyPool:
+        return cls(u=jnp.full((size,), -jnp.inf, jnp.float32), start=jnp.zeros((size, start_size), jnp.float32),
+                   count=jnp.zeros((), jnp.int32))
+
+    @property
+    def full(self) -> jax.Array:
+        return self.count >= self.u.shape[-1]
+
+
+def push(pool: UncertaintyPool, u: jax.Array, start: jax.Array) -> UncertaintyPool:
+    """Appends (u, start), evicting the oldest pair once the pool is full."""
+    return pool.replace(
+        u=jnp.roll(pool.u, -1).at[-1].set(u), start=jnp.roll(pool.start, -1, axis=0).at[-1].set(start),
+        count=jnp.minimum(pool.count + 1, pool.u.shape[-1]),
+    )
+
+
+def threshold_index(size: int, rho: jax.Array) -> jax.Array:
+    """max(int(size * rho) - 1, 0): the rank (descending) of the threshold in the pool."""
+    return jnp.maximum(jnp.floor(size * rho + _FLOOR_TOLERANCE).astype(jnp.int32) - 1, 0)
+
+
+def threshold(pool: UncertaintyPool, rho: jax.Array) -> jax.Array:
+    """The rho-quantile of the pool's U from the top (meaningful once the pool is full)."""
+    return jnp.sort(pool.u)[::-1][threshold_index(pool.u.shape[-1], rho)]
+
+
+def wants_query(pool: UncertaintyPool, u: jax.Array, rho: jax.Array, n_queried: jax.Array, budget: jax.Array):
+    """EARLY's rule for the episode just pushed (its U is ``u``)."""
+    return pool.full & (u >= threshold(pool, rho)) & (n_queried < budget)
+
+
+def query_start(pool: UncertaintyPool) -> jax.Array:
+    """s_0 of the highest U in the pool."""
+    return pool.start[jnp.argmax(pool.u)]
+
+
+def mean_abs_td(q: jax.Array, target: jax.Array, valid: jax.Array) -> jax.Array:
+    """Mean of |target - q| over the real steps (``valid``) of an episode [T]."""
+    valid = valid.astype(q.dtype)
+    return jnp.sum(jnp.abs(target - q) * valid) / jnp.maximum(jnp.sum(valid), 1.0)
+
+
+def episode_uncertainty(
+    learner: awac.LearnerState, traj: Trajectory, key: jax.Array, hp: awac.AWACHparams, cfg: awac.AWACConfig
+) -> jax.Array:
+    """U = mean_t |r_t + gamma (1 - d_t) V'(s_{t+1}) - min_i Q_i(s_t, a_t)| of one episode [T],
+    V'(s') = min_i Q_target_i(s', a'), a' ~ pi(s') (the AWAC critic target)."""
+    target = awac.td_target(learner.target_critic_params, learner.policy_params, awac.as_batch(traj), key, hp, cfg)
+    q = jnp.min(awac.q_values(learner.critic_params, traj.obs, traj.action, cfg), axis=0)
+    return mean_abs_td(q, target, traj.valid)
+
+
+# --------------------------------------------------------------------------- the method
+
+
+@struct.dataclass
+class EarlyHparams:
+    rho: jax.Array  # () float32
+    demo_budget: jax.Array  # () int32, at most curriculum.demo_budget (the static capacity)
+
+
+@struct.dataclass
+class EarlyState:
+    uncertainty: UncertaintyPool
+    n_queried: jax.Array  # () int32
+    query_starts: jax.Array  # [N_d, start_size] queried starts in order (nan: not yet)
+    query_env_steps: jax.Array  # [N_d] int32 env step at which each query was answered (-1: not yet)
+    demos: Trajectory  # the demo pool (the simulated demonstrator's knowledge)
+
+
+class Early:
+    def __init__(self, cfg: Config, env):
+        self.cfg, self.env = cfg, env
+        self.awac_cfg = awac_settings(cfg)[0]
+        self.oracle_noise, self.oracle_speed = oracle.human_like(env, cfg.demos.noise, cfg.demos.speed)
+
+    def hparams(self) -> EarlyHparams:
+        return EarlyHparams(rho=jnp.asarray(self.cfg.early.rho, jnp.float32),
+                            demo_budget=jnp.asarray(self.cfg.curriculum.demo_budget, jnp.int32))
+
+    def max_demos(self) -> int:
+        return 1 + self.cfg.curriculum.demo_budget  # the initial demo and every queried one
+
+    def demonstrate(self, demos: Trajectory, start: jax.Array, key: jax.Array) -> Trajectory:
+        """The in-graph demonstrator's answer to a query at ``start``."""
+        if self.cfg.curriculum.demonstrator == "pool":
+            return demo_pool.closest_start(demos, start)
+        return oracle.demonstrate(self.env, start, key, self.oracle_noise, self.oracle_speed)
+
+    def init(self, key: jax.Array, pool: Trajectory) -> tuple[EarlyState, Trajectory]:
+        """An empty uncertainty pool; D gets the pool demo starting closest to the line's centre."""
+        del key
+        n_d, size = max(self.cfg.curriculum.demo_budget, 1), self.env.start_size
+        state = EarlyState(
+            uncertainty=UncertaintyPool.create(self.cfg.early.pool_size, size), n_queried=jnp.zeros((), jnp.int32),
+            query_starts=jnp.full((n_d, size), jnp.nan, jnp.float32), query_env_steps=jnp.full((n_d,), -1, jnp.int32),
+            demos=pool,
+        )
+        first = demo_pool.closest_start(pool, self.env.start_line(jnp.zeros(())))
+        return state, jax.tree.map(lambda x: x[None], first)
+
+    def artifacts(self, state, out_dir) -> dict:
+        s = jax.device_get(state.strategy)
+        done = s.query_env_steps >= 0
+        answered = zip(s.query_env_steps[done], s.query_starts[done])
+        return {"queries": [{"env_steps": int(t), "start": q.tolist()} for t, q in answered]}
+
+    def iteration(self, trainer, state, hp):
+        h, n_eps = hp.method, self.cfg.train.episodes_per_iteration
+        key, k_starts, k_u, k_demo = jax.random.split(state.key, 4)
+        starts = jax.vmap(self.env.sample_start)(jax.random.split(k_starts, n_eps))
+        state, metrics, traj = trainer.train_episodes(state.replace(key=key), starts, hp)
+        u = jax.vmap(lambda t, k: episode_uncertainty(state.learner, t, k, hp.learner, self.awac_cfg))(
+            traj, jax.random.split(k_u, n_eps))
+        s: EarlyState = state.strategy
+
+        def decide(carry, xs):
+            pool, n_wanted = carry
+            u_i, start = xs
+            pool = push(pool, u_i, start)
+            want = wants_query(pool, u_i, h.rho, s.n_queried + n_wanted, h.demo_budget)
+            thr = jnp.where(pool.full, threshold(pool, h.rho), jnp.nan)
+            return (pool, n_wanted + want.astype(jnp.int32)), (want, query_start(pool), thr)
+
+        (pool, _), (want, q_starts, thr) = jax.lax.scan(decide, (s.uncertainty, jnp.zeros((), jnp.int32)), (u, starts))
+        demos = jax.vmap(lambda q, k: self.demonstrate(s.demos, q, k))(q_starts, jax.random.split(k_demo, n_eps))
+        accept = want & demos.success
+        demo_buffer = buffers.add_trajectories(state.demo_buffer, demos.replace(valid=demos.valid & accept[:, None]))
+        steps = jnp.where(accept, demos.length, 0).astype(jnp.int32)
+        # The query trace, in order: slot n_queried + k for the k-th accepted query (others dropped).
+        slot = jnp.where(accept, s.n_queried + jnp.cumsum(accept) - 1, s.query_starts.shape[0])
+        answered_at = state.env_steps + jnp.cumsum(steps) - steps
+        s = s.replace(
+            uncertainty=pool, n_queried=s.n_queried + jnp.sum(accept).astype(jnp.int32),
+            query_starts=s.query_starts.at[slot].set(q_starts, mode="drop"),
+            query_env_steps=s.query_env_steps.at[slot].set(answered_at, mode="drop"),
+        )
+        n_demo_steps = jnp.sum(steps)
+        state = state.replace(strategy=s, demo_buffer=demo_buffer, env_steps=state.env_steps + n_demo_steps)
+        state, metrics = trainer.extra_updates(state, n_demo_steps * self.cfg.learner.utd, hp, metrics)
+        metrics.update(
+            uncertainty=jnp.mean(u), uncertainty_max=jnp.max(u), threshold=thr[-1],
+            queried=jnp.sum(accept).astype(jnp.int32), n_queried=s.n_queried, demo_steps=n_demo_steps,
+        )
+        return state, metrics

@@ -1,0 +1,153 @@
+"""DDPGfD-BC learner (clfd_jax/agents/ddpgfd_bc.py): the Q-filter and the BC term on hand-computed
+NumPy cases, the loss composition, targets and Polyak, acting, no recompiles; then the method
+on the Trainer's learner seam."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from clfd_jax.agents import awac
+from clfd_jax.agents import ddpgfd_bc as G
+from clfd_jax.config import load_config
+from clfd_jax.trainer import Trainer
+from envs import demo_pool
+from test_methods import TINY
+
+OBS, ACT, B = 5, 3, 8
+CFG = G.DDPGfDBCConfig(actor_hidden=(8, 8), critic_hidden=(8,))
+IS_DEMO = jnp.arange(B) < 3
+
+
+def _batch(key) -> awac.Batch:
+    k = jax.random.split(key, 4)
+    return awac.Batch(
+        obs=jax.random.normal(k[0], (B, OBS)), action=jax.random.uniform(k[1], (B, ACT), minval=-1, maxval=1),
+        reward=jax.random.normal(k[2], (B,)), next_obs=jax.random.normal(k[3], (B, OBS)),
+        done=(jnp.arange(B) % 3 == 0).astype(jnp.float32),
+    )
+
+
+def _state(key=0) -> G.LearnerState:
+    """A learner whose output layers are not near zero (rlkit-style init makes Q and pi ~ 0)."""
+    s = G.init(jax.random.key(key), OBS, ACT, CFG)
+    bump = lambda p, k: jax.tree.map(lambda x: x + 0.5 * jax.random.normal(k, x.shape), p)  # noqa: E731
+    return s.replace(actor_params=bump(s.actor_params, jax.random.key(10)),
+                     critic_params=bump(s.critic_params, jax.random.key(11)))
+
+
+# --------------------------------------------------------------------------- the two terms by hand
+
+
+def test_q_filter_hand_case():
+    q_data = jnp.array([1.0, 0.0, 2.0, 5.0, -1.0])
+    q_pi = jnp.array([0.0, 1.0, 2.0, 0.0, -2.0])
+    is_demo = jnp.array([True, True, True, False, True])
+    # kept: demo rows where the demo action beats the policy's (strictly); ties and roll-out rows are not
+    np.testing.assert_array_equal(G.q_filter(q_data, q_pi, is_demo), [1.0, 0.0, 0.0, 0.0, 1.0])
+
+
+def test_bc_loss_hand_case():
+    pi = np.array([[0.5, 0.0], [0.0, 0.0], [1.0, 1.0], [0.2, -0.2]], np.float32)
+    a = np.array([[0.0, 0.0], [1.0, 1.0], [0.0, -1.0], [0.0, 0.0]], np.float32)
+    mask = np.array([1.0, 0.0, 1.0, 0.0], np.float32)
+    is_demo = np.array([True, True, True, False])
+    expected = (0.25 + (1.0 + 4.0)) / 3  # lambda2 = 1 / N_D, N_D = 3 demo rows (filtered ones included)
+    assert float(G.bc_loss(jnp.asarray(pi), jnp.asarray(a), jnp.asarray(mask), jnp.asarray(is_demo))) == pytest.approx(expected)
+    none = np.zeros(4, bool)
+    assert float(G.bc_loss(jnp.asarray(pi), jnp.asarray(a), jnp.zeros(4), jnp.asarray(none))) == 0.0  # no demo rows
+
+
+def test_actor_loss_composition_against_numpy():
+    s, batch = _state(), _batch(jax.random.key(1))
+    hp = G.DDPGfDBCHparams.create(lambda1=0.3)
+    loss, (q_pi_mean, bc, keep) = G.actor_loss(s.actor_params, s.critic_params, batch, IS_DEMO, hp, CFG)
+    pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
+    q_all = lambda a: np.asarray(G._critic(CFG).apply(s.critic_params, batch.obs, jnp.asarray(a, jnp.float32)))  # noqa: E731
+    q_pi, q_data = q_all(pi).min(0), q_all(batch.action).min(0)
+    demo = np.asarray(IS_DEMO)
+    m = demo & (q_data > q_pi)
+    bc_np = np.sum(m * np.sum((pi - np.asarray(batch.action)) ** 2, -1)) / demo.sum()
+    np.testing.assert_allclose(float(loss), -0.3 * q_pi.mean() + bc_np, rtol=1e-5, atol=1e-6)
+    np.testing.assert_allclose([float(q_pi_mean), float(bc), float(keep)], [q_pi.mean(), bc_np, m.sum() / demo.sum()],
+                               rtol=1e-5, atol=1e-6)
+
+
+def test_bc_gradient_reaches_only_filtered_demo_rows():
+    """With lambda1 = 0 the actor gradient is the BC term's: changing a roll-out row's or a
+    filtered-out demo row's action must not change it."""
+    s, batch = _state(), _batch(jax.random.key(2))
+    hp = G.DDPGfDBCHparams.create(lambda1=0.0)
+    grad = lambda b: jax.grad(lambda p: G.actor_loss(p, s.critic_params, b, IS_DEMO, hp, CFG)[0])(s.actor_params)  # noqa: E731
+    pi = G.policy(s.actor_params, batch.obs, CFG)
+    q_pi = G.min_q(s.critic_params, batch.obs, pi, CFG)
+    q_data = G.min_q(s.critic_params, batch.obs, batch.action, CFG)
+    ignored = ~np.asarray(G.q_filter(q_data, q_pi, IS_DEMO)).astype(bool)
+    # move ignored rows' actions to the policy's own action: Q(s, a) = Q(s, pi(s)) keeps them filtered out
+    moved = batch.replace(action=jnp.where(jnp.asarray(ignored)[:, None], pi, batch.action))
+    jax.tree.map(lambda a, b: np.testing.assert_allclose(a, b, rtol=1e-5, atol=1e-7), grad(batch), grad(moved))
+
+
+# --------------------------------------------------------------------------- update, targets, acting
+
+jit_update = jax.jit(G.update, static_argnames="cfg")
+
+
+def test_critic_target_and_polyak():
+    s, batch = _state(), _batch(jax.random.key(3))
+    hp = G.DDPGfDBCHparams.create(discount=0.9, tau=0.1)
+    _, (_, q_target_mean) = G.critic_loss(s.critic_params, s.target_actor_params, s.target_critic_params, batch, hp, CFG)
+    next_pi = G.policy(s.target_actor_params, batch.next_obs, CFG)
+    next_q = np.asarray(G.min_q(s.target_critic_params, batch.next_obs, next_pi, CFG))
+    y = np.asarray(batch.reward) + 0.9 * (1 - np.asarray(batch.done)) * next_q
+    assert float(q_target_mean) == pytest.approx(y.mean(), rel=1e-5)
+    new, m = jit_update(s, batch, IS_DEMO, jax.random.key(0), hp, CFG)
+    for old_t, online, new_t in ((s.target_actor_params, new.actor_params, new.target_actor_params),
+                                 (s.target_critic_params, new.critic_params, new.target_critic_params)):
+        jax.tree.map(lambda o, n, t: np.testing.assert_allclose(t, 0.9 * o + 0.1 * n, rtol=1e-5, atol=1e-7),
+                     old_t, online, new_t)
+    assert bool(m.finite) and int(new.step) == 1
+
+
+def test_update_does_not_recompile():
+    s = _state()
+    for i, lam in enumerate([1e-3, 0.5, 0.0]):
+        hp = G.DDPGfDBCHparams.create(lambda1=lam, actor_lr=1e-3 * (i + 1))
+        s, m = jit_update(s, _batch(jax.random.key(i)), jnp.arange(B) < i + 1, jax.random.key(i), hp, CFG)
+        assert bool(m.finite)
+    assert jit_update._cache_size() == 1
+
+
+def test_act_noise_and_determinism():
+    s = G.init(jax.random.key(0), OBS, ACT, CFG)  # pi ~ 0 at init: clipping at +-1 is negligible
+    obs = jax.random.normal(jax.random.key(1), (4000, OBS))
+    pi = G.policy(s.actor_params, obs, CFG)
+    np.testing.assert_array_equal(G.act(s, obs, jax.random.key(2), CFG, deterministic=True), pi)
+    noisy = G.act(s, obs, jax.random.key(2), CFG, jnp.array(False))
+    assert float(jnp.std(noisy - pi)) == pytest.approx(0.1, rel=0.05)
+    assert float(jnp.max(jnp.abs(noisy))) <= 1.0
+
+
+# --------------------------------------------------------------------------- the method on the seam
+
+
+@pytest.fixture(scope="module")
+def ddpgfd():
+    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", TINY)
+    trainer = Trainer(cfg)
+    pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
+    return trainer, trainer.init(jax.random.PRNGKey(1), pool)
+
+
+def test_method_learns_with_ddpgfd_bc_from_offline_demos(ddpgfd):
+    trainer, state = ddpgfd
+    assert isinstance(state.learner, G.LearnerState) and isinstance(trainer.hp.learner, G.DDPGfDBCHparams)
+    assert int(state.demo_buffer.size) > 0 and int(state.env_steps) == 0  # 2 offline demos (TINY), not counted
+    for lam in (1e-3, 0.1):
+        hp = trainer.hp.replace(learner=trainer.hp.learner.replace(lambda1=jnp.float32(lam)))
+        state, m = trainer.iteration(state, hp)
+        assert float(m["finite"]) == 1.0 and int(m["updates"]) == int(m["train_steps"]) > 0
+        assert 0.0 <= float(m["q_filter_rate"]) <= 1.0 and float(m["bc_loss"]) > 0.0  # demo rows reached the update
+    assert trainer.iteration._cache_size() == 1

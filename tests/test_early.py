@@ -1,0 +1,163 @@
+"""EARLY (clfd_jax/methods/early.py): the pool / threshold / query rules and the TD-error U as
+pure functions on hand-made cases, then one tiny Trainer for the in-graph iteration."""
+
+from __future__ import annotations
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from clfd_jax.agents import awac
+from clfd_jax.config import load_config
+from clfd_jax.methods import early as E
+from clfd_jax.trainer import Trainer
+from envs import demo_pool
+from envs.trajectory import Trajectory
+from test_methods import TINY
+
+P, D = 20, 4  # pool size, start size
+
+
+def _pool(us) -> E.UncertaintyPool:
+    """A pool after pushing ``us`` in order; pair i has start (i, 0, 0, 0)."""
+    pool = E.UncertaintyPool.create(P, D)
+    for i, u in enumerate(us):
+        pool = E.push(pool, jnp.float32(u), jnp.array([i, 0, 0, 0], jnp.float32))
+    return pool
+
+
+# --------------------------------------------------------------------------- pure rules
+
+
+@pytest.mark.parametrize("rho", [0.3, 0.55, 0.01, 1.0, 0.35, 0.05, 0.5])
+def test_threshold_index_matches_the_reference_formula(rho):
+    expected = max(int(P * rho) - 1, 0)  # EARLY's code, in float64
+    assert int(E.threshold_index(P, jnp.float32(rho))) == expected
+    us = np.random.default_rng(0).permutation(P).astype(np.float32)
+    assert float(E.threshold(_pool(us), jnp.float32(rho))) == np.sort(us)[::-1][expected]
+
+
+def test_threshold_is_traced():
+    f = jax.jit(E.threshold)
+    pool = _pool(range(P))
+    assert [float(f(pool, jnp.float32(r))) for r in (0.3, 0.55, 1.0)] == [14.0, 9.0, 0.0]
+    assert f._cache_size() == 1
+
+
+def test_fifo_evicts_the_oldest_pair():
+    pool = _pool(range(P - 1))
+    assert not bool(pool.full) and int(pool.count) == P - 1
+    pool = _pool(range(P + 5))
+    assert bool(pool.full) and int(pool.count) == P
+    np.testing.assert_array_equal(pool.u, np.arange(5, P + 5))
+    np.testing.assert_array_equal(pool.start[:, 0], np.arange(5, P + 5))  # pairs stay together
+
+
+def test_query_start_is_the_start_of_the_highest_u():
+    us = np.random.default_rng(1).normal(size=P + 3)
+    pool = _pool(us)
+    i = int(np.argmax(us[3:])) + 3
+    np.testing.assert_array_equal(E.query_start(pool), [i, 0, 0, 0])
+
+
+def test_query_only_once_full_above_threshold_and_within_budget():
+    rho, budget = jnp.float32(0.3), jnp.int32(2)
+    not_full = _pool(range(P - 1))
+    assert not bool(E.wants_query(not_full, jnp.float32(100.0), jnp.float32(1.0), 0, budget))
+    full = _pool(range(P))  # threshold at rho 0.3: the 6th largest, 14
+    assert bool(E.wants_query(full, jnp.float32(14.0), rho, 0, budget))
+    assert not bool(E.wants_query(full, jnp.float32(13.9), rho, 0, budget))
+    assert bool(E.wants_query(full, jnp.float32(19.0), rho, 1, budget))
+    assert not bool(E.wants_query(full, jnp.float32(19.0), rho, 2, budget))  # budget spent
+
+
+# --------------------------------------------------------------------------- TD-error U
+
+
+def test_mean_abs_td_counts_real_steps_only():
+    q = jnp.array([1.0, 2.0, -1.0, 50.0])
+    target = jnp.array([0.5, 4.0, 1.0, 0.0])
+    valid = jnp.array([True, True, True, False])
+    assert float(E.mean_abs_td(q, target, valid)) == pytest.approx((0.5 + 2.0 + 2.0) / 3)
+
+
+def test_episode_uncertainty_on_constant_critics():
+    """Critics with zero output kernels are constants: online (2, 3) -> min 2, target (5, 1) -> V' = 1."""
+    cfg = awac.AWACConfig(policy_hidden=(4,), critic_hidden=(4,))
+    state = awac.init(jax.random.key(0), 5, 3, cfg)
+
+    def constant(params, biases):
+        out = params["params"]["ensemble"]["mlp"]["out"]
+        out = {"kernel": jnp.zeros_like(out["kernel"]), "bias": jnp.array(biases, jnp.float32)[:, None]}
+        return {"params": {"ensemble": {"mlp": {**params["params"]["ensemble"]["mlp"], "out": out}}}}
+
+    state = state.replace(critic_params=constant(state.critic_params, [2.0, 3.0]),
+                          target_critic_params=constant(state.target_critic_params, [5.0, 1.0]))
+    T = 4
+    rng = np.random.default_rng(0)
+    traj = Trajectory(
+        obs=jnp.asarray(rng.normal(size=(T, 5)), jnp.float32), action=jnp.asarray(rng.uniform(-1, 1, (T, 3)), jnp.float32),
+        reward=jnp.array([-1.0, -1.0, 1000.0, 0.0]), next_obs=jnp.asarray(rng.normal(size=(T, 5)), jnp.float32),
+        done=jnp.array([0.0, 0.0, 1.0, 0.0]), valid=jnp.array([True, True, True, False]),
+        states=jnp.zeros((T + 1, 3)), length=jnp.int32(3), success=jnp.array(True),
+    )
+    u = E.episode_uncertainty(state, traj, jax.random.key(1), awac.AWACHparams.create(discount=0.99), cfg)
+    td = [abs(-1 + 0.99 * 1 - 2), abs(-1 + 0.99 * 1 - 2), abs(1000 - 2)]
+    assert float(u) == pytest.approx(np.mean(td), rel=1e-6)
+
+
+# --------------------------------------------------------------------------- the method in-graph
+
+
+@pytest.fixture(scope="module")
+def early():
+    # pool of 2 = the 2 episodes of one iteration: the pool is full from the first iteration on.
+    cfg = load_config("configs/reach_v0/early.yaml", [*TINY, "early.pool_size=2"])
+    trainer = Trainer(cfg)
+    pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
+    return trainer, trainer.init(jax.random.PRNGKey(1), pool), pool
+
+
+def _with(trainer, **kw):
+    m = trainer.hp.method
+    return trainer.hp.replace(method=m.replace(**{k: jnp.asarray(v, getattr(m, k).dtype) for k, v in kw.items()}))
+
+
+def test_init_puts_one_pool_demo_in_D(early):
+    trainer, state, pool = early
+    centre = trainer.env.start_line(jnp.zeros(()))
+    first = demo_pool.closest_start(pool, centre)
+    assert int(state.demo_buffer.size) == int(first.length) and trainer.method.max_demos() == 1 + 2
+    assert int(state.env_steps) == 0 and int(state.strategy.n_queried) == 0
+
+
+def test_no_query_below_threshold(early):
+    trainer, state, _ = early
+    new, m = trainer.iteration(state, _with(trainer, rho=1e-3))  # index 0: only a new maximum queries
+    u = np.asarray(new.strategy.uncertainty.u)
+    assert np.isfinite(float(m["uncertainty"])) and float(m["uncertainty"]) == pytest.approx(u.mean(), rel=1e-6)
+    assert float(m["threshold"]) == u.max()
+    assert int(m["queried"]) == int(u[-1] >= u.max())  # the 2nd episode queries iff it is the max
+
+
+def test_queries_follow_the_rule_and_the_budget(early):
+    trainer, state, pool = early
+    hp = _with(trainer, rho=1.0, demo_budget=1)  # rho 1: every episode of a full pool queries
+    d_before, queried, steps = int(state.demo_buffer.size), [], []
+    for i in range(2):
+        before = state
+        state, m = trainer.iteration(state, hp)
+        queried.append(int(m["queried"]))
+        steps.append(int(state.env_steps) - int(before.env_steps))
+        if i == 0:
+            s = state.strategy  # the 2nd episode filled the pool and queried the start of the larger U
+            np.testing.assert_array_equal(s.query_starts[0], s.uncertainty.start[np.argmax(s.uncertainty.u)])
+            assert int(s.query_env_steps[0]) == int(m["train_steps"])
+        # demo steps count as env steps and are trained on
+        assert steps[-1] == int(m["train_steps"]) + int(m["demo_steps"])
+        assert int(m["updates"]) == steps[-1] and float(m["finite"]) == 1.0
+    assert queried == [1, 0] and int(state.strategy.n_queried) == 1
+    demo = demo_pool.closest_start(pool, state.strategy.query_starts[0])  # the pool demonstrator's answer
+    assert int(state.demo_buffer.size) == d_before + int(demo.length)
+    assert trainer.iteration._cache_size() == 1  # rho and the budget are traced
