@@ -91,6 +91,7 @@ def machine_info() -> dict:
         "jax_backend": jax.default_backend(),
         "jax_devices": [str(d) for d in devs],
         "device_kind": devs[0].device_kind,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "versions": {p: _version(p) for p in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "numpy")},
     }
 
@@ -248,6 +249,7 @@ def bench_task(name: str, batch_sizes: list[int], steps: int, seed: int = 0, job
                  "solver_iterations": int(env.mj_model.opt.iterations),
                  "ls_iterations": int(env.mj_model.opt.ls_iterations)},
         "compile": ct,
+        "xla_flags": os.environ.get("XLA_FLAGS", ""),
         "rollout_compile_method": f"aot_threads_{jobs}" if jobs > 1 else "first_call_minus_best",
         "batches": per_batch,
         "task_wall_s": time.perf_counter() - t,
@@ -278,6 +280,9 @@ def main(argv=None) -> dict:
     p.add_argument("--out", default=None, help="JSON path (default bench/results/env_throughput_<host>.json)")
     p.add_argument("--quick", action="store_true", help=f"CPU smoke: tasks {QUICK_TASKS}, batches {QUICK_BATCHES}")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--resume", action="store_true",
+                   help="keep every task already in --out and run only the requested ones that are missing "
+                        "(to continue after a crash or hang, or to run one task per process into one file)")
     p.add_argument("--jobs", type=int, default=1,
                    help="compile the rollout programs of a task in this many threads first (AOT); "
                         "their compile_s is then the concurrent lower+compile time")
@@ -296,9 +301,17 @@ def main(argv=None) -> dict:
                    "oracle": {"noise": 0.2, "speed": 1.0}, "jobs": a.jobs, "argv": sys.argv[1:] if argv is None else argv},
         "tasks": {},
     }
+    if a.resume and out.exists():
+        done = json.loads(out.read_text()).get("tasks", {})
+        results["tasks"] = done
+        results["resumed_tasks"] = sorted(done)
+        results["config"]["tasks"] = list(done) + [t for t in tasks if t not in done]
     print(json.dumps(results["machine"], indent=1), flush=True)
     t0 = time.perf_counter()
     for t in tasks:
+        if t in results["tasks"]:
+            print(f"[{t}] kept from {out}", flush=True)
+            continue
         results["tasks"][t] = bench_task(t, batches, a.steps, a.seed, a.jobs, log=lambda s: print(s, flush=True))
         results["total_wall_s"] = time.perf_counter() - t0
         out.parent.mkdir(parents=True, exist_ok=True)
