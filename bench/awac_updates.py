@@ -31,11 +31,9 @@ from __future__ import annotations
 
 import argparse
 import functools
-import importlib.metadata as md
 import json
 import os
 import pathlib
-import platform
 import socket
 import sys
 import time
@@ -48,6 +46,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # `python bench/awac_updates.py` from the repo root
     sys.path.insert(0, str(ROOT))
 
+from bench.machine import machine_info  # noqa: E402
 from clfd_jax.agents.awac import AWACConfig, AWACHparams, Batch, init, update, update_many  # noqa: E402
 
 OBS_SIZE, ACTION_SIZE = 10, 3
@@ -55,45 +54,6 @@ CONFIGS = {"policy2x256": AWACConfig(policy_hidden=(256, 256)), "paper": AWACCon
 MATMUL_M, MATMUL_K, MATMUL_ITERS = 1024, 256, 200
 DONE_FRACTION = 0.05
 TARGET_FRACTION = 0.7
-
-
-def _version(pkg: str) -> str | None:
-    try:
-        return md.version(pkg)
-    except md.PackageNotFoundError:
-        return None
-
-
-def _cpu_model() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
-def machine_info() -> dict:
-    devs = jax.devices()
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:
-        usable = os.cpu_count()
-    return {
-        "host": socket.gethostname(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "cpu_model": _cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "cpu_usable": usable,
-        "jax_backend": jax.default_backend(),
-        "jax_devices": [str(d) for d in devs],
-        "device_kind": devs[0].device_kind,
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "loadavg_start": os.getloadavg(),  # a busy shared host shows here (and in the spread of call_s)
-        "versions": {p: _version(p) for p in ("jax", "jaxlib", "flax", "optax", "numpy")},
-    }
 
 
 def _first_and_best(run, carry, repeats: int):

@@ -31,11 +31,9 @@ Episodes are not auto-reset inside the scan (an env that is done keeps stepping)
 from __future__ import annotations
 
 import argparse
-import importlib.metadata as md
 import json
 import os
 import pathlib
-import platform
 import socket
 import sys
 import time
@@ -47,6 +45,7 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # `python bench/env_throughput.py` from the repo root
     sys.path.insert(0, str(ROOT))
 
+from bench.machine import machine_info  # noqa: E402
 import envs  # noqa: E402
 from envs import oracle, sampling  # noqa: E402
 from mujoco import mjx  # noqa: E402
@@ -56,44 +55,6 @@ QUICK_BATCHES = "1,256"
 MODES = ("oracle", "random", "raw")
 REPEATS = 3
 COMPILE_BATCH = 16  # batch size at which the step/reset compile times are measured
-
-
-def _version(pkg: str) -> str | None:
-    try:
-        return md.version(pkg)
-    except md.PackageNotFoundError:
-        return None
-
-
-def _cpu_model() -> str:
-    try:
-        for line in open("/proc/cpuinfo"):
-            if line.startswith("model name"):
-                return line.split(":", 1)[1].strip()
-    except OSError:
-        pass
-    return platform.processor()
-
-
-def machine_info() -> dict:
-    devs = jax.devices()
-    try:
-        usable = len(os.sched_getaffinity(0))
-    except AttributeError:
-        usable = os.cpu_count()
-    return {
-        "host": socket.gethostname(),
-        "platform": platform.platform(),
-        "python": platform.python_version(),
-        "cpu_model": _cpu_model(),
-        "cpu_count": os.cpu_count(),
-        "cpu_usable": usable,
-        "jax_backend": jax.default_backend(),
-        "jax_devices": [str(d) for d in devs],
-        "device_kind": devs[0].device_kind,
-        "xla_flags": os.environ.get("XLA_FLAGS", ""),
-        "versions": {p: _version(p) for p in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "numpy")},
-    }
 
 
 def _timed(fn, *args):
