@@ -36,7 +36,13 @@ def run_seeds(config: str, seeds: list[int], overrides: list[str], out: pathlib.
         "config": config, "overrides": overrides, "seeds": {},
     }
     if out is not None and out.exists():
-        record["seeds"] = json.loads(out.read_text())["seeds"]
+        old = json.loads(out.read_text())
+        if (old["config"], old["overrides"]) != (config, overrides):
+            raise ValueError(
+                f"{out} records {old['config']} with overrides {old['overrides']}, not {config} with {overrides}; "
+                f"write to another file (or delete it) to start a new record"
+            )
+        record["seeds"] = old["seeds"]
     trainer = None
     for seed in seeds:
         if str(seed) in record["seeds"]:
