@@ -32,7 +32,8 @@ def convergence_step(
 
 
 def success_at(env_steps: Sequence[float], success: Sequence[float], grid: Sequence[float]) -> np.ndarray:
-    """The success rate of the last evaluation at or before each grid step (NaN before the first)."""
-    steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
-    idx = np.searchsorted(steps, np.asarray(grid, float), side="right") - 1
-    return np.where(idx >= 0, succ[np.clip(idx, 0, None)], np.nan)
+    """The success rate of the last evaluation at or before each grid step (NaN before the
+    first and after the last evaluation, so a shorter run is not extended)."""
+    steps, succ, grid = np.asarray(env_steps, float), np.asarray(success, float), np.asarray(grid, float)
+    idx = np.searchsorted(steps, grid, side="right") - 1
+    return np.where((idx >= 0) & (grid <= steps[-1]), succ[np.clip(idx, 0, None)], np.nan)

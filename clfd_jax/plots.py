@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pathlib
+import warnings
 from collections.abc import Mapping, Sequence
 
 import matplotlib
@@ -58,9 +59,11 @@ def learning_curves(curves: Mapping[str, tuple[Sequence[float], np.ndarray]], pa
     fig, ax = plt.subplots(figsize=(6, 4))
     for label, (grid, per_seed) in curves.items():
         per_seed = np.asarray(per_seed, float)
-        mean = np.nanmean(per_seed, axis=0)
+        with warnings.catch_warnings():  # grid points past every seed's end are all-NaN: drawn as gaps
+            warnings.simplefilter("ignore", RuntimeWarning)
+            mean, lo, hi = np.nanmean(per_seed, axis=0), np.nanmin(per_seed, axis=0), np.nanmax(per_seed, axis=0)
         line, = ax.plot(grid, mean, label=f"{label} ({per_seed.shape[0]} seeds)")
-        ax.fill_between(grid, np.nanmin(per_seed, axis=0), np.nanmax(per_seed, axis=0), color=line.get_color(), alpha=0.2)
+        ax.fill_between(grid, lo, hi, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("env steps")
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
