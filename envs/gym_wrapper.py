@@ -79,7 +79,21 @@ def _host(state) -> tuple[np.ndarray, dict, Any, Any]:
     return np.asarray(obs, dtype=np.float32), _info(host), reward, metrics
 
 
-class GymnasiumEnv(gymnasium.Env):
+class _BraxBacked:
+    """What both Gymnasium views expose of the Brax env behind them."""
+
+    @property
+    def task_spec(self) -> envs.TaskSpec:
+        # ``spec`` is Gymnasium's EnvSpec (set by gymnasium.make); the task's own is here.
+        return self.env.spec
+
+    @property
+    def state(self):
+        """The current Brax state, batched for the vector env (e.g. for ``env.state_of``)."""
+        return self._state
+
+
+class GymnasiumEnv(_BraxBacked, gymnasium.Env):
     """One task as a ``gymnasium.Env``.
 
     ``terminated`` = success or touch (no bootstrapping past it); ``truncated`` = the task's own
@@ -98,16 +112,6 @@ class GymnasiumEnv(gymnasium.Env):
         self._step = jax.jit(self.env.step)
         self._key = _seed_key(seed)
         self._state = None
-
-    @property
-    def task_spec(self) -> envs.TaskSpec:
-        # ``spec`` is Gymnasium's EnvSpec (set by gymnasium.make); the task's own is here.
-        return self.env.spec
-
-    @property
-    def state(self):
-        """The current Brax state (e.g. for ``env.state_of`` or privileged policies)."""
-        return self._state
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
@@ -136,7 +140,7 @@ class GymnasiumEnv(gymnasium.Env):
         return obs, float(reward), terminated, truncated, info
 
 
-class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
+class GymnasiumVectorEnv(_BraxBacked, gymnasium.vector.VectorEnv):
     """``num_envs`` copies of one task in a single ``jax.vmap``-ed, jitted call.
 
     Next-step autoreset (Gymnasium's default): the step after a sub-env terminates or truncates
@@ -166,15 +170,6 @@ class GymnasiumVectorEnv(gymnasium.vector.VectorEnv):
         self._key = _seed_key(seed)
         self._state = None
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
-
-    @property
-    def task_spec(self) -> envs.TaskSpec:
-        return self.env.spec
-
-    @property
-    def state(self):
-        """The current batched Brax state."""
-        return self._state
 
     def _keys(self) -> jax.Array:
         self._key, key = jax.random.split(self._key)
