@@ -107,7 +107,10 @@ class LearnerConfig:
     tau: float = _f("Polyak rate of the target critics", check="unit_open")
     policy_weight_decay: float = _f("weight decay of the policy optimiser", check="nonnegative")
     batch_size: int = _f("transitions per gradient update", check="positive")
-    demo_fraction: float = _f("share of each batch drawn from the demo buffer", check="unit")
+    demo_fraction: Optional[float] = _f(
+        "share of each batch drawn from the demo buffer; null: uniform over D and R together (vanilla AWAC)",
+        check="unit",
+    )
     utd: int = _f("gradient updates per env step of training roll-outs", check="positive")
     buffer_capacity: int = _f("roll-out replay buffer capacity (transitions)", check="positive")
 

@@ -127,13 +127,15 @@ class Trainer:
     def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp):
         """``n_updates`` (traced) learner updates on balanced batches; returns summed metrics."""
         L = self.cfg.learner
+        if L.demo_fraction is None:  # uniform over D and R together: D's share of all stored steps
+            fraction = demo_buffer.size / jnp.maximum(demo_buffer.size + rollout_buffer.size, 1)
+        else:
+            fraction = L.demo_fraction
 
         def body(i, carry):
             learner, sums = carry
             k_batch, k_step = jax.random.split(jax.random.fold_in(key, i))
-            batch, is_demo = buffers.sample_balanced_tagged(
-                demo_buffer, rollout_buffer, k_batch, L.batch_size, L.demo_fraction
-            )
+            batch, is_demo = buffers.sample_balanced_tagged(demo_buffer, rollout_buffer, k_batch, L.batch_size, fraction)
             learner, m = self.learner.update(learner, batch, is_demo, k_step, hp.learner)
             flat = {n: jnp.asarray(getattr(m, n), jnp.float32) for n in self._metric_names}
             return learner, jax.tree.map(jnp.add, sums, flat)

@@ -39,7 +39,7 @@ learner:
   tau: 0.005
   policy_weight_decay: 1.0e-4
   batch_size: 1024
-  demo_fraction: 0.5
+  demo_fraction: 0.5       # null: uniform over D and R together (vanilla AWAC)
   utd: 1
   buffer_capacity: 1_000_000
 

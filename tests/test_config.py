@@ -170,3 +170,10 @@ def test_incomplete_defaults_are_reported(tmp_path):
     p.write_text(C.DEFAULTS_PATH.read_text().replace("  utd: 1\n", ""))
     msg = _err(defaults=p)
     assert "missing key learner.utd" in msg
+
+
+def test_demo_fraction_null_means_uniform_over_both_buffers():
+    cfg = load_config(None, ["learner.demo_fraction=null"])
+    assert cfg.learner.demo_fraction is None
+    with pytest.raises(ConfigError, match="demo_fraction"):
+        load_config(None, ["learner.demo_fraction=1.5"])
