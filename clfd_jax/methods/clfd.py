@@ -33,7 +33,8 @@ from flax import struct
 from clfd_jax import buffers
 from clfd_jax import curriculum as C
 from clfd_jax.config import Config
-from envs import demo_pool, oracle
+from clfd_jax.methods import queries
+from envs import demo_pool
 from envs.trajectory import Trajectory
 
 
@@ -65,8 +66,6 @@ class CLfDState:
 class CLfD:
     def __init__(self, cfg: Config, env):
         self.cfg, self.env, self.cur = cfg, env, cfg.curriculum
-        noise, speed = oracle.human_like(env, cfg.demos.noise, cfg.demos.speed)
-        self.oracle_noise, self.oracle_speed = noise, speed
 
     def hparams(self) -> CLfDHparams:
         cur = self.cur
@@ -85,7 +84,7 @@ class CLfD:
         """The in-graph demonstrator's demo for a queried ``start``."""
         if self.cur.demonstrator == "pool":
             return demo_pool.partial_from_closest_state(pool, start, self.env.time_index)
-        return oracle.demonstrate(self.env, start, key, self.oracle_noise, self.oracle_speed)
+        return queries.oracle_answer(self.env, self.cfg, start, key)
 
     def init(self, key: jax.Array, pool: Trajectory) -> tuple[CLfDState, Trajectory]:
         """The base demo from the centre of the start line (retried with new keys if the
@@ -101,12 +100,11 @@ class CLfD:
         one = jnp.ones((), jnp.int32)
         cands = C.add_candidate(C.Candidates.create(self.cur.max_candidates, size),
                                 C.base_state(base.states, base.length, one), C.ORIGIN_BASE)
-        n_d = max(self.cur.demo_budget, 1)
+        trace_starts, trace_steps = queries.empty_trace(self.cur.demo_budget, size)
         state = CLfDState(
             candidates=cands, base_states=base.states, base_length=base.length, stage=one, query_stage=one,
             n_queried=jnp.zeros((), jnp.int32), iteration=jnp.zeros((), jnp.int32),
-            query_starts=jnp.full((n_d, size), jnp.nan, jnp.float32), query_env_steps=jnp.full((n_d,), -1, jnp.int32),
-            pool=pool,
+            query_starts=trace_starts, query_env_steps=trace_steps, pool=pool,
         )
         return state, jax.tree.map(lambda x: x[None], base)
 
@@ -116,8 +114,7 @@ class CLfD:
 
         s = jax.device_get(state.strategy)
         plots.query_trace(self.env.spec, s.base_states, s.base_length, s.query_starts, out_dir / "query_trace.png")
-        done = s.query_env_steps >= 0
-        return {"queries": [{"env_steps": int(t), "start": q.tolist()} for t, q in zip(s.query_env_steps[done], s.query_starts[done])],
+        return {"queries": queries.as_list(s.query_starts, s.query_env_steps),
                 "base_length": int(s.base_length), "final_stage": int(s.stage)}
 
     # ------------------------------------------------------------------ queries
@@ -132,13 +129,12 @@ class CLfD:
         s: CLfDState = state.strategy
         accept = accept & demo.success
         demo_buffer = buffers.add_trajectories(state.demo_buffer, demo.replace(valid=demo.valid & accept))
-        slot = jnp.minimum(s.n_queried, s.query_starts.shape[0] - 1)
+        trace = queries.record(s.query_starts, s.query_env_steps, s.n_queried, start[None], accept[None], state.env_steps[None])
         s = s.replace(
             candidates=C.add_candidate(s.candidates, start, C.ORIGIN_QUERY, when=accept),
             query_stage=jnp.where(accept, C.advance(s.query_stage, hp.delta_g, s.base_length), s.query_stage),
             n_queried=s.n_queried + accept.astype(jnp.int32),
-            query_starts=jnp.where(accept, s.query_starts.at[slot].set(start), s.query_starts),
-            query_env_steps=jnp.where(accept, s.query_env_steps.at[slot].set(state.env_steps), s.query_env_steps),
+            query_starts=trace[0], query_env_steps=trace[1],
         )
         steps = jnp.where(accept, demo.length, 0).astype(jnp.int32)
         return state.replace(strategy=s, demo_buffer=demo_buffer, env_steps=state.env_steps + steps)

@@ -32,8 +32,9 @@ from flax import struct
 from clfd_jax import buffers
 from clfd_jax.agents import awac
 from clfd_jax.config import Config
+from clfd_jax.methods import queries
 from clfd_jax.trainer import awac_settings
-from envs import demo_pool, oracle
+from envs import demo_pool
 from envs.trajectory import Trajectory
 
 # float32 rho * size can land just below an integer (0.35 * 20 = 6.9999995); EARLY's reference
@@ -128,7 +129,6 @@ class Early:
     def __init__(self, cfg: Config, env):
         self.cfg, self.env = cfg, env
         self.awac_cfg = awac_settings(cfg)[0]
-        self.oracle_noise, self.oracle_speed = oracle.human_like(env, cfg.demos.noise, cfg.demos.speed)
 
     def hparams(self) -> EarlyHparams:
         return EarlyHparams(rho=jnp.asarray(self.cfg.early.rho, jnp.float32),
@@ -141,25 +141,23 @@ class Early:
         """The in-graph demonstrator's answer to a query at ``start``."""
         if self.cfg.curriculum.demonstrator == "pool":
             return demo_pool.closest_start(demos, start)
-        return oracle.demonstrate(self.env, start, key, self.oracle_noise, self.oracle_speed)
+        return queries.oracle_answer(self.env, self.cfg, start, key)
 
     def init(self, key: jax.Array, pool: Trajectory) -> tuple[EarlyState, Trajectory]:
         """An empty uncertainty pool; D gets the pool demo starting closest to the line's centre."""
         del key
-        n_d, size = max(self.cfg.curriculum.demo_budget, 1), self.env.start_size
+        size = self.env.start_size
+        trace_starts, trace_steps = queries.empty_trace(self.cfg.curriculum.demo_budget, size)
         state = EarlyState(
             uncertainty=UncertaintyPool.create(self.cfg.early.pool_size, size), n_queried=jnp.zeros((), jnp.int32),
-            query_starts=jnp.full((n_d, size), jnp.nan, jnp.float32), query_env_steps=jnp.full((n_d,), -1, jnp.int32),
-            demos=pool,
+            query_starts=trace_starts, query_env_steps=trace_steps, demos=pool,
         )
         first = demo_pool.closest_start(pool, self.env.start_line(jnp.zeros(())))
         return state, jax.tree.map(lambda x: x[None], first)
 
     def artifacts(self, state, out_dir) -> dict:
         s = jax.device_get(state.strategy)
-        done = s.query_env_steps >= 0
-        answered = zip(s.query_env_steps[done], s.query_starts[done])
-        return {"queries": [{"env_steps": int(t), "start": q.tolist()} for t, q in answered]}
+        return {"queries": queries.as_list(s.query_starts, s.query_env_steps)}
 
     def iteration(self, trainer, state, hp):
         h, n_eps = hp.method, self.cfg.train.episodes_per_iteration
@@ -183,13 +181,11 @@ class Early:
         accept = want & demos.success
         demo_buffer = buffers.add_trajectories(state.demo_buffer, demos.replace(valid=demos.valid & accept[:, None]))
         steps = jnp.where(accept, demos.length, 0).astype(jnp.int32)
-        # The query trace, in order: slot n_queried + k for the k-th accepted query (others dropped).
-        slot = jnp.where(accept, s.n_queried + jnp.cumsum(accept) - 1, s.query_starts.shape[0])
         answered_at = state.env_steps + jnp.cumsum(steps) - steps
+        trace = queries.record(s.query_starts, s.query_env_steps, s.n_queried, q_starts, accept, answered_at)
         s = s.replace(
             uncertainty=pool, n_queried=s.n_queried + jnp.sum(accept).astype(jnp.int32),
-            query_starts=s.query_starts.at[slot].set(q_starts, mode="drop"),
-            query_env_steps=s.query_env_steps.at[slot].set(answered_at, mode="drop"),
+            query_starts=trace[0], query_env_steps=trace[1],
         )
         n_demo_steps = jnp.sum(steps)
         state = state.replace(strategy=s, demo_buffer=demo_buffer, env_steps=state.env_steps + n_demo_steps)
