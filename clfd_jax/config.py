@@ -36,8 +36,11 @@ DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 # Methods that a run may name (clfd_jax.methods.REGISTRY).
 METHODS: tuple[str, ...] = ("awac", "clfd", "early", "ddpgfd_bc")
 # Who answers a curriculum query: the demo pool's partial demo from the closest pool state (the
-# paper's simulated protocol) or the oracle from the exact queried start.
-DEMONSTRATORS: tuple[str, ...] = ("pool", "oracle")
+# paper's simulated protocol), the oracle from the exact queried start, or a person (``human``:
+# the host pauses training at each query and asks a teacher through clfd_jax.human).
+DEMONSTRATORS: tuple[str, ...] = ("pool", "oracle", "human")
+# Bare overrides (``key=value``, no section) accepted as aliases of ``section.key=value``.
+BARE_ALIASES: dict[str, str] = {"demonstrator": "curriculum.demonstrator"}
 # How AWAC turns advantages into policy weights: exp(A / lam) clipped to max_weight, or a softmax
 # of A / lam over the batch (scaled to mean 1), clipped to max_weight.
 WEIGHTINGS: tuple[str, ...] = ("softmax", "clip")  # must match clfd_jax.agents.awac.WEIGHTINGS
@@ -151,6 +154,15 @@ class DDPGfDBCConfig:
 
 
 @dataclasses.dataclass(frozen=True)
+class HumanConfig:
+    host: str = _f("demonstrator=human: interface address; anything but localhost needs token (or a generated one)")
+    port: int = _f("demonstrator=human: interface port (0: any free port)", check="nonnegative")
+    token: Optional[str] = _f("demonstrator=human: per-session token; null: none on localhost, generated otherwise")
+    rate: float = _f("demonstrator=human: control steps per second shown to the teacher (real time: 25)", check="positive")
+    max_attempts: int = _f("demonstrator=human: attempts per query before it is given up (skipped)", check="positive")
+
+
+@dataclasses.dataclass(frozen=True)
 class Config:
     run: RunConfig
     env: EnvConfig
@@ -161,6 +173,7 @@ class Config:
     curriculum: CurriculumConfig
     early: EarlyConfig
     ddpgfd_bc: DDPGfDBCConfig
+    human: HumanConfig
 
 
 SECTIONS: dict[str, type] = typing.get_type_hints(Config)  # section name -> its dataclass
@@ -221,8 +234,17 @@ def _merge(tree: dict, doc: dict, origin: dict, source: str) -> None:
 
 
 def parse_override(text: str) -> tuple[str, str, Any]:
-    """``"section.key=value"`` -> (section, key, yaml.safe_load(value))."""
+    """``"section.key=value"`` -> (section, key, yaml.safe_load(value)); the bare keys in
+    ``BARE_ALIASES`` (``demonstrator=human``) stand for their ``section.key``."""
     name, eq, raw = text.partition("=")
+    if eq and name.strip() in BARE_ALIASES:
+        name = BARE_ALIASES[name.strip()]
+    elif eq and name.strip() and "." not in name:
+        raise ConfigError(
+            f"override {text!r}: {name.strip()!r} is not a section.key; bare keys allowed: "
+            f"{', '.join(BARE_ALIASES)}{_suggest(name.strip(), BARE_ALIASES)} (otherwise write section.key=value, "
+            f"e.g. learner.utd=2)"
+        )
     parts = name.strip().split(".")
     if not eq or len(parts) != 2 or not all(parts):
         raise ConfigError(f"override {text!r} must look like section.key=value (e.g. learner.utd=2)")

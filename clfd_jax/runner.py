@@ -85,12 +85,15 @@ def _truncate_lines(path: pathlib.Path, n: int) -> None:
         path.write_text("".join(lines))
 
 
-def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resume: bool = False) -> dict[str, Any]:
+def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resume: bool = False,
+        teacher=None, stop_after_budget: bool = False) -> dict[str, Any]:
     """Trains one run to ``run.total_env_steps``; writes config, metrics, checkpoints and the
     summary; returns the summary. ``resume`` continues from the run folder's newest complete
     checkpoint (bitwise the same metrics as an uninterrupted run). Pass the ``trainer`` of an
     earlier run whose config differs only in ``run.*`` (e.g. another seed) to reuse its
-    compiled functions."""
+    compiled functions. ``curriculum.demonstrator=human``: queries are answered between
+    iterations by ``teacher`` (default: the web interface, ``clfd_jax.human``), each answered
+    query is checkpointed; ``stop_after_budget`` ends the run once the demo budget is used."""
     from tqdm import tqdm
 
     out_dir = pathlib.Path(cfg.run.out_dir) / run_name(cfg)
@@ -107,6 +110,12 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         state, meta = ckpts.latest(state)
         next_eval, evals, wall0 = meta["next_eval"], meta["evals"], meta["wall_s"]
         _truncate_lines(out_dir / "metrics.jsonl", meta["metric_rows"])
+    human = None
+    if cfg.curriculum.demonstrator == "human":  # a person answers the queries (clfd_jax/human/live.py)
+        from clfd_jax.human.live import LiveQueries
+
+        human = LiveQueries(cfg, trainer, out_dir, teacher, stop_after_budget)
+        human.resume(state)
     log = MetricsLog(out_dir)
     total, every, ckpt_every = cfg.run.total_env_steps, cfg.run.eval_every, cfg.run.checkpoint_every
     bar = tqdm(total=total, initial=min(int(state.env_steps), total), unit="step", disable=not progress, dynamic_ncols=True)
@@ -138,12 +147,17 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
                     f"(metrics so far: {out_dir / 'metrics.jsonl'}; the last checkpoint holds the state before)"
                 )
             state = new_state
+            asked = 0
+            if human is not None:
+                state, m, asked = human.answer(state, m)
             log.write("train", m)
             bar.update(min(int(m["env_steps"]), total) - bar.n)
             bar.set_postfix(_postfix(m, evals[-1]["success_rate"] if evals else math.nan), refresh=False)
-            if int(state.env_steps) >= next_ckpt:
+            if int(state.env_steps) >= next_ckpt or asked:  # a person's demos are never redone
                 checkpoint()
                 next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
+            if human is not None and human.stop:
+                break
         if not evals or evals[-1]["env_steps"] != int(state.env_steps):  # (a resumed finished run has it)
             evaluate()
         next_eval = (int(state.env_steps) // every + 1) * every  # a resume that goes on does not redo it
@@ -155,6 +169,8 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         bar.close()
         log.close()
         ckpts.close()
+        if human is not None:
+            human.close()
     summary = {
         "run": run_name(cfg), "task": cfg.env.task, "method": cfg.method.name, "seed": cfg.run.seed,
         "env_steps": int(state.env_steps), "final_success": evals[-1]["success_rate"],

@@ -56,7 +56,7 @@ curriculum:                # method clfd (the paper's Algorithm 1); early reads 
   radius: null             # null: 0.10 m (Reach, EE) / 0.05 m (Push, cube)
   max_candidates: 16
   arc_samples: 10
-  demonstrator: pool       # pool | oracle
+  demonstrator: pool       # pool | oracle | human (a person through clfd_jax.human; bare override demonstrator=human)
 
 early:                     # method early (EARLY, Hou et al. 2024)
   rho: 0.3                 # 0.30-0.55 on EARLY's navigation tasks
@@ -65,3 +65,10 @@ early:                     # method early (EARLY, Hou et al. 2024)
 ddpgfd_bc:                 # method ddpgfd_bc (DDPGfD-BC, Nair et al. 2018); networks and rates: [learner]
   lambda1: 1.0e-3          # lambda2 = 1 / (demo rows per batch), not a key
   exploration_std: 0.1
+
+human:                     # demonstrator=human: the teleoperation interface (clfd_jax/human, docs/HUMAN_STUDY.md)
+  host: 127.0.0.1          # localhost only; reach it from a laptop with `ssh -L 8765:localhost:8765 server`
+  port: 8765               # 0: any free port
+  token: null              # null: none on localhost; generated and printed for any other host
+  rate: 25.0               # control steps per second shown (0.04 s per step: real time)
+  max_attempts: 20         # attempts at one query before it is given up (the query is skipped)

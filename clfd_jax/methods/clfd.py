@@ -16,7 +16,10 @@ One call of ``iteration`` is one iteration k of Algorithm 1, entirely in-graph:
 The demonstrator seam: ``answer_query`` takes any demo for a queried start, so a demonstrator
 outside the graph (a person) answers between iterations with the same function that the
 in-graph ones (``pool``: the partial pool demo from the closest pool state, the paper's
-protocol; ``oracle``: the scripted expert from the exact start) use inside it.
+protocol; ``oracle``: the scripted expert from the exact start) use inside it. With
+``demonstrator=human`` the iteration only decides the query (metrics ``human_query`` and
+``human_query_start``) and ``clfd_jax.human.live`` answers it between iterations; the base demo
+then comes from the pool, as in ``pool`` mode (the paper counts the 10 queried demos only).
 
 Choices where the paper is silent (see docs/ARCHITECTURE.md): the base demo starts at the
 centre of the start line; g~ starts at 1 like g; queries come every ``query_every`` iterations
@@ -81,8 +84,9 @@ class CLfD:
 
     # ------------------------------------------------------------------ demonstrators
     def demonstrate(self, pool: Trajectory, start: jax.Array, key: jax.Array) -> Trajectory:
-        """The in-graph demonstrator's demo for a queried ``start``."""
-        if self.cur.demonstrator == "pool":
+        """The in-graph demonstrator's demo for a queried ``start`` (``human``: the base demo
+        only, from the pool as in ``pool`` mode; the queries are answered on the host)."""
+        if self.cur.demonstrator in ("pool", "human"):
             return demo_pool.partial_from_closest_state(pool, start, self.env.time_index)
         return queries.oracle_answer(self.env, self.cfg, start, key)
 
@@ -193,9 +197,13 @@ class CLfD:
         # 5. query.
         want = self.wants_query(s, any_active, h)
         start, ok = self.query_start(s, k_arc)
-        demo = self.demonstrate(s.pool, start, k_demo)
         before = s.n_queried
-        state = self.answer_query(state, start, demo, want & ok, h)
+        if cur.demonstrator == "human":  # answered on the host between iterations (clfd_jax.human.live)
+            human_query = {"human_query": want & ok, "human_query_start": start}
+        else:
+            human_query = {}
+            demo = self.demonstrate(s.pool, start, k_demo)
+            state = self.answer_query(state, start, demo, want & ok, h)
         s = state.strategy
 
         nan = jnp.float32(jnp.nan)  # no candidate was selected when the list was empty
@@ -206,6 +214,6 @@ class CLfD:
             removed=remove, stage=s.stage, query_stage=s.query_stage,
             candidates=jnp.sum(s.candidates.active), queried=s.n_queried > before, n_queried=s.n_queried,
             query_start=start[:3], eval_steps=eval_steps, post_steps=post_steps,
-            candidates_dropped=s.candidates.dropped, base_length=s.base_length,
+            candidates_dropped=s.candidates.dropped, base_length=s.base_length, **human_query,
         )
         return state, metrics

@@ -138,8 +138,9 @@ class Early:
         return 1 + self.cfg.curriculum.demo_budget  # the initial demo and every queried one
 
     def demonstrate(self, demos: Trajectory, start: jax.Array, key: jax.Array) -> Trajectory:
-        """The in-graph demonstrator's answer to a query at ``start``."""
-        if self.cfg.curriculum.demonstrator == "pool":
+        """The in-graph demonstrator's answer to a query at ``start`` (``human``: the initial
+        demo only, from the pool; queries are answered on the host through ``answer_queries``)."""
+        if self.cfg.curriculum.demonstrator in ("pool", "human"):
             return demo_pool.closest_start(demos, start)
         return queries.oracle_answer(self.env, self.cfg, start, key)
 
@@ -177,21 +178,31 @@ class Early:
             return (pool, n_wanted + want.astype(jnp.int32)), (want, query_start(pool), thr)
 
         (pool, _), (want, q_starts, thr) = jax.lax.scan(decide, (s.uncertainty, jnp.zeros((), jnp.int32)), (u, starts))
+        metrics.update(uncertainty=jnp.mean(u), uncertainty_max=jnp.max(u), threshold=thr[-1])
+        state = state.replace(strategy=s.replace(uncertainty=pool))
+        if self.cfg.curriculum.demonstrator == "human":  # answered on the host (clfd_jax.human.live)
+            metrics.update(queried=jnp.zeros((), jnp.int32), n_queried=s.n_queried, demo_steps=jnp.zeros((), jnp.int32),
+                           human_query=want, human_query_start=q_starts)
+            return state, metrics
         demos = jax.vmap(lambda q, k: self.demonstrate(s.demos, q, k))(q_starts, jax.random.split(k_demo, n_eps))
+        return self.answer_queries(trainer, state, q_starts, demos, want, hp, metrics)
+
+    def answer_queries(self, trainer, state, q_starts, demos: Trajectory, want, hp, metrics):
+        """Applies the demos [n] answering the queries at ``q_starts`` [n] where ``want``: the
+        successful ones go to D and the trace, their steps count and are trained on (the in-graph
+        demonstrators call it inside ``iteration``, a person's answers come through it from the host)."""
+        s: EarlyState = state.strategy
         accept = want & demos.success
         demo_buffer = buffers.add_trajectories(state.demo_buffer, demos.replace(valid=demos.valid & accept[:, None]))
         steps = jnp.where(accept, demos.length, 0).astype(jnp.int32)
         answered_at = state.env_steps + jnp.cumsum(steps) - steps
         trace = queries.record(s.query_starts, s.query_env_steps, s.n_queried, q_starts, accept, answered_at)
         s = s.replace(
-            uncertainty=pool, n_queried=s.n_queried + jnp.sum(accept).astype(jnp.int32),
+            n_queried=s.n_queried + jnp.sum(accept).astype(jnp.int32),
             query_starts=trace[0], query_env_steps=trace[1],
         )
         n_demo_steps = jnp.sum(steps)
         state = state.replace(strategy=s, demo_buffer=demo_buffer, env_steps=state.env_steps + n_demo_steps)
         state, metrics = trainer.extra_updates(state, n_demo_steps * self.cfg.learner.utd, hp, metrics)
-        metrics.update(
-            uncertainty=jnp.mean(u), uncertainty_max=jnp.max(u), threshold=thr[-1],
-            queried=jnp.sum(accept).astype(jnp.int32), n_queried=s.n_queried, demo_steps=n_demo_steps,
-        )
+        metrics.update(queried=jnp.sum(accept).astype(jnp.int32), n_queried=s.n_queried, demo_steps=n_demo_steps)
         return state, metrics
