@@ -6,7 +6,9 @@ const token = params.get("token");
 const wsUrl = `${location.protocol === "https:" ? "wss" : "ws"}://${location.host}/ws` + (token ? `?token=${encodeURIComponent(token)}` : "");
 const $ = (id) => document.getElementById(id);
 // Exposed for tests and for curious teachers in the console.
-const clfd = window.clfd = { scene: null, prompt: null, frame: null, frames: 0, fps: 0, outcomes: [], errors: [], connected: false, axes: [0, 0, 0] };
+const clfd = window.clfd = { scene: null, prompt: null, frame: null, frames: 0, fps: 0, outcomes: [], errors: [], connected: false, axes: [0, 0, 0], runFrameTimes: [] };
+// Steps per second received during the last attempt (what the teacher was shown).
+clfd.shownRate = () => { const t = clfd.runFrameTimes; return t.length > 1 ? 1000 * (t.length - 1) / (t[t.length - 1] - t[0]) : 0; };
 
 let ws = null;
 let chosen = null, selected = "cube";
@@ -31,7 +33,8 @@ function handle(m) {
     clfd.frame = m; clfd.frames += 1;
     const now = performance.now(); frameTimes.push(now);
     while (frameTimes.length && now - frameTimes[0] > 1000) frameTimes.shift();
-    if (m.phase === "run") clfd.fps = frameTimes.length;
+    if (m.phase === "ready") clfd.runFrameTimes = [];
+    if (m.phase === "run") { clfd.fps = frameTimes.length; clfd.runFrameTimes.push(now); }
     $("rate").textContent = `${clfd.fps} steps/s`;
     $("counts").textContent = `attempt ${m.attempt}, failed ${m.failed}`;
     if (m.phase === "ready") status("Ready: move to start the attempt.");
