@@ -43,7 +43,10 @@ import numpy as np
 
 GROUPS = ("clfd", "early")
 TASKS = {1: "PushWithObstacleV0", 2: "PushWithObstacleV0", 3: "PushWithObstacleV0", 4: "PushWithObstacleV1"}
-CONFIGS = {"PushWithObstacleV0": "push_v0", "PushWithObstacleV1": "push_v1"}
+def _config_folder(task: str) -> str:
+    from clfd_jax.config import TASK_ALIASES
+
+    return {v: k for k, v in TASK_ALIASES.items()}[task]
 TLX = (
     ("mental", "Mental demand: how mentally demanding was the task?", "very low", "very high"),
     ("physical", "Physical demand: how physically demanding was the task?", "very low", "very high"),
@@ -82,7 +85,10 @@ class Session:
                                     f"`python -m clfd_jax.human.study run --participant ID --group clfd --out {self.root}`")
         return json.loads(self.meta_path.read_text())
 
-    def create(self, participant: str, group: str, n: int, overrides: list[str]) -> dict[str, Any]:
+    def create(self, participant: str, group: str, n: int, overrides: list[str],
+               tasks: dict[int, str] | None = None) -> dict[str, Any]:
+        """A new session (or the existing one, if it is the same participant); ``tasks``: the
+        task of each phase (default: the paper's, ``TASKS``; e.g. Reach tasks for a pilot)."""
         if group not in GROUPS:
             raise ValueError(f"group must be one of {GROUPS}, got {group!r}")
         if self.meta_path.exists():
@@ -93,7 +99,7 @@ class Session:
             return meta
         self.root.mkdir(parents=True, exist_ok=True)
         meta = {"participant": participant, "group": group, "demos_per_phase": n, "overrides": overrides,
-                "tasks": {str(k): v for k, v in TASKS.items()}, "created": datetime.datetime.now().isoformat(),
+                "tasks": {str(k): v for k, v in (tasks or TASKS).items()}, "created": datetime.datetime.now().isoformat(),
                 "done": []}
         self.meta_path.write_text(json.dumps(meta, indent=2))
         return meta
@@ -139,7 +145,7 @@ def familiarise(teacher, env, out: pathlib.Path, streak: int = 5, limit_s: float
 def phase_config(group: str, task: str, overrides: list[str], extra: list[str]):
     from clfd_jax.config import CONFIG_DIR, load_config
 
-    return load_config(CONFIG_DIR / CONFIGS[task] / f"{group}.yaml", [*overrides, *extra])
+    return load_config(CONFIG_DIR / _config_folder(task) / f"{group}.yaml", [*overrides, *extra])
 
 
 def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callable[[str], None] = print,
@@ -152,6 +158,7 @@ def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callab
 
     meta = session.meta()
     group, n, overrides = meta["group"], meta["demos_per_phase"], meta["overrides"]
+    TASKS = {int(k): v for k, v in meta["tasks"].items()}  # noqa: N806 - the session's own
     teachers: dict[str, Any] = {}
 
     def teacher(task):
@@ -206,6 +213,7 @@ def train_policies(session: Session, env_steps: int, phase_learner: str = "group
 
     meta = session.meta()
     group, n, overrides = meta["group"], meta["demos_per_phase"], [*meta["overrides"], *extra]
+    TASKS = {int(k): v for k, v in meta["tasks"].items()}  # noqa: N806 - the session's own
     path = session.root / "results.json"
     results = json.loads(path.read_text()) if path.exists() else {}
     for k in phases:
