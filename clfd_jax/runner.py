@@ -37,6 +37,13 @@ def load_pool(cfg: Config, env, key: jax.Array) -> Trajectory:
     return demo_pool.build(env, key, D.pool_size, D.noise, D.speed)
 
 
+def initial_state(trainer: Trainer, cfg: Config):
+    """A run's state before its first iteration: the demo pool and ``Trainer.init``, both from
+    ``run.seed`` (a sweep builds its runs' states with this too, so they are the same runs)."""
+    k_pool, k_init = jax.random.split(jax.random.PRNGKey(cfg.run.seed))
+    return trainer.init(k_init, load_pool(cfg, trainer.env, k_pool))
+
+
 def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
     fix = {"success": f"{success:.2f}", "critic": f"{float(m['critic_loss']):.3g}"}
     if "stage" in m:  # curriculum methods
@@ -102,8 +109,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
     save_config(cfg, out_dir / "config.yaml")
     if trainer is None or dataclasses.replace(trainer.cfg, run=cfg.run) != cfg:
         trainer = Trainer(cfg)
-    k_pool, k_init = jax.random.split(jax.random.PRNGKey(cfg.run.seed))
-    state = trainer.init(k_init, load_pool(cfg, trainer.env, k_pool))
+    state = initial_state(trainer, cfg)
     ckpts = RunCheckpoints(out_dir)
     next_eval, evals, wall0 = 0, [], 0.0
     if resume:
@@ -146,10 +152,10 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
                     f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun "
                     f"(metrics so far: {out_dir / 'metrics.jsonl'}; the last checkpoint holds the state before)"
                 )
-            state = new_state
             asked = 0
-            if human is not None:
-                state, m, asked = human.answer(state, m)
+            if human is not None:  # a Ctrl-C while the person demonstrates redoes this iteration
+                new_state, m, asked = human.answer(new_state, m)
+            state = new_state
             log.write("train", m)
             bar.update(min(int(m["env_steps"]), total) - bar.n)
             bar.set_postfix(_postfix(m, evals[-1]["success_rate"] if evals else math.nan), refresh=False)

@@ -70,11 +70,8 @@ class ProtocolError(ValueError):
 class Attempt:
     outcome: str  # success | touch | timeout | disconnected
     steps: int
-    seconds: float
-
-    @property
-    def steps_per_s(self) -> float:
-        return self.steps / self.seconds if self.seconds > 0 else 0.0
+    seconds: float  # first input -> end of the attempt
+    steps_per_s: float = 0.0  # control steps per second achieved (first to last step)
 
 
 @dataclasses.dataclass
@@ -96,13 +93,14 @@ class DemoResult:
         return sum(a.outcome in ("touch", "timeout") for a in self.attempts)
 
     def log_row(self) -> dict[str, Any]:
-        steps = sum(a.steps for a in self.attempts)
-        secs = sum(a.seconds for a in self.attempts if a.steps)
+        timed = [a for a in self.attempts if a.steps > 1]
+        rate = sum(a.steps_per_s * a.steps for a in timed) / sum(a.steps for a in timed) if timed else None
         return {
             "start": [float(x) for x in self.start], "success": self.success, "human_s": round(self.human_s, 3),
             "failed_attempts": self.failed_attempts, "demo_length": int(self.demo.length) if self.demo else 0,
-            "steps_per_s": round(steps / secs, 2) if secs > 0 else None,
-            "attempts": [dataclasses.asdict(a) | {"seconds": round(a.seconds, 3)} for a in self.attempts],
+            "steps_per_s": round(rate, 2) if rate else None,
+            "attempts": [{"outcome": a.outcome, "steps": a.steps, "seconds": round(a.seconds, 3),
+                          "steps_per_s": round(a.steps_per_s, 2)} for a in self.attempts],
         }
 
 
@@ -447,7 +445,8 @@ class Teleop:
                     break
                 time.sleep(0.01)
             rec = {k: [] for k in ("obs", "action", "reward", "next_obs", "done", "states")}
-            t0, next_t, outcome = time.monotonic(), time.monotonic(), None
+            t0 = next_t = t_last = time.monotonic()
+            outcome = None
             for t in range(T):
                 axes, now_conn = self._input()
                 if now_conn != conn:
@@ -465,6 +464,7 @@ class Teleop:
                 rec["next_obs"].append(np.asarray(obs))
                 rec["done"].append(np.float32(max(succ, touch)))
                 self._send({"type": "frame", "t": t + 1, "phase": "run", **base, **view_of(self.kind, np.asarray(qpos))})
+                t_last = time.monotonic()
                 if succ > 0 or touch > 0:
                     outcome = "success" if succ > 0 else "touch"
                     break
@@ -473,7 +473,8 @@ class Teleop:
             else:
                 outcome = "timeout"
             n = len(rec["action"])
-            attempts.append(Attempt(outcome, n, time.monotonic() - t0))
+            rate = (n - 1) / (t_last - t0) if n > 1 and t_last > t0 else 0.0  # t0: just before the first step
+            attempts.append(Attempt(outcome, n, time.monotonic() - t0, rate))
             failed = sum(a.outcome in ("touch", "timeout") for a in attempts)
             self._send({"type": "outcome", "outcome": outcome, "attempt": len(attempts), "failed": failed,
                         "steps": n, "elapsed_s": round(time.monotonic() - t_present, 2)})
