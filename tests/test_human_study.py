@@ -1,8 +1,8 @@
 """The study protocol's session folder, with a scripted teacher (the oracle's demos from the
 starts it chooses) standing in for the web page (tested in test_human_teleop.py). The default
 tests run a pilot session on the Reach tasks (cheap oracle demos, programs shared with
-test_oracle.py); the full paper session (Push tasks) with phase-2 training and the per-phase
-policies is ``-m slow``."""
+test_oracle.py); a whole pilot session with phase-2 training, the per-phase policies and the analysis is
+``-m slow``."""
 
 from __future__ import annotations
 
@@ -17,7 +17,7 @@ from clfd_jax.human.teleop import Attempt, DemoResult
 from envs import demo_pool
 
 
-PILOT = {1: "ReachWithObstacleV0", 2: "ReachWithObstacleV0", 3: "ReachWithObstacleV0", 4: "ReachWithObstacleV1"}
+PILOT = study.PILOT_TASKS
 N_TABLE = 200  # the batch test_oracle.py runs the oracle at: the same compiled program
 
 
@@ -126,12 +126,14 @@ TINY = ["learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.bat
 @pytest.mark.parametrize("group", ["clfd", "early"])
 def test_whole_session_trains_the_phase_policies_and_analyses(fns, tables, tmp_path, group):
     session = study.Session(tmp_path / "P")
-    session.create("P", group, 2, TINY)
+    # Reach pilot tasks: on the Push tasks clfd's first query (g~ = 1, the hand still touching the
+    # cube at s_base[T_b - 1]) has no valid start, so clfd never queries there (methods/clfd.py).
+    session.create("P", group, 2, [*TINY, "run.total_env_steps=20000"], tasks=PILOT)
     log: list = []
     study.run_session(session, lambda env: ScriptedTeacher(env, fns, tables, log), log=lambda s: None, phases=(1, 2, 3, 4))
     rows = [json.loads(x) for x in (tmp_path / "P" / "phase2" / "run" / "human_queries.jsonl").read_text().splitlines()]
     assert sum(r["success"] for r in rows) == 2
-    assert ("ask", "PushWithObstacleV0", "phase2") in log
+    assert ("ask", "ReachWithObstacleV0", "phase2") in log
     results = study.train_policies(session, 1500, log=lambda s: None)
     assert set(results) == {"phase1", "phase2", "phase3", "phase4"}
     assert results["phase2"]["env_steps"] >= 1500

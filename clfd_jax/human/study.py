@@ -43,6 +43,8 @@ import numpy as np
 
 GROUPS = ("clfd", "early")
 TASKS = {1: "PushWithObstacleV0", 2: "PushWithObstacleV0", 3: "PushWithObstacleV0", 4: "PushWithObstacleV1"}
+# A shorter pilot (and the tests): the same protocol on the Reach tasks.
+PILOT_TASKS = {1: "ReachWithObstacleV0", 2: "ReachWithObstacleV0", 3: "ReachWithObstacleV0", 4: "ReachWithObstacleV1"}
 def _config_folder(task: str) -> str:
     from clfd_jax.config import TASK_ALIASES
 
@@ -259,6 +261,8 @@ def main(argv=None) -> int:
     r.add_argument("--max-attempts", type=int, default=20)
     r.add_argument("--familiarise-s", type=float, default=300.0, help="time limit of the practice phase (0: skip)")
     r.add_argument("--no-train", action="store_true", help="skip the per-phase policies (run `train` later)")
+    r.add_argument("--tasks", choices=("paper", "reach"), default="paper",
+                   help="paper: PushWithObstacleV0 (phases 1-3) and V1 (phase 4); reach: a pilot on ReachV0 / V1")
     for q in (r, sub.add_parser("train", help="train the per-phase policies of a finished session")):
         if q is not r:
             q.add_argument("session")
@@ -271,7 +275,7 @@ def main(argv=None) -> int:
     try:
         if a.cmd == "run":
             session = Session(a.out)
-            session.create(a.participant, a.group, a.demos, a.overrides)
+            session.create(a.participant, a.group, a.demos, a.overrides, TASKS if a.tasks == "paper" else PILOT_TASKS)
 
             def teacher_for(env):
                 t = Teleop(env, a.host, a.port, a.token, a.rate, a.max_attempts)
