@@ -1,8 +1,10 @@
 """clfd-jax command line: one training run from a YAML config plus `section.key=value` overrides.
 
-    python train.py                                        # quick AWAC run on ReachWithObstacleV0 (~5 min, CPU)
+    python train.py                                        # quick clfd run on ReachWithObstacleV0 (~4 min, CPU)
     python train.py --config configs/push_v1/awac.yaml run.seed=3 learner.utd=2
     python train.py --resume runs/reach_v0_clfd_s0 [run.total_env_steps=100000]
+    python train.py sweep --config configs/reach_v0/clfd.yaml --grid configs/sweeps/reach_v0_w_delta_g.yaml
+    python train.py --resume runs/reach_v0_w_delta_g        # continues an interrupted sweep
 
 Writes runs/<run>/{config.yaml, metrics.jsonl, tb/, summary.json} and prints a summary line.
 The oracle and demo pool have their own CLI: `python -m envs.demo_pool`, `python -m envs.view`.
@@ -18,18 +20,51 @@ import sys
 QUICKSTART = "configs/quickstart.yaml"
 
 
+def sweep_main(argv) -> int:
+    """``train.py sweep``: every point of a grid as one compiled, vmapped program (clfd_jax.sweep)."""
+    p = argparse.ArgumentParser(prog="train.py sweep", description=sweep_main.__doc__)
+    p.add_argument("--grid", required=True, help="grid YAML (configs/sweeps/<name>.yaml)")
+    p.add_argument("--config", default=None, help="run config (default: the grid file's `config:`)")
+    p.add_argument("overrides", nargs="*", help="section.key=value for every point, e.g. run.total_env_steps=40000")
+    p.add_argument("--devices", type=int, default=None, help="local devices to shard the runs over (default: all)")
+    p.add_argument("--segment-points", type=int, default=None,
+                   help="evaluation points per compiled call (progress and checkpoints in between; default: 1/10 of the run)")
+    p.add_argument("--max-batch", type=int, default=None, help="at most this many runs at once (default: what fits)")
+    p.add_argument("--out-dir", default=None, help="root of the sweep folder (default: the config's run.out_dir)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (e.g. for logs)")
+    args = p.parse_intermixed_args(argv)
+    from clfd_jax import runner, sweep
+    from clfd_jax.config import ConfigError
+
+    try:
+        grid = sweep.load_grid(args.grid, args.config, tuple(args.overrides))
+        summary = sweep.run_sweep(grid, args.out_dir and pathlib.Path(args.out_dir), args.devices, args.segment_points,
+                                  args.max_batch, progress=not args.no_progress)
+    except (sweep.GridError, ConfigError, runner.ResumeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print("summary: " + json.dumps({k: v for k, v in summary.items() if k != "table"}))
+    print(summary["table"])
+    return 0
+
+
 def main(argv=None) -> int:
+    argv = sys.argv[1:] if argv is None else list(argv)
+    if argv[:1] == ["sweep"]:
+        return sweep_main(argv[1:])
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default=None, help=f"YAML run config (default: {QUICKSTART})")
     p.add_argument("overrides", nargs="*", help="section.key=value, e.g. run.seed=2 learner.batch_size=256")
     p.add_argument("--resume", metavar="RUN_DIR", default=None,
                    help="continue the run in RUN_DIR from its newest checkpoint (its own config.yaml is used)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (e.g. for logs)")
-    args = p.parse_args(argv)
+    args = p.parse_intermixed_args(argv)
 
     from clfd_jax.config import CONFIG_DIR, ConfigError, load_config
 
     overrides = list(args.overrides)
+    if args.resume and (pathlib.Path(args.resume) / "sweep.yaml").is_file():
+        return resume_sweep(pathlib.Path(args.resume), overrides, progress=not args.no_progress)
     if args.resume:
         run_dir = pathlib.Path(args.resume)
         if args.config:
@@ -53,6 +88,21 @@ def main(argv=None) -> int:
         print(f"error: {e}", file=sys.stderr)
         return 1
     print("summary: " + json.dumps(summary))
+    return 0
+
+
+def resume_sweep(run_dir: pathlib.Path, overrides: list[str], progress: bool) -> int:
+    from clfd_jax import runner, sweep
+
+    if overrides:
+        print(f"error: a sweep resumes exactly as it was started; drop the overrides {overrides}", file=sys.stderr)
+        return 2
+    try:
+        summary = sweep.resume_sweep(run_dir, progress=progress)
+    except (sweep.GridError, runner.ResumeError) as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    print("summary: " + json.dumps({k: v for k, v in summary.items() if k != "table"}))
     return 0
 
 

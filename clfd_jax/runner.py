@@ -7,7 +7,6 @@ shows progress and stops at ``run.total_env_steps``.
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 import pathlib
@@ -107,8 +106,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
     _check_resumable(cfg, out_dir, resume)
     out_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out_dir / "config.yaml")
-    if trainer is None or dataclasses.replace(trainer.cfg, run=cfg.run) != cfg:
-        trainer = Trainer(cfg)
+    trainer = Trainer(cfg) if trainer is None else trainer.for_config(cfg)
     state = initial_state(trainer, cfg)
     ckpts = RunCheckpoints(out_dir)
     next_eval, evals, wall0 = 0, [], 0.0

@@ -24,6 +24,7 @@ looks).
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 from typing import Any
 
@@ -84,6 +85,12 @@ def awac_learner(cfg: Config) -> Learner:
     )
 
 
+def learner_of(method, cfg: Config) -> Learner:
+    """The method's own learner (``method.learner()``, e.g. DDPGfD-BC), else AWAC."""
+    own_learner = getattr(method, "learner", None)
+    return own_learner() if own_learner else awac_learner(cfg)
+
+
 class Trainer:
     """Builds a run's env, method and jitted functions once; every function is pure."""
 
@@ -93,12 +100,30 @@ class Trainer:
         self.cfg = cfg
         self.env = envs.make(cfg.env.task)
         self.method = methods.make(cfg, self.env)
-        own_learner = getattr(self.method, "learner", None)
-        self.learner: Learner = own_learner() if own_learner else awac_learner(cfg)
+        self.learner: Learner = learner_of(self.method, cfg)
         self._metric_names = tuple(f.name for f in dataclasses.fields(self.learner.metrics))
-        self.hp = Hparams(learner=self.learner.hparams, method=self.method.hparams())
+        self.hp = self.hparams_for(cfg)
         self.iteration = jax.jit(self._iteration)
         self.evaluate = jax.jit(self._evaluate)
+
+    def hparams_for(self, cfg: Config) -> Hparams:
+        """The traced hyperparameters of ``cfg`` (a config that differs from the trainer's
+        only in traced knobs, e.g. a sweep point), for the same compiled functions."""
+        from clfd_jax import methods
+
+        method = methods.make(cfg, self.env)
+        return Hparams(learner=learner_of(method, cfg).hparams, method=method.hparams())
+
+    def for_config(self, cfg: Config) -> "Trainer":
+        """This trainer (its compiled functions) for ``cfg``, or a new one when ``cfg`` needs
+        another program (``grid.program_key`` differs); traced knobs just change ``hp``."""
+        from clfd_jax.grid import program_key
+
+        if program_key(cfg) != program_key(self.cfg):
+            return Trainer(cfg)
+        same = copy.copy(self)
+        same.cfg, same.hp = cfg, self.hparams_for(cfg)
+        return same
 
     # ------------------------------------------------------------------ state
     def init(self, key: jax.Array, pool: Trajectory) -> TrainState:

@@ -6,12 +6,18 @@ from __future__ import annotations
 import functools
 import os
 
-import jax
-import pytest
+# Four CPU devices, so the sweep's sharding over a device mesh is tested on one host (set before
+# JAX starts; subprocesses inherit it). Programs that do not shard run on the first device.
+os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_platform_device_count=4").strip()
 
-# Persistent compilation cache: a second run of the suite on the same machine skips most compiles.
-jax.config.update("jax_compilation_cache_dir", os.path.expanduser("~/.cache/clfd_jax/jax"))
-jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
+# Persistent compilation cache (environment, so subprocesses such as `train.py` runs share it): a
+# second run of the suite on the same machine, and a subprocess compiling a program this process
+# already compiled, skip the compile.
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.expanduser("~/.cache/clfd_jax/jax"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
+
+import jax  # noqa: E402
+import pytest  # noqa: E402
 
 import envs  # noqa: E402
 from envs import oracle  # noqa: E402

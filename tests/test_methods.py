@@ -155,6 +155,7 @@ def _curve(run_dir):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in metrics_log.read(run_dir / "metrics.jsonl")]
 
 
+@pytest.mark.slow  # (~1.5 min) the default suite has tests/test_kill_resume.py and the sweep's resume
 def test_resume_equals_an_uninterrupted_run(clfd, tmp_path):
     from clfd_jax import runner
 

@@ -15,22 +15,25 @@ N_STARTS = 200
 # sessions): a push along y meets the cube with one finger, and the cube can drift into the
 # second bar on the final approach. Its bound pins today's level so that a regression fails.
 MIN_SUCCESS = {"PushWithObstacleV1": 0.94}
+# The default suite checks 64 starts (the 200-start measurement is `-m slow`, ~4 min); its bounds
+# allow the binomial spread of 64 draws at the measured rates (PushV1: 9+ failures at 4 % has
+# probability ~0.1 %).
+N_STARTS_QUICK = 64
+MIN_SUCCESS_QUICK = {"PushWithObstacleV1": 0.875, "PushWithObstacleV0": 0.95}
 
 
-@pytest.mark.parametrize("name", envs.names())
-def test_oracle_succeeds_from_random_valid_starts(fns, name):
+def _check_oracle(fns, name: str, n: int, bound: float) -> None:
     f = fns(name)
-    starts, ok = sampling.valid_uniform_starts(f.env, jax.random.PRNGKey(11), N_STARTS)
+    starts, ok = sampling.valid_uniform_starts(f.env, jax.random.PRNGKey(11), n)
     assert bool(ok.all())
     speed = oracle.HUMAN_SPEED[f.env.spec.kind]
-    bound = MIN_SUCCESS.get(name, 0.98)
-    keys = jax.random.split(jax.random.PRNGKey(12), N_STARTS)
+    keys = jax.random.split(jax.random.PRNGKey(12), n)
     compiled_before = None
     for noise in (0.0, oracle.HUMAN_NOISE[f.env.spec.kind]):
         tr = f.demos(starts, keys, noise, speed)
         compiled_before = compiled_before or f.demos._cache_size()
         successes = int(np.sum(tr.success))  # counted, not a float32 mean compared with a double
-        assert successes >= round(bound * N_STARTS), f"{name} noise={noise}: oracle success {successes}/{N_STARTS}"
+        assert successes >= round(bound * n), f"{name} noise={noise}: oracle success {successes}/{n}"
         # Padding is zeroed and lengths are consistent with the valid mask.
         np.testing.assert_array_equal(np.asarray(tr.valid).sum(1), np.asarray(tr.length))
         if f.env.spec.kind == "push":  # stable pushing: the cube is never launched
@@ -38,6 +41,17 @@ def test_oracle_succeeds_from_random_valid_starts(fns, name):
             # The hand tops out near 1 m/s; an unstable contact launched the cube at 2-6 m/s.
             assert cube_speed.max() < 2.0, f"cube reached {cube_speed.max():.2f} m/s"
     assert f.demos._cache_size() == compiled_before  # the second noise level reused the program
+
+
+@pytest.mark.parametrize("name", envs.names())
+def test_oracle_succeeds_from_random_valid_starts(fns, name):
+    _check_oracle(fns, name, N_STARTS_QUICK, MIN_SUCCESS_QUICK.get(name, 0.98))
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("name", envs.names())
+def test_oracle_success_rate_on_200_starts(fns, name):
+    _check_oracle(fns, name, N_STARTS, MIN_SUCCESS.get(name, 0.98))
 
 
 def test_same_key_same_trajectory_and_no_recompile(fns):

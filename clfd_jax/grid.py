@@ -1,0 +1,129 @@
+"""Sweep grids: a YAML file naming values for traced hyperparameters, expanded into run configs.
+
+    # configs/sweeps/reach_v0_w_delta_g.yaml
+    config: configs/reach_v0/clfd.yaml        # the run config (``--config`` replaces it)
+    overrides: [run.total_env_steps=40000]    # fixed for every point (optional)
+    grid:                                     # the cartesian product of these is the sweep
+      curriculum.w: [0.5, 0.6, 0.7, 0.8, 0.9]
+      curriculum.delta_g: [5, 10, 20]
+      run.seed: [0, 1, 2]
+
+Only knobs that are *traced* (``TRACED_KEYS``: values in ``trainer.Hparams``, and the seed,
+which is the PRNG key) may be swept: every point then runs the same compiled program. A key
+that changes shapes or code (network widths, batch size, the task, the method) would need a
+program of its own and is refused with the list of sweepable keys. A traced key that the
+method never reads (``early.rho`` for clfd) is refused too, since its points would be copies.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import pathlib
+from typing import Any
+
+import yaml
+
+from clfd_jax.config import Config, ConfigError, config_to_dict, load_config
+
+# Config keys whose values reach the compiled program only as traced arguments.
+TRACED_KEYS: tuple[str, ...] = (
+    "run.seed",
+    "curriculum.w", "curriculum.delta_g", "curriculum.radius", "curriculum.demo_budget", "curriculum.query_every",
+    "early.rho",
+    "learner.lam", "learner.actor_lr", "learner.critic_lr", "learner.discount", "learner.tau",
+    "learner.policy_weight_decay",
+    "ddpgfd_bc.lambda1",
+)
+# Traced at run time but also a static capacity: the program is built for the grid's largest value.
+CAPACITY_KEYS: tuple[str, ...] = ("curriculum.demo_budget",)
+GRID_KEYS = ("name", "config", "overrides", "grid")
+
+
+def program_key(cfg: Config) -> dict:
+    """What of ``cfg`` the compiled program depends on: everything but the run section (where
+    and how long) and the traced knobs. Two configs with equal keys share one ``Trainer``."""
+    traced = {tuple(k.split(".")) for k in TRACED_KEYS if k not in CAPACITY_KEYS}
+    tree = config_to_dict(cfg)
+    return {sec: {k: v for k, v in body.items() if (sec, k) not in traced} for sec, body in tree.items() if sec != "run"}
+
+
+class GridError(ValueError):
+    """A sweep grid file that is malformed or sweeps something that cannot be swept."""
+
+
+@dataclasses.dataclass(frozen=True)
+class Grid:
+    name: str
+    config: str
+    overrides: tuple[str, ...]
+    axes: tuple[tuple[str, tuple[Any, ...]], ...]  # (key, values) in file order
+
+    def points(self) -> list[dict[str, Any]]:
+        """Every combination of the axes' values, the last axis varying fastest."""
+        keys = [k for k, _ in self.axes]
+        return [dict(zip(keys, combo)) for combo in itertools.product(*(v for _, v in self.axes))]
+
+    def point_overrides(self, point: dict[str, Any]) -> list[str]:
+        return [*self.overrides, *(f"{k}={json.dumps(v)}" for k, v in point.items())]
+
+    def static_config(self) -> Config:
+        """The config the sweep's one program is built from: the first point, with each
+        capacity key at the grid's largest value."""
+        point = self.points()[0]
+        for key, values in self.axes:
+            if key in CAPACITY_KEYS:
+                point[key] = max(values)
+        return load_config(self.config, self.point_overrides(point))
+
+    def to_dict(self) -> dict:
+        return {"name": self.name, "config": self.config, "overrides": list(self.overrides),
+                "grid": {k: list(v) for k, v in self.axes}}
+
+
+def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tuple[str, ...] = ()) -> Grid:
+    """Reads and checks a grid file; ``config`` / ``overrides`` (from the command line) replace
+    the file's config and are appended to its overrides."""
+    path = pathlib.Path(path)
+    if not path.is_file():
+        known = sorted(str(p) for p in pathlib.Path("configs/sweeps").glob("*.yaml"))
+        raise GridError(f"grid file {str(path)!r} not found; grids in configs/sweeps: {', '.join(known) or 'none'}")
+    try:
+        doc = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as e:
+        raise GridError(f"malformed YAML in {path}: {e}") from None
+    if not isinstance(doc, dict):
+        raise GridError(f"{path}: the top level must be a mapping with keys {', '.join(GRID_KEYS)}")
+    unknown = set(doc) - set(GRID_KEYS)
+    if unknown:
+        raise GridError(f"{path}: unknown keys {sorted(unknown)}; allowed: {', '.join(GRID_KEYS)}")
+    config = config or doc.get("config")
+    if not config:
+        raise GridError(f"{path}: no run config; give `config: configs/<task>/<method>.yaml` or --config")
+    file_overrides = doc.get("overrides") or []
+    if not isinstance(file_overrides, list) or not all(isinstance(o, str) for o in file_overrides):
+        raise GridError(f"{path}: `overrides` must be a list of section.key=value strings")
+    body = doc.get("grid")
+    if not isinstance(body, dict) or not body:
+        raise GridError(f"{path}: `grid` must map at least one key to a list of values, e.g. curriculum.w: [0.5, 0.7]")
+    axes = []
+    for key, values in body.items():
+        if key not in TRACED_KEYS:
+            raise GridError(
+                f"{path}: {key!r} cannot be swept in one compiled program (it is not a traced hyperparameter); "
+                f"sweepable keys: {', '.join(TRACED_KEYS)}. Run separate sweeps (or train.py runs) for it"
+            )
+        if not isinstance(values, list) or not values:
+            raise GridError(f"{path}: grid.{key} must be a non-empty list of values, got {values!r}")
+        if len(set(map(json.dumps, values))) != len(values):
+            raise GridError(f"{path}: grid.{key} repeats a value: {values}")
+        axes.append((key, tuple(values)))
+    grid = Grid(name=str(doc.get("name") or path.stem), config=str(config),
+                overrides=(*file_overrides, *overrides), axes=tuple(axes))
+    try:
+        for point in grid.points():  # every point must be a valid config
+            load_config(grid.config, grid.point_overrides(point))
+    except ConfigError as e:
+        raise GridError(f"{path}: a grid point is not a valid config: {e}") from None
+    return grid

@@ -1,0 +1,294 @@
+"""A sweep: every point of a grid (``clfd_jax.grid``) as one vmapped, compiled program.
+
+    python train.py sweep --config configs/reach_v0/clfd.yaml --grid configs/sweeps/reach_v0_w_delta_g.yaml
+    python train.py --resume runs/<sweep>          # continues an interrupted sweep
+
+How it runs:
+
+- one ``Trainer`` is built from the grid's static config; each point's traced hyperparameters
+  (``Trainer.hparams_for``) and initial state (``runner.initial_state``, so a point *is* the
+  run ``train.py`` would do with its config) are stacked along a leading run axis;
+- the run axis is split over the local devices with ``jax.shard_map`` over a 1-D mesh
+  (``--devices``; every device runs ``vmap(WholeRun.segment)`` on its own runs, with no
+  communication, so one device's slow lanes never hold another back);
+- memory is planned up front: the program is compiled for a batch of runs and XLA's own
+  ``memory_analysis`` of it is compared with the device memory; when the grid does not fit, it
+  runs in batches of equal size (the last one padded with copies, which are dropped), and the
+  plan is printed before anything runs;
+- each batch runs in segments of ``--segment-points`` evaluation points; after each segment
+  the progress bar moves and a checkpoint (orbax) holds the batch's state and every row so far,
+  so an interrupted sweep continues from its last segment with the same results.
+
+Outputs in ``runs/<sweep>/``: ``sweep.yaml`` (the grid and the static config), ``points.jsonl``
+(one line per point: its knobs, its evaluation curve, its summary), ``table.csv`` / ``table.md``
+(one row per point, and the mean over seeds per setting), ``<knob>.png`` per swept knob
+(final success and convergence step vs the knob, one line per setting of the other knobs),
+``curves.png`` and ``summary.json``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import pathlib
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import yaml
+from jax.sharding import Mesh, NamedSharding
+from jax.sharding import PartitionSpec as P
+
+from clfd_jax import analysis, runner, sweep_report
+from clfd_jax.checkpoint import RunCheckpoints
+from clfd_jax.config import config_to_dict, load_config
+from clfd_jax.grid import Grid, GridError, load_grid
+from clfd_jax.trainer import Trainer
+from clfd_jax.whole_run import WholeRun, dedupe_evaluations, eval_points
+
+MEMORY_FRACTION = 0.6  # of a device's memory a batch may plan to use (XLA needs headroom)
+
+
+def stack(trees: list):
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *trees)
+
+
+def tree_bytes(tree) -> int:
+    return sum(int(np.prod(x.shape)) * x.dtype.itemsize for x in jax.tree.leaves(tree))
+
+
+def device_memory(device) -> int:
+    """Bytes a device can hold: the allocator's limit on GPU, this host's RAM split over the
+    host's CPU devices otherwise."""
+    stats = device.memory_stats() if hasattr(device, "memory_stats") else None
+    if stats and "bytes_limit" in stats:
+        return int(stats["bytes_limit"])
+    ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
+    return ram // max(len(jax.local_devices(backend=device.platform)), 1)
+
+
+class Sweep:
+    def __init__(self, grid: Grid, n_devices: int | None = None, segment_points: int | None = None,
+                 max_batch: int | None = None):
+        self.grid = grid
+        self.cfg = grid.static_config()
+        self.trainer = Trainer(self.cfg)
+        self.whole = WholeRun(self.trainer)
+        self.points = grid.points()
+        self.point_cfgs = [load_config(grid.config, grid.point_overrides(p)) for p in self.points]
+        self._check_knobs_matter()
+        devices = jax.local_devices()
+        if n_devices is not None and not 1 <= n_devices <= len(devices):
+            raise GridError(f"--devices {n_devices}: this host has {len(devices)} ({devices[0].platform})")
+        self.devices = devices[: n_devices or len(devices)]
+        self.mesh = Mesh(np.array(self.devices), ("runs",))
+        R = self.cfg.run
+        self.targets = eval_points(R.total_env_steps, R.eval_every)
+        n_points = len(self.targets)
+        self.segment_points = segment_points or max(1, math.ceil(n_points / 10))
+        self.n_segments = math.ceil(n_points / self.segment_points)
+        pad = self.n_segments * self.segment_points - n_points  # repeat the last point: no iteration, same evaluation
+        self.padded_targets = np.concatenate([self.targets, np.full(pad, self.targets[-1], np.int32)])
+        self.max_batch = max_batch
+        self._program = self._compiled = None
+        self._init_cache: dict[int, object] = {}
+
+    def _check_knobs_matter(self) -> None:
+        """A swept key whose values give identical traced hyperparameters has no effect here."""
+        for key, values in self.grid.axes:
+            if key == "run.seed" or len(values) < 2:
+                continue
+            first = {k: v[0] for k, v in self.grid.axes}
+            hps = []
+            for v in values[:2]:
+                cfg = load_config(self.grid.config, self.grid.point_overrides({**first, key: v}))
+                hps.append(jax.tree.leaves(self.trainer.hparams_for(cfg)))
+            if all(np.array_equal(a, b) for a, b in zip(*hps)):
+                raise GridError(
+                    f"grid key {key!r} does not change any traced hyperparameter of method {self.cfg.method.name!r}; "
+                    f"its points would be copies of each other; drop it from the grid"
+                )
+
+    # ------------------------------------------------------------------ pieces
+    def initial_state(self, cfg):
+        """A point's initial state; points that share a seed share it (it depends on nothing else)."""
+        seed = cfg.run.seed
+        if seed not in self._init_cache:
+            self._init_cache[seed] = runner.initial_state(self.trainer, cfg)
+        return self._init_cache[seed]
+
+    def batch_inputs(self, indices: list[int]):
+        cfgs = [self.point_cfgs[i] for i in indices]
+        state = stack([self.initial_state(c) for c in cfgs])
+        hp = stack([self.trainer.hparams_for(c) for c in cfgs])
+        shard = NamedSharding(self.mesh, P("runs"))
+        return jax.device_put(state, shard), jax.device_put(hp, shard)
+
+    def program(self):
+        """jit(shard_map(vmap(segment))): every device runs its own runs' segment."""
+        segment = jax.vmap(self.whole.segment, in_axes=(0, 0, None))
+        sharded = jax.shard_map(segment, mesh=self.mesh, in_specs=(P("runs"), P("runs"), P()),
+                                out_specs=(P("runs"), P("runs")), check_vma=False)
+        return jax.jit(sharded, donate_argnums=0)
+
+    def _batch_indices(self, batch: int, b: int) -> list[int]:
+        """Point indices of batch ``b`` (the last one padded with copies of its last point)."""
+        idx = list(range(b * batch, min((b + 1) * batch, len(self.points))))
+        return idx + [idx[-1]] * (batch - len(idx))
+
+    def plan(self, log=print) -> dict:
+        """Compiles the program for the largest batch that fits the device memory and says how
+        the sweep will split; returns the plan (also written to summary.json)."""
+        n_dev = len(self.devices)
+        per_run_state = tree_bytes(self.initial_state(self.point_cfgs[0]))
+        limit = int(device_memory(self.devices[0]) * MEMORY_FRACTION)  # per device, as XLA reports use
+        n = len(self.points)
+        batch = math.ceil(min(n, self.max_batch or n) / n_dev) * n_dev
+        # state in and out, plus the program's temporaries: start from the state alone, then ask XLA.
+        batch = min(batch, max(1, limit // (3 * per_run_state)) * n_dev)
+        targets = jnp.asarray(self.padded_targets[: self.segment_points])
+        while True:
+            state, hp = self.batch_inputs(self._batch_indices(batch, 0))
+            t = time.perf_counter()
+            compiled = self.program().lower(state, hp, targets).compile()
+            compile_s = time.perf_counter() - t
+            mem = compiled.memory_analysis()
+            used = (mem.argument_size_in_bytes + mem.output_size_in_bytes + mem.temp_size_in_bytes
+                    - mem.alias_size_in_bytes) if mem is not None else 3 * per_run_state * batch // n_dev
+            if used <= limit or batch == n_dev:
+                break
+            batch = max(n_dev, int(batch * limit / used) // n_dev * n_dev)
+        self._compiled = compiled
+        n_batches = math.ceil(n / batch)
+        plan = {
+            "runs": n, "devices": n_dev, "device": self.devices[0].device_kind, "batch": batch, "batches": n_batches,
+            "per_run_state_mb": round(per_run_state / 2**20, 2), "program_mb": round(used / 2**20, 1),
+            "memory_limit_mb": round(limit / 2**20), "segment_points": self.segment_points,
+            "segments": self.n_segments, "compile_s": round(compile_s, 1),
+        }
+        log(f"sweep {self.grid.name}: {n} runs on {n_dev} x {plan['device']}; state {plan['per_run_state_mb']} MB/run; "
+            f"program for {batch} runs needs {plan['program_mb']} MB per device of {plan['memory_limit_mb']} MB planned -> "
+            f"{n_batches} batch(es) of {batch}; {self.n_segments} segment(s) of {self.segment_points} evaluation points; "
+            f"compiled in {compile_s:.1f} s")
+        return plan
+
+    def run_segment(self, state, hp, s: int):
+        targets = jnp.asarray(self.padded_targets[s * self.segment_points:(s + 1) * self.segment_points])
+        return self._compiled(state, hp, targets)
+
+
+# ---------------------------------------------------------------------------- the host loop
+def _rows_template(sweep: Sweep, batch: int) -> dict[str, np.ndarray]:
+    """Zero rows [runs, padded points] for every recorded quantity (fixed shape: a checkpoint template)."""
+    one = sweep.point_cfgs[0]
+    state, hp = stack([sweep.initial_state(one)]), stack([sweep.trainer.hparams_for(one)])
+    shapes = jax.eval_shape(jax.vmap(sweep.whole.segment, in_axes=(0, 0, None)), state, hp,
+                            jnp.asarray(sweep.padded_targets[: sweep.segment_points]))[1]
+    n_pts, n_runs = len(sweep.padded_targets), math.ceil(len(sweep.points) / batch) * batch
+    return {k: np.zeros((n_runs, n_pts, *v.shape[2:]), v.dtype) for k, v in shapes.items()}
+
+
+def _point_name(point: dict) -> str:
+    return ",".join(f"{k.split('.')[-1]}={v}" for k, v in point.items())
+
+
+def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
+    n_points = len(sweep.targets)
+    out = []
+    for i, point in enumerate(sweep.points):
+        mine = dedupe_evaluations({k: v[i, :n_points] for k, v in rows.items()})
+        steps, succ = mine["env_steps"].tolist(), mine["success_rate"].astype(float).tolist()
+        last = {k.removeprefix("iter/"): v[-1].tolist() for k, v in mine.items() if k.startswith("iter/")}
+        out.append({
+            "name": _point_name(point), **point,
+            "final_success": succ[-1], "best_success": max(succ),
+            "convergence_step": analysis.convergence_step(steps, succ), "env_steps": steps[-1],
+            "env_steps_curve": steps, "success_curve": succ,
+            "eval_length_curve": mine["eval_length"].astype(float).tolist(), "last_iteration": last,
+        })
+    return out
+
+
+def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int | None = None,
+              segment_points: int | None = None, max_batch: int | None = None, progress: bool = True,
+              resume: bool = False) -> dict:
+    """Runs (or continues) a sweep; returns its summary (also in ``<out>/summary.json``)."""
+    from tqdm.auto import tqdm
+
+    sweep = Sweep(grid, n_devices, segment_points, max_batch)
+    out = pathlib.Path(out_root or sweep.cfg.run.out_dir) / grid.name
+    ckpt_dir = out / "checkpoints"
+    record = {"grid": grid.to_dict(), "static_config": config_to_dict(sweep.cfg),
+              "settings": {"segment_points": sweep.segment_points, "max_batch": max_batch}}
+    if resume:
+        saved = yaml.safe_load((out / "sweep.yaml").read_text())
+        if saved["grid"] != record["grid"] or saved["static_config"] != record["static_config"]:
+            raise runner.ResumeError(f"refusing to resume {out}: its sweep.yaml differs from the sweep asked for")
+        record["settings"] = saved["settings"]
+    elif runner.has_checkpoint(out):
+        raise runner.ResumeError(f"{out} already holds a sweep with checkpoints; continue it with "
+                                 f"`python train.py --resume {out}`, or give the grid another `name:`")
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "sweep.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
+
+    plan = sweep.plan(log=lambda m: tqdm.write(m) if progress else print(m, flush=True))
+    batch = plan["batch"]
+    rows = _rows_template(sweep, batch)
+    ckpts = RunCheckpoints(out)
+    b0, s0, wall0 = 0, 0, 0.0
+    if resume and ckpts.manager.latest_step() is not None:
+        template = {"state": sweep.batch_inputs(sweep._batch_indices(batch, 0))[0], "rows": rows}
+        restored, meta = ckpts.latest(template)
+        b0, s0, wall0, rows = meta["batch"], meta["segment"], meta["wall_s"], {k: np.asarray(v) for k, v in restored["rows"].items()}
+        if meta["batch_size"] != batch:
+            raise runner.ResumeError(f"{out} was run in batches of {meta['batch_size']}, this machine plans {batch}; "
+                                     f"resume with --max-batch {meta['batch_size']} (or start the sweep anew)")
+    t0 = time.perf_counter() - wall0
+    n_batches, S = plan["batches"], sweep.segment_points
+    bar = tqdm(total=n_batches * sweep.n_segments, initial=b0 * sweep.n_segments + s0, unit="segment",
+               disable=not progress, dynamic_ncols=True)
+    try:
+        for b in range(b0, n_batches):
+            idx = sweep._batch_indices(batch, b)
+            hp = sweep.batch_inputs(idx)[1]
+            if b == b0 and s0 > 0:
+                state = jax.device_put(restored["state"], NamedSharding(sweep.mesh, P("runs")))
+            else:
+                state = sweep.batch_inputs(idx)[0]
+            for s in range(s0 if b == b0 else 0, sweep.n_segments):
+                state, seg_rows = sweep.run_segment(state, hp, s)
+                seg_rows = jax.device_get(seg_rows)
+                for k, v in seg_rows.items():
+                    rows[k][b * batch:(b + 1) * batch, s * S:(s + 1) * S] = v
+                done = seg_rows["env_steps"][:, -1]
+                bar.update(1)
+                bar.set_postfix(batch=f"{b + 1}/{n_batches}", steps=int(done.min()),
+                                success=f"{float(np.mean(seg_rows['success_rate'][:, -1])):.2f}", refresh=False)
+                meta = {"batch": b, "segment": s + 1, "batch_size": batch, "wall_s": time.perf_counter() - t0}
+                if s + 1 == sweep.n_segments:  # batch done: the next one starts from its initial state
+                    meta.update(batch=b + 1, segment=0)
+                ckpts.save(b * sweep.n_segments + s + 1, {"state": state, "rows": rows}, meta)
+            s0 = 0
+            sweep_report.write_points(out, _point_records(sweep, rows)[: min((b + 1) * batch, len(sweep.points))])
+    finally:
+        bar.close()
+        ckpts.close()
+    points = _point_records(sweep, rows)
+    summary = {"sweep": grid.name, "out_dir": str(out), "wall_s": round(time.perf_counter() - t0, 1), "plan": plan,
+               "backend": jax.default_backend()}
+    sweep_report.write_all(out, grid, points, summary)
+    return summary
+
+
+def resume_sweep(run_dir: pathlib.Path, progress: bool = True, n_devices: int | None = None) -> dict:
+    saved = yaml.safe_load((run_dir / "sweep.yaml").read_text())
+    g = saved["grid"]
+    grid = Grid(name=g["name"], config=g["config"], overrides=tuple(g["overrides"]),
+                axes=tuple((k, tuple(v)) for k, v in g["grid"].items()))
+    s = saved["settings"]
+    return run_sweep(grid, run_dir.parent, n_devices, s["segment_points"], s["max_batch"], progress, resume=True)
+
+
+__all__ = ["Sweep", "run_sweep", "resume_sweep", "load_grid", "GridError"]

@@ -1,0 +1,81 @@
+"""A whole training run as one compiled program: ``lax.scan`` over evaluation points.
+
+The run's env-step axis is cut into a fixed grid of evaluation points
+(0, eval_every, 2 eval_every, ..., total_env_steps). For each point the program iterates the
+method (``Trainer.iteration``, in a ``lax.while_loop``) until ``env_steps`` reaches the point,
+then runs the evaluation protocol, and records a fixed-size row: the env step it got to, the
+evaluation metrics and the last iteration's metrics. Because the schedule is the host
+runner's (``runner.run`` evaluates at the first iteration boundary at or past each multiple
+of ``eval_every``, and stops at the first one past ``total_env_steps``), a run done here makes
+exactly the iterations the host loop makes; when one iteration jumps over several points,
+the later points repeat the same evaluation (evaluation never changes training).
+
+Every knob in ``trainer.Hparams`` is traced and the state has fixed shapes, so
+``jax.vmap(segment)`` runs a grid of runs (seeds x w x delta_g x ...) as one program
+(``clfd_jax.sweep``), and ``segment`` over a slice of the points lets the host show progress
+and checkpoint between slices without changing any result.
+"""
+
+from __future__ import annotations
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from clfd_jax.trainer import Hparams, Trainer, TrainState
+
+
+def eval_points(total_env_steps: int, eval_every: int) -> np.ndarray:
+    """The env-step grid [P] of a run's evaluation points: 0, every, 2 every, ..., total."""
+    n = math.ceil(total_env_steps / eval_every)
+    return np.minimum(np.arange(n + 1) * eval_every, total_env_steps).astype(np.int32)
+
+
+class WholeRun:
+    """``segment(state, hp, targets) -> (state, rows)``: the pure program of a run's slice.
+
+    ``rows`` is a dict of arrays [S, ...] (S = len(targets)): ``env_steps`` reached,
+    ``success_rate`` and ``eval_length`` of the evaluation there, and ``iter/<name>`` for each
+    metric of the last iteration before it (zeros before the first iteration)."""
+
+    def __init__(self, trainer: Trainer):
+        self.trainer = trainer
+
+    def _zero_iteration_metrics(self, state: TrainState, hp: Hparams) -> dict[str, jax.Array]:
+        shapes = jax.eval_shape(self.trainer._iteration, state, hp)[1]
+        return jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+
+    def segment(self, state: TrainState, hp: Hparams, targets: jax.Array) -> tuple[TrainState, dict]:
+        trainer = self.trainer
+
+        def to_point(carry, target):
+            def not_there(c):
+                return c[0].env_steps < target
+
+            def iterate(c):
+                return trainer._iteration(c[0], hp)
+
+            state, last = jax.lax.while_loop(not_there, iterate, carry)
+            state, evaluation = trainer._evaluate(state)
+            row = {"env_steps": state.env_steps, "eval_env_steps": state.eval_env_steps, **evaluation,
+                   **{f"iter/{k}": v for k, v in last.items()}}
+            return (state, last), row
+
+        carry = (state, self._zero_iteration_metrics(state, hp))
+        (state, _), rows = jax.lax.scan(to_point, carry, targets)
+        return state, rows
+
+    def run(self, state: TrainState, hp: Hparams, total_env_steps: int, eval_every: int) -> tuple[TrainState, dict]:
+        """The whole run from ``state`` (``Trainer.init``) in one scan: (final state, rows [P])."""
+        targets = jnp.asarray(eval_points(total_env_steps, eval_every))
+        return self.segment(state, hp, targets)
+
+
+def dedupe_evaluations(rows: dict[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """One run's rows with the repeated evaluations (points an iteration jumped over) dropped:
+    the evaluations the host runner writes to ``metrics.jsonl``."""
+    steps = np.asarray(rows["env_steps"])
+    keep = np.concatenate([[True], steps[1:] != steps[:-1]])
+    return {k: np.asarray(v)[keep] for k, v in rows.items()}

@@ -1,0 +1,87 @@
+"""A training run killed with SIGKILL at any moment, also in the middle of writing a checkpoint,
+resumes from its last complete checkpoint and ends with the metrics of an uninterrupted run
+(bitwise, CPU); a resume with another config is refused with the reason."""
+
+from __future__ import annotations
+
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+
+import train
+from clfd_jax import metrics_log
+
+ARGS = [
+    "--config", "configs/reach_v0/awac.yaml", "learner.policy_hidden=[32]", "learner.critic_hidden=[32]",
+    "learner.batch_size=16", "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
+    "train.episodes_per_iteration=2", "run.total_env_steps=1500", "run.eval_every=50", "run.eval_episodes=4",
+    "run.checkpoint_every=100", "--no-progress",
+]
+# Runs train.py in this interpreter after making the second checkpoint save kill the process
+# while orbax is still writing it (the save is asynchronous; the kill lands before it is final).
+KILL_IN_SECOND_SAVE = """
+import os, signal, sys
+import orbax.checkpoint as ocp
+calls = {"n": 0}
+real = ocp.CheckpointManager.wait_until_finished
+def wait(self):
+    calls["n"] += 1
+    if calls["n"] == 2:
+        os.kill(os.getpid(), signal.SIGKILL)
+    return real(self)
+ocp.CheckpointManager.wait_until_finished = wait
+import train
+sys.exit(train.main(sys.argv[1:]))
+"""
+
+
+def _curve(run_dir):
+    return [(e["env_steps"], e["success_rate"], e["eval_length"]) for e in metrics_log.read(run_dir / "metrics.jsonl", "eval")]
+
+
+def _steps(ckpts):
+    return sorted(int(p.name) for p in ckpts.iterdir() if p.name.isdigit()) if ckpts.is_dir() else []
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(tmp_path_factory):
+    out = tmp_path_factory.mktemp("whole")
+    assert train.main([*ARGS, f"run.out_dir={out}"]) == 0
+    return _curve(out / "reach_v0_awac_s0")
+
+
+def _resume_and_compare(run_dir, uninterrupted, capsys):
+    assert not (run_dir / "summary.json").exists()  # it was killed before the end
+    assert train.main([*ARGS, f"run.out_dir={run_dir.parent}"]) == 1  # a fresh start must not clobber it
+    assert "--resume" in capsys.readouterr().err
+    assert train.main(["--resume", str(run_dir), "learner.lam=0.5", "--no-progress"]) == 1  # another config: refused
+    assert "learner.lam: 0.3 -> 0.5" in capsys.readouterr().err
+    assert train.main(["--resume", str(run_dir), "--no-progress"]) == 0
+    assert _curve(run_dir) == uninterrupted
+
+
+def test_killed_mid_run_resumes_to_the_uninterrupted_metrics(uninterrupted, tmp_path, capsys):
+    proc = subprocess.Popen([sys.executable, "train.py", *ARGS, f"run.out_dir={tmp_path}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
+    ckpts = tmp_path / "reach_v0_awac_s0" / "checkpoints"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not _steps(ckpts):
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    _resume_and_compare(tmp_path / "reach_v0_awac_s0", uninterrupted, capsys)
+
+
+def test_killed_during_a_checkpoint_save_resumes_from_the_last_complete_one(uninterrupted, tmp_path, capsys):
+    proc = subprocess.run([sys.executable, "-c", KILL_IN_SECOND_SAVE, *ARGS, f"run.out_dir={tmp_path}"],
+                          capture_output=True, env=os.environ.copy())
+    assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()[-2000:]
+    run_dir = tmp_path / "reach_v0_awac_s0"
+    left = sorted(p.name for p in (run_dir / "checkpoints").iterdir())
+    assert len(_steps(run_dir / "checkpoints")) == 1 and len(left) == 2, left  # one complete, one cut off mid-write
+    _resume_and_compare(run_dir, uninterrupted, capsys)

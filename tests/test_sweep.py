@@ -1,0 +1,160 @@
+"""Sweeps: a 2 x 2 x 2-seed grid of clfd runs as one compiled program, sharded over 4 host
+devices (tests/conftest.py forces 4 CPU devices), equal to the same runs done one by one with
+``train.py``'s runner; a sweep killed mid-way resumes to the same results; bad grids are refused."""
+
+from __future__ import annotations
+
+import json
+import pathlib
+import os
+import signal
+import subprocess
+import sys
+import time
+
+import jax
+import numpy as np
+import pytest
+import yaml
+
+import train
+from clfd_jax import metrics_log, runner, sweep
+from clfd_jax.config import load_config
+from clfd_jax.grid import GridError, load_grid
+from clfd_jax.sweep_report import read_points
+
+TINY = [
+    "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
+    "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
+    "curriculum.n_eval=2", "curriculum.n_train=2", "train.episodes_per_iteration=2",
+    "curriculum.max_candidates=4", "curriculum.demo_budget=2",
+    "run.total_env_steps=1000", "run.eval_every=250", "run.eval_episodes=4",
+]
+GRID = {"curriculum.w": [0.5, 0.9], "curriculum.delta_g": [5, 10], "run.seed": [0, 1]}
+
+
+def write_grid(path, grid=GRID, **extra):
+    path.write_text(yaml.safe_dump({"config": "configs/reach_v0/clfd.yaml", "overrides": TINY, "grid": grid, **extra}, sort_keys=False))
+    return path
+
+
+@pytest.fixture(scope="module")
+def sharded(tmp_path_factory):
+    """The grid's 8 runs over 4 devices, one evaluation point per compiled call, interrupted
+    (Ctrl-C) after two of its five segments and continued with ``train.py --resume``."""
+    tmp = tmp_path_factory.mktemp("sweep")
+    grid = load_grid(write_grid(tmp / "tiny.yaml"))
+    calls = {"n": 0}
+    real = sweep.Sweep.run_segment
+
+    def interrupted(self, *args):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(self, *args)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sweep.Sweep, "run_segment", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            sweep.run_sweep(grid, tmp / "sweeps", n_devices=4, segment_points=1, progress=False)
+    out = tmp / "sweeps" / "tiny"
+    assert not (out / "summary.json").exists()
+    assert train.main(["--resume", str(out), "--no-progress"]) == 0
+    summary = json.loads((out / "summary.json").read_text())
+    return grid, summary, tmp
+
+
+def test_grid_runs_as_one_program_on_four_devices(sharded):
+    grid, summary, _ = sharded
+    plan = summary["plan"]
+    assert (plan["runs"], plan["devices"], plan["batches"], plan["batch"]) == (8, 4, 1, 8)
+    out = summary["out_dir"]
+    points = read_points(pathlib.Path(out))
+    assert [(p["curriculum.w"], p["curriculum.delta_g"], p["run.seed"]) for p in points] == [
+        (w, d, s) for w in (0.5, 0.9) for d in (5, 10) for s in (0, 1)]
+    for p in points:
+        assert p["env_steps_curve"][0] == 0 and p["env_steps"] >= 1000 and len(p["success_curve"]) >= 2
+    for name in ("table.csv", "table.md", "w.png", "delta_g.png", "curves.png", "summary.json"):
+        assert (pathlib.Path(out) / name).stat().st_size > 0
+    assert "| 0.9 | 10 | 2 |" in summary["table"]
+
+
+def test_points_equal_the_runs_done_one_by_one(sharded, tmp_path):
+    """Each point against ``runner.run`` (the host loop of ``train.py``) with the point's config:
+    the same iterations (env steps at every evaluation), the same evaluations, the same queries."""
+    grid, summary, _ = sharded
+    points = read_points(pathlib.Path(summary["out_dir"]))
+    trainer = None
+    for point, rec in zip(grid.points(), points):
+        cfg = load_config(grid.config, [*grid.point_overrides(point), f"run.out_dir={tmp_path}", f"run.name={rec['name']}"])
+        trainer = runner.Trainer(cfg) if trainer is None else trainer
+        single = runner.run(cfg, progress=False, trainer=trainer)
+        evals = metrics_log.read(tmp_path / rec["name"] / "metrics.jsonl", "eval")
+        assert [e["env_steps"] for e in evals] == rec["env_steps_curve"], rec["name"]
+        np.testing.assert_allclose([e["success_rate"] for e in evals], rec["success_curve"], atol=1e-6, err_msg=rec["name"])
+        np.testing.assert_allclose([e["eval_length"] for e in evals], rec["eval_length_curve"], rtol=1e-6)
+        assert int(rec["last_iteration"]["n_queried"]) == len(single["queries"])
+
+
+@pytest.mark.slow  # (a second compile, ~2.5 min): the one-by-one test already compares the sharded sweep
+def test_sharding_over_four_devices_gives_the_numbers_of_one_device(sharded, tmp_path):
+    grid, summary, _ = sharded
+    one = sweep.run_sweep(grid, tmp_path, n_devices=1, segment_points=1, progress=False)
+    assert one["plan"]["devices"] == 1
+    a = read_points(pathlib.Path(summary["out_dir"]))
+    b = read_points(pathlib.Path(one["out_dir"]))
+    for pa, pb in zip(a, b):
+        assert pa["env_steps_curve"] == pb["env_steps_curve"] and pa["success_curve"] == pb["success_curve"], pa["name"]
+        for k, v in pa["last_iteration"].items():
+            np.testing.assert_allclose(v, pb["last_iteration"][k], rtol=1e-4, atol=1e-4, err_msg=f"{pa['name']} {k}")
+
+
+@pytest.mark.slow  # (~2.5 min: a subprocess traces the program again); the fixture resumes in-process
+def test_a_killed_sweep_resumes_to_the_same_results(sharded, tmp_path):
+    """SIGKILL while the sweep runs (after its first checkpoint), then ``train.py --resume``."""
+    grid, summary, tmp = sharded
+    cmd = [sys.executable, "train.py", "sweep", "--grid", str(tmp / "tiny.yaml"), "--devices", "4",
+           "--segment-points", "1", "--out-dir", str(tmp_path), "--no-progress"]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
+    ckpts = tmp_path / "tiny" / "checkpoints"
+    deadline = time.time() + 600
+    while time.time() < deadline and proc.poll() is None:
+        if ckpts.is_dir() and any(p.name.isdigit() for p in ckpts.iterdir()):
+            break
+        time.sleep(0.2)
+    assert proc.poll() is None, proc.stderr.read().decode()[-3000:]
+    proc.send_signal(signal.SIGKILL)
+    proc.wait()
+    assert not (tmp_path / "tiny" / "summary.json").exists()  # it did not finish
+    assert train.main(["--resume", str(tmp_path / "tiny"), "--no-progress"]) == 0
+    resumed = read_points(tmp_path / "tiny")
+    whole = read_points(pathlib.Path(summary["out_dir"]))
+    assert [p["success_curve"] for p in resumed] == [p["success_curve"] for p in whole]
+    assert [p["env_steps_curve"] for p in resumed] == [p["env_steps_curve"] for p in whole]
+    assert [p["last_iteration"] for p in resumed] == [p["last_iteration"] for p in whole]  # bitwise: same program
+
+
+@pytest.mark.parametrize("grid, message", [
+    ({"learner.batch_size": [16, 32]}, "cannot be swept in one compiled program"),
+    ({"curriculum.w": []}, "non-empty list"),
+    ({"curriculum.w": [0.5, 0.5]}, "repeats a value"),
+    ({"curriculum.w": [0.5, 1.5]}, "curriculum.w must be in"),
+    ({}, "at least one key"),
+])
+def test_bad_grids_are_refused_with_the_reason(tmp_path, grid, message):
+    with pytest.raises(GridError, match=message):
+        load_grid(write_grid(tmp_path / "g.yaml", grid))
+
+
+def test_a_knob_the_method_does_not_read_is_refused(tmp_path):
+    grid = load_grid(write_grid(tmp_path / "g.yaml", {"early.rho": [0.3, 0.5]}))
+    with pytest.raises(GridError, match="does not change any traced hyperparameter"):
+        sweep.Sweep(grid)
+
+
+def test_train_py_sweep_reports_errors(tmp_path, capsys):
+    assert train.main(["sweep", "--grid", str(tmp_path / "missing.yaml")]) == 2
+    assert "not found" in capsys.readouterr().err
+    assert train.main(["sweep", "--grid", str(write_grid(tmp_path / "g.yaml", {"env.task": ["reach_v1"]}))]) == 2
+    assert "sweepable keys" in capsys.readouterr().err
+    assert train.main(["--resume", str(tmp_path), "x.y=1"]) != 0
