@@ -87,7 +87,7 @@ class Sweep:
         R = self.cfg.run
         self.targets = eval_points(R.total_env_steps, R.eval_every)
         n_points = len(self.targets)
-        self.segment_points = segment_points or max(1, math.ceil(n_points / 10))
+        self.segment_points = min(segment_points or max(1, math.ceil(n_points / 10)), n_points)
         self.n_segments = math.ceil(n_points / self.segment_points)
         pad = self.n_segments * self.segment_points - n_points  # repeat the last point: no iteration, same evaluation
         self.padded_targets = np.concatenate([self.targets, np.full(pad, self.targets[-1], np.int32)])
