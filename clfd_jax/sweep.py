@@ -74,6 +74,9 @@ class Sweep:
                  max_batch: int | None = None):
         self.grid = grid
         self.cfg = grid.static_config()
+        if self.cfg.curriculum.demonstrator == "human" and self.cfg.method.name in ("clfd", "early"):
+            raise GridError("a sweep runs without pauses, so its queries cannot go to a person (demonstrator=human); "
+                            "sweep with demonstrator=pool or oracle, or run human sessions with train.py one by one")
         self.trainer = Trainer(self.cfg)
         self.whole = WholeRun(self.trainer)
         self.points = grid.points()

@@ -11,7 +11,7 @@ import envs
 from clfd_jax import config as C
 from clfd_jax.config import ConfigError, load_config
 
-SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml"))
+SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "sweeps")  # (grids: test_sweep.py)
 
 
 def test_defaults_load_with_the_documented_values():

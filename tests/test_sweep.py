@@ -134,6 +134,12 @@ def test_a_killed_sweep_resumes_to_the_same_results(sharded, tmp_path):
     assert [p["last_iteration"] for p in resumed] == [p["last_iteration"] for p in whole]  # bitwise: same program
 
 
+@pytest.mark.parametrize("path", sorted(pathlib.Path("configs/sweeps").glob("*.yaml")), ids=lambda p: p.stem)
+def test_shipped_grids_load(path):
+    grid = load_grid(path)
+    assert len(grid.points()) > 1
+
+
 @pytest.mark.parametrize("grid, message", [
     ({"learner.batch_size": [16, 32]}, "cannot be swept in one compiled program"),
     ({"curriculum.w": []}, "non-empty list"),
@@ -149,6 +155,12 @@ def test_bad_grids_are_refused_with_the_reason(tmp_path, grid, message):
 def test_a_knob_the_method_does_not_read_is_refused(tmp_path):
     grid = load_grid(write_grid(tmp_path / "g.yaml", {"early.rho": [0.3, 0.5]}))
     with pytest.raises(GridError, match="does not change any traced hyperparameter"):
+        sweep.Sweep(grid)
+
+
+def test_a_human_demonstrator_cannot_be_swept(tmp_path):
+    grid = load_grid(write_grid(tmp_path / "g.yaml", {"curriculum.w": [0.5, 0.7]}, overrides=[*TINY, "demonstrator=human"]))
+    with pytest.raises(GridError, match="human"):
         sweep.Sweep(grid)
 
 

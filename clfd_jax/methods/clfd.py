@@ -197,6 +197,12 @@ class CLfD:
         # 5. query.
         want = self.wants_query(s, any_active, h)
         start, ok = self.query_start(s, k_arc)
+        # No valid start on this arc (Push: near the base demo's end the hand still touches the
+        # cube, so every start at g~ = 1 is invalid): the next query tries the next, harder
+        # stage instead of asking at an impossible one forever.
+        no_start = want & ~ok
+        s = s.replace(query_stage=jnp.where(no_start, C.advance(s.query_stage, h.delta_g, s.base_length), s.query_stage))
+        state = state.replace(strategy=s)
         before = s.n_queried
         if cur.demonstrator == "human":  # answered on the host between iterations (clfd_jax.human.live)
             human_query = {"human_query": want & ok, "human_query_start": start}
@@ -211,7 +217,7 @@ class CLfD:
             curriculum_active=any_active, selected=jnp.where(any_active, i, -1),
             selected_score=jnp.where(any_active, score[i], C.SCORE_INACTIVE),
             selected_success=jnp.where(any_active, q[i], nan), post_success=jnp.where(any_active, q_post, nan),
-            removed=remove, stage=s.stage, query_stage=s.query_stage,
+            removed=remove, stage=s.stage, query_stage=s.query_stage, query_without_start=no_start,
             candidates=jnp.sum(s.candidates.active), queried=s.n_queried > before, n_queried=s.n_queried,
             query_start=start[:3], eval_steps=eval_steps, post_steps=post_steps,
             candidates_dropped=s.candidates.dropped, base_length=s.base_length, **human_query,
