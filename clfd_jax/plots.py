@@ -53,10 +53,7 @@ def query_trace(spec, base_states: np.ndarray, base_length: int, query_starts: n
     plt.close(fig)
 
 
-def learning_curves(curves: Mapping[str, tuple[Sequence[float], np.ndarray]], path: str | pathlib.Path, title: str) -> None:
-    """One line per label: the mean over seeds of success rate vs env steps, shaded min-max.
-    ``curves[label] = (grid, per_seed)`` with ``per_seed`` of shape [seeds, len(grid)]."""
-    fig, ax = plt.subplots(figsize=(6, 4))
+def _draw_curves(ax, curves: Mapping[str, tuple[Sequence[float], np.ndarray]]) -> None:
     for label, (grid, per_seed) in curves.items():
         per_seed = np.asarray(per_seed, float)
         with warnings.catch_warnings():  # grid points past every seed's end are all-NaN: drawn as gaps
@@ -68,8 +65,33 @@ def learning_curves(curves: Mapping[str, tuple[Sequence[float], np.ndarray]], pa
     ax.set_ylabel("success rate")
     ax.set_ylim(-0.02, 1.02)
     ax.grid(alpha=0.3)
-    ax.legend()
+    ax.legend(fontsize=7)
+
+
+def learning_curves(curves: Mapping[str, tuple[Sequence[float], np.ndarray]], path: str | pathlib.Path, title: str) -> None:
+    """One line per label: the mean over seeds of success rate vs env steps, shaded min-max.
+    ``curves[label] = (grid, per_seed)`` with ``per_seed`` of shape [seeds, len(grid)]."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    _draw_curves(ax, curves)
     ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def learning_curve_panels(panels: Mapping[str, Mapping[str, tuple[Sequence[float], np.ndarray]]],
+                          path: str | pathlib.Path) -> None:
+    """``learning_curves`` for several tasks side by side (the paper's Fig. 3 layout): one
+    panel per key of ``panels``."""
+    n = len(panels)
+    cols = min(n, 2)
+    rows = -(-n // cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(6 * cols, 4 * rows), squeeze=False)
+    for ax, (title, curves) in zip(axes.flat, panels.items()):
+        _draw_curves(ax, curves)
+        ax.set_title(title)
+    for ax in list(axes.flat)[n:]:
+        ax.set_visible(False)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)

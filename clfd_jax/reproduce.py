@@ -1,0 +1,134 @@
+"""The paper's simulation comparison: 4 tasks x 4 methods x N seeds, as one sweep per (task, method).
+
+    python -m clfd_jax.reproduce                                   # everything, 10 seeds
+    python -m clfd_jax.reproduce --tasks reach_v0 --seeds 5 --docs docs/reproduction
+    python -m clfd_jax.reproduce --budget push_v1=300000 learner.batch_size=512
+
+Each (task, method) is ``train.py sweep`` over ``run.seed`` with ``configs/<task>/<method>.yaml``
+(the paper's hyperparameters) and the task's env-step budget (``BUDGETS``, long enough for the
+paper's curves to settle), so its seeds run as one vmapped program. Rerunning the command
+continues: a finished sweep (its ``summary.json``) is kept, an interrupted one resumes from its
+checkpoint. Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
+steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
+step, next to the paper's numbers) and ``<task>_<method>.json`` (the raw per-seed curves and
+summaries, in ``bench/learning_curve.py``'s record format, which ``clfd_jax.report`` reads).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import pathlib
+import time
+
+import jax
+import numpy as np
+
+from clfd_jax import plots, report, sweep, sweep_report
+from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
+from clfd_jax.curves import first_reaching
+from clfd_jax.grid import Grid
+
+# Env-step budget per task: the paper's method converges at ~22k on ReachV0; the baselines and
+# the Push tasks need several times that.
+BUDGETS = {"reach_v0": 60_000, "reach_v1": 100_000, "push_v0": 200_000, "push_v1": 200_000}
+# The paper's reported results (REFERENCE.md, 10 seeds): final success and, where given, the
+# env step of convergence. Quoted for the side-by-side, never used as results.
+PAPER = {
+    "reach_v0": {"clfd": "100 % (~22k)", "early": "100 % (~70k)", "awac": "~40 %", "ddpgfd_bc": "~0 %"},
+    "reach_v1": {"clfd": "100 %", "early": "fails", "awac": "fails", "ddpgfd_bc": "fails"},
+    "push_v0": {"clfd": "100 %", "early": "~40 %", "awac": "~30 %", "ddpgfd_bc": "~5 %"},
+    "push_v1": {"clfd": "> 90 %", "early": "~40 %", "awac": "~70 %", "ddpgfd_bc": "fails"},
+}
+
+
+def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
+    """A sweep's points as a learning-curve record (``clfd_jax.curves.run_seeds``' format)."""
+    seeds = {}
+    for p in points:
+        seeds[str(p["run.seed"])] = {
+            "final_success": p["final_success"], "best_success": p["best_success"],
+            "convergence_step": p["convergence_step"], "env_steps": p["env_steps"],
+            "env_steps_curve": p["env_steps_curve"], "success_curve": p["success_curve"],
+            "first_step_at_0.95": first_reaching(p["env_steps_curve"], p["success_curve"], 0.95),
+            "last_iteration": p["last_iteration"],
+        }
+    return {"config": grid.config, "overrides": list(grid.overrides), "seeds": seeds, **extra}
+
+
+def run_one(task: str, method: str, seeds: list[int], budget: int, overrides: list[str], out: pathlib.Path,
+            progress: bool) -> dict:
+    grid = Grid(name=f"{task}_{method}", config=str(CONFIG_DIR / task / f"{method}.yaml"),
+                overrides=(f"run.total_env_steps={budget}", *overrides), axes=(("run.seed", tuple(seeds)),))
+    folder = out / grid.name
+    if (folder / "summary.json").is_file():
+        summary = json.loads((folder / "summary.json").read_text())
+    else:
+        resume = (folder / "checkpoints").is_dir() and any((folder / "checkpoints").iterdir())
+        summary = sweep.run_sweep(grid, out, progress=progress, resume=resume)
+    record = seed_record(sweep_report.read_points(folder), grid,
+                         {"wall_s": summary["wall_s"], "plan": summary["plan"], "backend": summary.get("backend")})
+    return record
+
+
+def side_by_side(records: dict[tuple[str, str], dict]) -> str:
+    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | paper |",
+             "|---|---|---|---|---|---|---|"]
+    for (task, method), rec in records.items():
+        runs = list(rec["seeds"].values())
+        final = np.array([r["final_success"] for r in runs])
+        conv = [r["convergence_step"] for r in runs if r["convergence_step"] is not None]
+        med = f"{int(np.median(conv)):,}" if conv else "-"
+        lines.append(f"| {TASK_ALIASES[task]} | {method} | {len(runs)} | {final.mean():.2f} ± {final.std():.2f} | "
+                     f"{len(conv)}/{len(runs)} | {med} | {PAPER[task][method]} |")
+    return "\n".join(lines) + "\n"
+
+
+def main(argv=None) -> str:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--tasks", default=",".join(TASK_ALIASES), help="comma-separated short task names")
+    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated methods")
+    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS", help="env-step budget of a task")
+    p.add_argument("--out", default="runs/reproduce", help="sweep folders")
+    p.add_argument("--docs", default="docs/reproduction", help="figure, table and raw JSON")
+    p.add_argument("--no-progress", action="store_true")
+    p.add_argument("overrides", nargs="*", help="section.key=value for every run")
+    a = p.parse_args(argv)
+    tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]
+    bad = [t for t in tasks if t not in TASK_ALIASES] + [m for m in methods if m not in METHODS]
+    if bad:
+        raise SystemExit(f"error: unknown {bad}; tasks: {', '.join(TASK_ALIASES)}; methods: {', '.join(METHODS)}")
+    budgets = dict(BUDGETS)
+    for item in a.budget:
+        task, _, steps = item.partition("=")
+        if task not in budgets or not steps.isdigit():
+            raise SystemExit(f"error: --budget {item!r} must look like reach_v0=60000")
+        budgets[task] = int(steps)
+    out, docs = pathlib.Path(a.out), pathlib.Path(a.docs)
+    docs.mkdir(parents=True, exist_ok=True)
+    t0 = time.perf_counter()
+    records = {}
+    for task in tasks:
+        for method in methods:
+            rec = run_one(task, method, list(range(a.seeds)), budgets[task], a.overrides, out, not a.no_progress)
+            records[(task, method)] = rec
+            (docs / f"{task}_{method}.json").write_text(json.dumps(rec, indent=1))
+    panels = {}
+    for task in tasks:
+        mine = {m: records[(task, m)] for m in methods}
+        end = max(max(r["env_steps"] for r in rec["seeds"].values()) for rec in mine.values())
+        step_grid = np.linspace(0, end, 200)
+        panels[TASK_ALIASES[task]] = {m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
+    plots.learning_curve_panels(panels, docs / "reproduction.png")
+    table = side_by_side(records)
+    wall = {f"{t}_{m}": r["wall_s"] for (t, m), r in records.items()}
+    (docs / "reproduction.md").write_text(
+        f"{table}\nWall-clock per sweep (s, compile included): {json.dumps(wall)}; "
+        f"this invocation: {time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
+    print(table)
+    return table
+
+
+if __name__ == "__main__":
+    main()
