@@ -155,7 +155,8 @@ class Sweep:
         while True:
             state, hp = self.batch_inputs(self._batch_indices(batch, 0))
             t = time.perf_counter()
-            compiled = self.program().lower(state, hp, targets).compile()
+            lowered = self.program().lower(state, hp, targets)
+            compiled = lowered.compile()
             compile_s = time.perf_counter() - t
             mem = compiled.memory_analysis()
             used = (mem.argument_size_in_bytes + mem.output_size_in_bytes + mem.temp_size_in_bytes
@@ -164,6 +165,7 @@ class Sweep:
                 break
             batch = max(n_dev, int(batch * limit / used) // n_dev * n_dev)
         self._compiled = compiled
+        self.row_shapes = lowered.out_info[1]  # [batch, segment_points, ...] per recorded quantity
         n_batches = math.ceil(n / batch)
         plan = {
             "runs": n, "devices": n_dev, "device": self.devices[0].device_kind, "batch": batch, "batches": n_batches,
@@ -185,12 +187,8 @@ class Sweep:
 # ---------------------------------------------------------------------------- the host loop
 def _rows_template(sweep: Sweep, batch: int) -> dict[str, np.ndarray]:
     """Zero rows [runs, padded points] for every recorded quantity (fixed shape: a checkpoint template)."""
-    one = sweep.point_cfgs[0]
-    state, hp = stack([sweep.initial_state(one)]), stack([sweep.trainer.hparams_for(one)])
-    shapes = jax.eval_shape(jax.vmap(sweep.whole.segment, in_axes=(0, 0, None)), state, hp,
-                            jnp.asarray(sweep.padded_targets[: sweep.segment_points]))[1]
     n_pts, n_runs = len(sweep.padded_targets), math.ceil(len(sweep.points) / batch) * batch
-    return {k: np.zeros((n_runs, n_pts, *v.shape[2:]), v.dtype) for k, v in shapes.items()}
+    return {k: np.zeros((n_runs, n_pts, *v.shape[2:]), v.dtype) for k, v in sweep.row_shapes.items()}
 
 
 def _point_name(point: dict) -> str:

@@ -1,6 +1,7 @@
-"""Sweeps: a 2 x 2 x 2-seed grid of clfd runs as one compiled program, sharded over 4 host
-devices (tests/conftest.py forces 4 CPU devices), equal to the same runs done one by one with
-``train.py``'s runner; a sweep killed mid-way resumes to the same results; bad grids are refused."""
+"""Sweeps: a 2 x 2 x 2-seed grid as one compiled program, sharded over 4 host devices
+(tests/conftest.py forces 4 CPU devices), equal to the same runs done one by one with
+``train.py``'s runner; bad grids are refused. With -m slow: the clfd grid (w x delta_g), one
+device vs four, a sweep interrupted (Ctrl-C) or killed (SIGKILL) mid-way resumes bitwise."""
 
 from __future__ import annotations
 
@@ -30,37 +31,27 @@ TINY = [
     "curriculum.max_candidates=4", "curriculum.demo_budget=2",
     "run.total_env_steps=1000", "run.eval_every=250", "run.eval_episodes=4",
 ]
-GRID = {"curriculum.w": [0.5, 0.9], "curriculum.delta_g": [5, 10], "run.seed": [0, 1]}
+# A 2 x 2 x 2-seed grid per method. The default suite sweeps AWAC (half the compile of clfd: two
+# roll-out sites instead of four); the clfd grid over w and delta_g runs the same tests with -m slow.
+GRIDS = {
+    "awac": {"learner.lam": [0.3, 1.0], "learner.actor_lr": [3e-4, 1e-3], "run.seed": [0, 1]},
+    "clfd": {"curriculum.w": [0.5, 0.9], "curriculum.delta_g": [5, 10], "run.seed": [0, 1]},
+}
+GRID = GRIDS["clfd"]
 
 
-def write_grid(path, grid=GRID, **extra):
-    path.write_text(yaml.safe_dump({"config": "configs/reach_v0/clfd.yaml", "overrides": TINY, "grid": grid, **extra}, sort_keys=False))
+def write_grid(path, grid=GRID, method="clfd", **extra):
+    doc = {"config": f"configs/reach_v0/{method}.yaml", "overrides": TINY, "grid": grid, **extra}
+    path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 
 
-@pytest.fixture(scope="module")
-def sharded(tmp_path_factory):
-    """The grid's 8 runs over 4 devices, one evaluation point per compiled call, interrupted
-    (Ctrl-C) after two of its five segments and continued with ``train.py --resume``."""
+@pytest.fixture(scope="module", params=["awac", pytest.param("clfd", marks=pytest.mark.slow)])
+def sharded(tmp_path_factory, request):
+    """The grid's 8 runs over 4 devices, one evaluation point per compiled call."""
     tmp = tmp_path_factory.mktemp("sweep")
-    grid = load_grid(write_grid(tmp / "tiny.yaml"))
-    calls = {"n": 0}
-    real = sweep.Sweep.run_segment
-
-    def interrupted(self, *args):
-        calls["n"] += 1
-        if calls["n"] == 3:
-            raise KeyboardInterrupt
-        return real(self, *args)
-
-    with pytest.MonkeyPatch.context() as mp:
-        mp.setattr(sweep.Sweep, "run_segment", interrupted)
-        with pytest.raises(KeyboardInterrupt):
-            sweep.run_sweep(grid, tmp / "sweeps", n_devices=4, segment_points=1, progress=False)
-    out = tmp / "sweeps" / "tiny"
-    assert not (out / "summary.json").exists()
-    assert train.main(["--resume", str(out), "--no-progress"]) == 0
-    summary = json.loads((out / "summary.json").read_text())
+    grid = load_grid(write_grid(tmp / "tiny.yaml", GRIDS[request.param], request.param))
+    summary = sweep.run_sweep(grid, tmp / "sweeps", n_devices=4, segment_points=1, progress=False)
     return grid, summary, tmp
 
 
@@ -70,13 +61,14 @@ def test_grid_runs_as_one_program_on_four_devices(sharded):
     assert (plan["runs"], plan["devices"], plan["batches"], plan["batch"]) == (8, 4, 1, 8)
     out = summary["out_dir"]
     points = read_points(pathlib.Path(out))
-    assert [(p["curriculum.w"], p["curriculum.delta_g"], p["run.seed"]) for p in points] == [
-        (w, d, s) for w in (0.5, 0.9) for d in (5, 10) for s in (0, 1)]
+    (k1, v1), (k2, v2), (k3, v3) = grid.axes
+    assert [(p[k1], p[k2], p[k3]) for p in points] == [(a, b, c) for a in v1 for b in v2 for c in v3]
     for p in points:
         assert p["env_steps_curve"][0] == 0 and p["env_steps"] >= 1000 and len(p["success_curve"]) >= 2
-    for name in ("table.csv", "table.md", "w.png", "delta_g.png", "curves.png", "summary.json"):
+    for name in ("table.csv", "table.md", f"{k1.split('.')[1]}.png", f"{k2.split('.')[1]}.png", "curves.png", "summary.json"):
         assert (pathlib.Path(out) / name).stat().st_size > 0
-    assert "| 0.9 | 10 | 2 |" in summary["table"]
+    rows = summary["table"].strip().splitlines()[2:]
+    assert len(rows) == len(v1) * len(v2) and all(r.split("|")[3].strip() == "2" for r in rows)  # settings x 2 seeds
 
 
 def test_points_equal_the_runs_done_one_by_one(sharded, tmp_path):
@@ -93,7 +85,8 @@ def test_points_equal_the_runs_done_one_by_one(sharded, tmp_path):
         assert [e["env_steps"] for e in evals] == rec["env_steps_curve"], rec["name"]
         np.testing.assert_allclose([e["success_rate"] for e in evals], rec["success_curve"], atol=1e-6, err_msg=rec["name"])
         np.testing.assert_allclose([e["eval_length"] for e in evals], rec["eval_length_curve"], rtol=1e-6)
-        assert int(rec["last_iteration"]["n_queried"]) == len(single["queries"])
+        if "queries" in single:  # the active methods: the same number of queries
+            assert int(rec["last_iteration"]["n_queried"]) == len(single["queries"])
 
 
 @pytest.mark.slow  # (a second compile, ~2.5 min): the one-by-one test already compares the sharded sweep
@@ -109,7 +102,30 @@ def test_sharding_over_four_devices_gives_the_numbers_of_one_device(sharded, tmp
             np.testing.assert_allclose(v, pb["last_iteration"][k], rtol=1e-4, atol=1e-4, err_msg=f"{pa['name']} {k}")
 
 
-@pytest.mark.slow  # (~2.5 min: a subprocess traces the program again); the fixture resumes in-process
+@pytest.mark.slow  # (~1.5 min: the program is traced again)
+def test_an_interrupted_sweep_resumes_to_the_same_results(sharded, tmp_path):
+    """Ctrl-C after two of the five segments, then ``train.py --resume``: bitwise the same points."""
+    grid, summary, _ = sharded
+    calls = {"n": 0}
+    real = sweep.Sweep.run_segment
+
+    def interrupted(self, *args):
+        calls["n"] += 1
+        if calls["n"] == 3:
+            raise KeyboardInterrupt
+        return real(self, *args)
+
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(sweep.Sweep, "run_segment", interrupted)
+        with pytest.raises(KeyboardInterrupt):
+            sweep.run_sweep(grid, tmp_path, n_devices=4, segment_points=1, progress=False)
+    out = tmp_path / "tiny"
+    assert not (out / "summary.json").exists()
+    assert train.main(["--resume", str(out), "--no-progress"]) == 0
+    assert read_points(out) == read_points(pathlib.Path(summary["out_dir"]))
+
+
+@pytest.mark.slow  # (~2.5 min: a subprocess traces the program again)
 def test_a_killed_sweep_resumes_to_the_same_results(sharded, tmp_path):
     """SIGKILL while the sweep runs (after its first checkpoint), then ``train.py --resume``."""
     grid, summary, tmp = sharded
