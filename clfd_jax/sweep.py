@@ -265,8 +265,12 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                     rows[k][b * batch:(b + 1) * batch, s * S:(s + 1) * S] = v
                 done = seg_rows["env_steps"][:, -1]
                 bar.update(1)
-                bar.set_postfix(batch=f"{b + 1}/{n_batches}", steps=int(done.min()),
-                                success=f"{float(np.mean(seg_rows['success_rate'][:, -1])):.2f}", refresh=False)
+                status = dict(batch=f"{b + 1}/{n_batches}", steps=int(done.min()),
+                              success=f"{float(np.mean(seg_rows['success_rate'][:, -1])):.2f}")
+                bar.set_postfix(status, refresh=False)
+                if not progress:  # a line per segment for logs
+                    print(f"segment {s + 1}/{sweep.n_segments} " + " ".join(f"{k}={v}" for k, v in status.items()),
+                          f"wall={time.perf_counter() - t0:.0f}s", flush=True)
                 meta = {"batch": b, "segment": s + 1, "batch_size": batch, "wall_s": time.perf_counter() - t0}
                 if s + 1 == sweep.n_segments:  # batch done: the next one starts from its initial state
                     meta.update(batch=b + 1, segment=0)
