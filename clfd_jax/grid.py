@@ -81,6 +81,12 @@ class Grid:
         return {"name": self.name, "config": self.config, "overrides": list(self.overrides),
                 "grid": {k: list(v) for k, v in self.axes}}
 
+    @classmethod
+    def from_dict(cls, d: dict) -> "Grid":
+        """The inverse of ``to_dict`` (a sweep folder's ``sweep.yaml``)."""
+        return cls(name=d["name"], config=d["config"], overrides=tuple(d["overrides"]),
+                   axes=tuple((k, tuple(v)) for k, v in d["grid"].items()))
+
 
 def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tuple[str, ...] = ()) -> Grid:
     """Reads and checks a grid file; ``config`` / ``overrides`` (from the command line) replace

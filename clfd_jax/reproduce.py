@@ -24,7 +24,7 @@ import time
 import jax
 import numpy as np
 
-from clfd_jax import plots, report, sweep, sweep_report
+from clfd_jax import plots, report, runner, sweep, sweep_report
 from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
 from clfd_jax.curves import first_reaching
 from clfd_jax.grid import Grid
@@ -64,8 +64,7 @@ def run_one(task: str, method: str, seeds: list[int], budget: int, overrides: li
     if (folder / "summary.json").is_file():
         summary = json.loads((folder / "summary.json").read_text())
     else:
-        resume = (folder / "checkpoints").is_dir() and any((folder / "checkpoints").iterdir())
-        summary = sweep.run_sweep(grid, out, progress=progress, resume=resume)
+        summary = sweep.run_sweep(grid, out, progress=progress, resume=runner.has_checkpoint(folder))
     record = seed_record(sweep_report.read_points(folder), grid,
                          {"wall_s": summary["wall_s"], "plan": summary["plan"], "backend": summary.get("backend")})
     return record

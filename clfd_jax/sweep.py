@@ -252,12 +252,9 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                disable=not progress, dynamic_ncols=True)
     try:
         for b in range(b0, n_batches):
-            idx = sweep._batch_indices(batch, b)
-            hp = sweep.batch_inputs(idx)[1]
+            state, hp = sweep.batch_inputs(sweep._batch_indices(batch, b))
             if b == b0 and s0 > 0:
                 state = jax.device_put(restored["state"], NamedSharding(sweep.mesh, P("runs")))
-            else:
-                state = sweep.batch_inputs(idx)[0]
             for s in range(s0 if b == b0 else 0, sweep.n_segments):
                 state, seg_rows = sweep.run_segment(state, hp, s)
                 seg_rows = jax.device_get(seg_rows)
@@ -289,9 +286,7 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
 
 def resume_sweep(run_dir: pathlib.Path, progress: bool = True, n_devices: int | None = None) -> dict:
     saved = yaml.safe_load((run_dir / "sweep.yaml").read_text())
-    g = saved["grid"]
-    grid = Grid(name=g["name"], config=g["config"], overrides=tuple(g["overrides"]),
-                axes=tuple((k, tuple(v)) for k, v in g["grid"].items()))
+    grid = Grid.from_dict(saved["grid"])
     s = saved["settings"]
     return run_sweep(grid, run_dir.parent, n_devices, s["segment_points"], s["max_batch"], progress, resume=True)
 
