@@ -66,8 +66,11 @@ case $phase in
     tar -czf "$out/sweep_w_delta_g.tgz" -C /tmp/sweeps --exclude checkpoints reach_v0_w_delta_g 2>/dev/null || true
     ;;
   single)
-    timeout "${SINGLE_S:-200}" /usr/bin/time -v python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 run.out_dir=/tmp/runs \
+    start=$(date +%s.%N)
+    timeout "${SINGLE_S:-200}" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 run.out_dir=/tmp/runs \
       --no-progress > "$out/single_clfd_reach_v0.log" 2>&1 || echo "single run rc=$?"
+    echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
+      | tee -a "$out/single_clfd_reach_v0.log"
     cp /tmp/runs/reach_v0_clfd_s0/metrics.jsonl "$out/single_clfd_reach_v0_metrics.jsonl" 2>/dev/null || true
     ;;
   reproduce)
