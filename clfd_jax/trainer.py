@@ -140,19 +140,14 @@ class Trainer:
         return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero)
 
     # ------------------------------------------------------------------ pieces
-    def rollouts(
-        self, learner, starts: jax.Array, key: jax.Array, deterministic: bool, alive: jax.Array | None = None
-    ) -> Trajectory:
-        """One episode per start ([N, start_size]), in one vmapped call; ``alive`` [N] (default
-        all) marks the episodes to simulate, the others are empty (length 0)."""
+    def rollouts(self, learner, starts: jax.Array, key: jax.Array, deterministic: bool) -> Trajectory:
+        """One episode per start ([N, start_size]), in one vmapped call."""
 
         def policy(carry, env_state, k):
             return self.learner.act(learner, env_state.obs, k, deterministic), carry
 
         keys = jax.random.split(key, starts.shape[0])
-        alive = jnp.ones(starts.shape[0], bool) if alive is None else alive
-        episode = lambda s, k, a: run_episode(self.env, policy, jnp.zeros(()), s, k, a)  # noqa: E731
-        return jax.vmap(episode)(starts, keys, alive)
+        return jax.vmap(lambda s, k: run_episode(self.env, policy, jnp.zeros(()), s, k))(starts, keys)
 
     def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp):
         """``n_updates`` (traced) learner updates on balanced batches; returns summed metrics."""
