@@ -8,6 +8,8 @@
 #   mini         AWAC updates/s + env throughput of two tasks at batch 4096 (about 3 minutes)
 #   sweep        the 16-run sweep-vs-sequential bench, then the 45-run w x delta_g sweep of docs/RESULTS.md
 #   single       one clfd ReachWithObstacleV0 run of train.py (the reproduction's 60k budget), timed end to end
+#   single_matrix  the single run three times: cold compile cache, warm cache, cold with GPU autotuning
+#                off (all with full-float32 matmuls: JAX_DEFAULT_MATMUL_PRECISION=float32)
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -74,6 +76,21 @@ case $phase in
       | tee -a "$out/single_clfd_reach_v0.log"
     cp /tmp/runs/reach_v0_clfd_s0/metrics.jsonl "$out/single_clfd_reach_v0_metrics.jsonl" 2>/dev/null || true
     ;;
+  single_matrix)
+    one() {  # tag, timeout, extra env assignments...
+      local tag=$1 limit=$2; shift 2
+      local start; start=$(date +%s.%N)
+      env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
+        run.out_dir=/tmp/runs_$tag --no-progress > "$out/single_$tag.log" 2>&1 || echo "$tag rc=$?"
+      echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
+        | tee -a "$out/single_$tag.log"
+      cp /tmp/runs_$tag/reach_v0_clfd_s0/metrics.jsonl "$out/single_${tag}_metrics.jsonl" 2>/dev/null || true
+    }
+    one cold 200 JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    one warm 120 JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    one cold_noautotune 200 JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheB \
+      XLA_FLAGS=--xla_gpu_autotune_level=0
+    ;;
   reproduce)
     timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --out /tmp/repro \
       --docs /tmp/repro_docs --no-progress > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
@@ -85,4 +102,4 @@ case $phase in
   *) echo "unknown phase $phase"; exit 2 ;;
 esac
 tar -czf "$out/jax_cache.tgz" .jax_cache 2>/dev/null || true
-tail -5 "$out"/*.log
+tail -n 3 "$out"/*.log
