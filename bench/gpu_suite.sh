@@ -86,8 +86,9 @@ case $phase in
         | tee -a "$out/single_$tag.log"
       cp /tmp/runs_$tag/reach_v0_clfd_s0/metrics.jsonl "$out/single_${tag}_metrics.jsonl" 2>/dev/null || true
     }
-    one cold 200 JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
-    one warm 120 JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    one cold "${COLD_S:-200}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    one warm "${WARM_S:-120}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    [ -n "${SKIP_NOAUTOTUNE:-}" ] ||
     one cold_noautotune 200 JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheB \
       XLA_FLAGS=--xla_gpu_autotune_level=0
     ;;
