@@ -89,7 +89,7 @@ case $phase in
     one cold "${COLD_S:-200}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     one warm "${WARM_S:-120}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     [ -n "${SKIP_NOAUTOTUNE:-}" ] ||
-    one cold_noautotune 200 JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheB \
+    one cold_noautotune "${COLD_S:-200}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheB \
       XLA_FLAGS=--xla_gpu_autotune_level=0
     ;;
   reproduce)
