@@ -51,6 +51,7 @@ def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
             "convergence_step": p["convergence_step"], "env_steps": p["env_steps"],
             "env_steps_curve": p["env_steps_curve"], "success_curve": p["success_curve"],
             "first_step_at_0.95": first_reaching(p["env_steps_curve"], p["success_curve"], 0.95),
+            "diverged_at_step": p.get("diverged_at_step"),
             "last_iteration": p["last_iteration"],
         }
     return {"config": grid.config, "overrides": list(grid.overrides), "seeds": seeds, **extra}
@@ -71,15 +72,16 @@ def run_one(task: str, method: str, seeds: list[int], budget: int, overrides: li
 
 
 def side_by_side(records: dict[tuple[str, str], dict]) -> str:
-    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | paper |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | diverged | paper |",
+             "|---|---|---|---|---|---|---|---|"]
     for (task, method), rec in records.items():
         runs = list(rec["seeds"].values())
         final = np.array([r["final_success"] for r in runs])
         conv = [r["convergence_step"] for r in runs if r["convergence_step"] is not None]
         med = f"{int(np.median(conv)):,}" if conv else "-"
+        diverged = sum(r.get("diverged_at_step") is not None for r in runs)
         lines.append(f"| {TASK_ALIASES[task]} | {method} | {len(runs)} | {final.mean():.2f} ± {final.std():.2f} | "
-                     f"{len(conv)}/{len(runs)} | {med} | {PAPER[task][method]} |")
+                     f"{len(conv)}/{len(runs)} | {med} | {diverged} | {PAPER[task][method]} |")
     return "\n".join(lines) + "\n"
 
 

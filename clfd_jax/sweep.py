@@ -202,11 +202,15 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
         mine = dedupe_evaluations({k: v[i, :n_points] for k, v in rows.items()})
         steps, succ = mine["env_steps"].tolist(), mine["success_rate"].astype(float).tolist()
         last = {k.removeprefix("iter/"): v[-1].tolist() for k, v in mine.items() if k.startswith("iter/")}
+        # A run whose losses became NaN/inf keeps running in the batch (it cannot stop alone):
+        # flagged here so that a diverged seed never reads as a method that failed to learn.
+        # (The row at step 0 precedes any iteration: its metrics are zeros.)
+        bad = np.flatnonzero((mine["iter/finite"] < 1.0) & (mine["env_steps"] > 0))
         out.append({
             "name": _point_name(point), **point,
             "final_success": succ[-1], "best_success": max(succ),
             "convergence_step": analysis.convergence_step(steps, succ), "env_steps": steps[-1],
-            "env_steps_curve": steps, "success_curve": succ,
+            "diverged_at_step": int(steps[bad[0]]) if bad.size else None, "env_steps_curve": steps, "success_curve": succ,
             "eval_length_curve": mine["eval_length"].astype(float).tolist(), "last_iteration": last,
         })
     return out
@@ -264,6 +268,9 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                 bar.update(1)
                 status = dict(batch=f"{b + 1}/{n_batches}", steps=int(done.min()),
                               success=f"{float(np.mean(seg_rows['success_rate'][:, -1])):.2f}")
+                diverged = int(np.sum((seg_rows["iter/finite"][:, -1] < 1.0) & (done > 0)))
+                if diverged:
+                    status["diverged"] = diverged
                 bar.set_postfix(status, refresh=False)
                 if not progress:  # a line per segment for logs
                     print(f"segment {s + 1}/{sweep.n_segments} " + " ".join(f"{k}={v}" for k, v in status.items()),

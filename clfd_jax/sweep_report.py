@@ -1,8 +1,9 @@
 """A finished sweep's outputs: ``points.jsonl``, the tidy table, one figure per swept knob.
 
-``table.csv`` has one row per grid point (its knobs, final / best success, convergence step);
-``table.md`` groups the points over seeds (mean and std of the final success, median
-convergence step and how many seeds converged). ``<knob>.png`` plots final success and
+``table.csv`` has one row per grid point (its knobs, final / best success, convergence step,
+the env step where its losses became NaN/inf if they did); ``table.md`` groups the points over
+seeds (mean and std of the final success, median convergence step, how many seeds converged
+and how many diverged). ``<knob>.png`` plots final success and
 convergence step against one knob, one line per setting of the other non-seed knobs, error
 bars over seeds; ``curves.png`` has the mean learning curve of every setting.
 """
@@ -50,21 +51,22 @@ def _fmt(v) -> str:
 
 def write_tables(out: pathlib.Path, grid, points: list[dict]) -> str:
     knobs = _knobs(grid)
-    cols = [*knobs, "final_success", "best_success", "convergence_step", "env_steps"]
+    cols = [*knobs, "final_success", "best_success", "convergence_step", "env_steps", "diverged_at_step"]
     with open(out / "table.csv", "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(cols)
         for p in points:
-            w.writerow([p[c] for c in cols])
+            w.writerow([p.get(c) for c in cols])
     keys = [k for k in knobs if k != SEED]
-    lines = [f"| {' | '.join(keys)} | seeds | final success (mean ± std) | convergence step (median) | converged |",
-             "|" + "---|" * (len(keys) + 4)]
+    lines = [f"| {' | '.join(keys)} | seeds | final success (mean ± std) | convergence step (median) | converged | diverged |",
+             "|" + "---|" * (len(keys) + 5)]
     for setting, group in settings(grid, points).items():
         final = np.array([p["final_success"] for p in group])
         conv = [p["convergence_step"] for p in group if p["convergence_step"] is not None]
         med = f"{np.median(conv):.0f}" if conv else "-"
+        diverged = sum(p.get("diverged_at_step") is not None for p in group)
         lines.append(f"| {' | '.join(map(_fmt, setting))} | {len(group)} | {final.mean():.2f} ± {final.std():.2f} | "
-                     f"{med} | {len(conv)}/{len(group)} |")
+                     f"{med} | {len(conv)}/{len(group)} | {diverged} |")
     text = "\n".join(lines) + "\n"
     (out / "table.md").write_text(text)
     return text

@@ -65,6 +65,7 @@ def test_grid_runs_as_one_program_on_four_devices(sharded):
     assert [(p[k1], p[k2], p[k3]) for p in points] == [(a, b, c) for a in v1 for b in v2 for c in v3]
     for p in points:
         assert p["env_steps_curve"][0] == 0 and p["env_steps"] >= 1000 and len(p["success_curve"]) >= 2
+        assert p["diverged_at_step"] is None, p["name"]
     for name in ("table.csv", "table.md", f"{k1.split('.')[1]}.png", f"{k2.split('.')[1]}.png", "curves.png", "summary.json"):
         assert (pathlib.Path(out) / name).stat().st_size > 0
     rows = summary["table"].strip().splitlines()[2:]
@@ -87,6 +88,23 @@ def test_points_equal_the_runs_done_one_by_one(sharded, tmp_path):
         np.testing.assert_allclose([e["eval_length"] for e in evals], rec["eval_length_curve"], rtol=1e-6)
         if "queries" in single:  # the active methods: the same number of queries
             assert int(rec["last_iteration"]["n_queried"]) == len(single["queries"])
+
+
+def test_a_run_whose_losses_became_nan_is_flagged(tmp_path):
+    """A diverged run cannot stop inside its batch; its point and the table say where it diverged."""
+    from types import SimpleNamespace
+
+    from clfd_jax import sweep_report
+
+    fake = SimpleNamespace(targets=[0, 1000, 2000, 3000], points=[{"run.seed": 0}, {"run.seed": 1}])
+    steps = np.array([[0, 1100, 2100, 3100]] * 2)
+    rows = {"env_steps": steps, "success_rate": np.array([[0.0, 0.5, 1.0, 1.0], [0.0, 0.5, 0.0, 0.0]]),
+            "eval_length": np.full((2, 4), 50.0), "iter/finite": np.array([[0.0, 1, 1, 1], [0.0, 1, 0, 0]])}
+    healthy, diverged = sweep._point_records(fake, rows)
+    assert healthy["diverged_at_step"] is None  # the step-0 row precedes any iteration (zero metrics)
+    assert diverged["diverged_at_step"] == 2100
+    table = sweep_report.write_tables(tmp_path, SimpleNamespace(axes=(("run.seed", (0, 1)),)), [healthy, diverged])
+    assert table.splitlines()[0].endswith("| diverged |") and table.splitlines()[2].endswith("| 1 |")
 
 
 @pytest.mark.slow  # (a second compile, ~2.5 min): the one-by-one test already compares the sharded sweep
