@@ -1,0 +1,35 @@
+"""The reproduction command's argument checks and its side-by-side table (no training here: the
+sweeps it runs are tested in test_sweep.py)."""
+
+from __future__ import annotations
+
+import pytest
+
+from clfd_jax import reproduce
+from clfd_jax.grid import Grid
+
+
+def _points(finals, diverged=()):
+    return [{"run.seed": i, "final_success": f, "best_success": f, "convergence_step": 20_000 if f == 1.0 else None,
+             "env_steps": 60_000, "env_steps_curve": [0, 60_000], "success_curve": [0.0, f], "last_iteration": {},
+             "diverged_at_step": 25_000 if i in diverged else None} for i, f in enumerate(finals)]
+
+
+def test_side_by_side_puts_our_numbers_next_to_the_papers():
+    grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(), axes=(("run.seed", (0, 1, 2)),))
+    rec = reproduce.seed_record(_points([1.0, 1.0, 0.0], diverged={2}), grid, {})
+    table = reproduce.side_by_side({("reach_v0", "clfd"): rec})
+    row = table.strip().splitlines()[2].split("|")
+    assert [c.strip() for c in row[1:-1]] == ["ReachWithObstacleV0", "clfd", "3", "0.67 ± 0.47", "2/3", "20,000", "1",
+                                               reproduce.PAPER["reach_v0"]["clfd"]]
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--tasks", "reach_v9"], "unknown ['reach_v9']"),
+    (["--methods", "sac"], "unknown ['sac']"),
+    (["--budget", "reach_v0=lots"], "must look like reach_v0=60000"),
+])
+def test_bad_arguments_are_refused_with_the_reason(argv, message, tmp_path):
+    with pytest.raises(SystemExit) as e:
+        reproduce.main([*argv, "--out", str(tmp_path / "r"), "--docs", str(tmp_path / "d")])
+    assert message in str(e.value)
