@@ -145,9 +145,13 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             new_state, m = trainer.iteration(state, trainer.hp)
             m = jax.device_get(m)
             if not m["finite"] >= 1.0:
+                # On a GPU JAX multiplies float32 matrices in TF32 unless told otherwise; a run of the
+                # paper's ReachV0 config diverged there and not on the CPU (docs/PERFORMANCE.md, GPU).
+                gpu_hint = ("; on a GPU also try JAX_DEFAULT_MATMUL_PRECISION=float32 (TF32 matmuls are JAX's "
+                            "default there)") if jax.default_backend() == "gpu" else ""
                 raise TrainingDiverged(
                     f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])}; lower "
-                    f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun "
+                    f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun{gpu_hint} "
                     f"(metrics so far: {out_dir / 'metrics.jsonl'}; the last checkpoint holds the state before)"
                 )
             asked = 0

@@ -155,6 +155,19 @@ def _curve(run_dir):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in metrics_log.read(run_dir / "metrics.jsonl")]
 
 
+def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path):
+    """Losses that become NaN/inf end the run with a message naming the knobs to change; the
+    metrics written so far stay. (The learning rates are traced: no recompile.)"""
+    from clfd_jax import runner
+
+    trainer, _ = clfd
+    cfg = load_config("configs/reach_v0/clfd.yaml", [*TINY, "learner.critic_lr=1e30", "learner.actor_lr=1e30",
+                                                     "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
+    with pytest.raises(runner.TrainingDiverged, match="became NaN/inf between env steps 0 and .*learner.critic_lr"):
+        runner.run(cfg, progress=False, trainer=trainer)
+    assert metrics_log.read(tmp_path / runner.run_name(cfg) / "metrics.jsonl", "eval")  # the evaluation at step 0
+
+
 @pytest.mark.slow  # (~1.5 min) the default suite has tests/test_kill_resume.py and the sweep's resume
 def test_resume_equals_an_uninterrupted_run(clfd, tmp_path):
     from clfd_jax import runner
