@@ -195,6 +195,17 @@ def _point_name(point: dict) -> str:
     return ",".join(f"{k.split('.')[-1]}={v}" for k, v in point.items())
 
 
+def _diverged_at(mine: dict[str, np.ndarray]) -> int | None:
+    """The env step of a run's first evaluation after losses that were NaN/inf, or None.
+
+    A run whose losses became NaN/inf keeps running in its batch (it cannot stop alone): it is
+    flagged so that a diverged seed never reads as a method that failed to learn. ``mine`` are
+    the run's deduplicated rows (``dedupe_evaluations``): the repeats, and the row at step 0,
+    precede any iteration of their segment and hold zeros for its metrics."""
+    bad = np.flatnonzero((mine["iter/finite"] < 1.0) & (mine["env_steps"] > 0))
+    return int(mine["env_steps"][bad[0]]) if bad.size else None
+
+
 def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
     n_points = len(sweep.targets)
     out = []
@@ -202,15 +213,11 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
         mine = dedupe_evaluations({k: v[i, :n_points] for k, v in rows.items()})
         steps, succ = mine["env_steps"].tolist(), mine["success_rate"].astype(float).tolist()
         last = {k.removeprefix("iter/"): v[-1].tolist() for k, v in mine.items() if k.startswith("iter/")}
-        # A run whose losses became NaN/inf keeps running in the batch (it cannot stop alone):
-        # flagged here so that a diverged seed never reads as a method that failed to learn.
-        # (The row at step 0 precedes any iteration: its metrics are zeros.)
-        bad = np.flatnonzero((mine["iter/finite"] < 1.0) & (mine["env_steps"] > 0))
         out.append({
             "name": _point_name(point), **point,
             "final_success": succ[-1], "best_success": max(succ),
             "convergence_step": analysis.convergence_step(steps, succ), "env_steps": steps[-1],
-            "diverged_at_step": int(steps[bad[0]]) if bad.size else None, "env_steps_curve": steps, "success_curve": succ,
+            "diverged_at_step": _diverged_at(mine), "env_steps_curve": steps, "success_curve": succ,
             "eval_length_curve": mine["eval_length"].astype(float).tolist(), "last_iteration": last,
         })
     return out
@@ -268,7 +275,9 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                 bar.update(1)
                 status = dict(batch=f"{b + 1}/{n_batches}", steps=int(done.min()),
                               success=f"{float(np.mean(seg_rows['success_rate'][:, -1])):.2f}")
-                diverged = int(np.sum((seg_rows["iter/finite"][:, -1] < 1.0) & (done > 0)))
+                so_far = slice(b * batch, (b + 1) * batch), slice(0, (s + 1) * S)
+                diverged = sum(_diverged_at(dedupe_evaluations({k: v[so_far][j] for k, v in rows.items()})) is not None
+                               for j in range(batch))
                 if diverged:
                     status["diverged"] = diverged
                 bar.set_postfix(status, refresh=False)

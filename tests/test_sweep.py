@@ -96,12 +96,14 @@ def test_a_run_whose_losses_became_nan_is_flagged(tmp_path):
 
     from clfd_jax import sweep_report
 
-    fake = SimpleNamespace(targets=[0, 1000, 2000, 3000], points=[{"run.seed": 0}, {"run.seed": 1}])
-    steps = np.array([[0, 1100, 2100, 3100]] * 2)
-    rows = {"env_steps": steps, "success_rate": np.array([[0.0, 0.5, 1.0, 1.0], [0.0, 0.5, 0.0, 0.0]]),
-            "eval_length": np.full((2, 4), 50.0), "iter/finite": np.array([[0.0, 1, 1, 1], [0.0, 1, 0, 0]])}
+    fake = SimpleNamespace(targets=[0, 1000, 2000, 3000, 4000], points=[{"run.seed": 0}, {"run.seed": 1}])
+    # Point 2000 was jumped over by the iteration that reached 2100 and fell in a segment of its
+    # own: that repeat, like the step-0 row, precedes any iteration and holds zero metrics.
+    steps = np.array([[0, 1100, 2100, 2100, 3100]] * 2)
+    rows = {"env_steps": steps, "success_rate": np.array([[0.0, 0.5, 1.0, 1.0, 1.0], [0.0, 0.5, 0.0, 0.0, 0.0]]),
+            "eval_length": np.full((2, 5), 50.0), "iter/finite": np.array([[0.0, 1, 1, 0, 1], [0.0, 1, 0, 0, 0]])}
     healthy, diverged = sweep._point_records(fake, rows)
-    assert healthy["diverged_at_step"] is None  # the step-0 row precedes any iteration (zero metrics)
+    assert healthy["diverged_at_step"] is None
     assert diverged["diverged_at_step"] == 2100
     table = sweep_report.write_tables(tmp_path, SimpleNamespace(axes=(("run.seed", (0, 1)),)), [healthy, diverged])
     assert table.splitlines()[0].endswith("| diverged |") and table.splitlines()[2].endswith("| 1 |")
