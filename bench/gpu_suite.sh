@@ -26,6 +26,16 @@ fi
 # A carried .jax_cache/ (unpacked from an earlier call's jax_cache.tgz) saves recompiling what that call compiled.
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$out/gpu.txt" || true
+# One clfd ReachWithObstacleV0 run of train.py (60k env steps), timed from process start to exit.
+one() {  # tag, timeout, extra env assignments...
+  local tag=$1 limit=$2; shift 2
+  local start; start=$(date +%s.%N)
+  env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
+    run.out_dir=/tmp/runs_$tag --no-progress > "$out/single_$tag.log" 2>&1 || echo "$tag rc=$?"
+  echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
+    | tee -a "$out/single_$tag.log"
+  cp /tmp/runs_$tag/reach_v0_clfd_s0/metrics.jsonl "$out/single_${tag}_metrics.jsonl" 2>/dev/null || true
+}
 case $phase in
   perf)
     timeout 330 python3 bench/env_throughput.py --tasks all --batch-sizes 1,256,4096 --steps 50 --jobs 8 \
@@ -69,23 +79,9 @@ case $phase in
     tar -czf "$out/sweep_w_delta_g.tgz" -C /tmp/sweeps --exclude checkpoints reach_v0_w_delta_g 2>/dev/null || true
     ;;
   single)
-    start=$(date +%s.%N)
-    timeout "${SINGLE_S:-200}" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 run.out_dir=/tmp/runs \
-      --no-progress > "$out/single_clfd_reach_v0.log" 2>&1 || echo "single run rc=$?"
-    echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
-      | tee -a "$out/single_clfd_reach_v0.log"
-    cp /tmp/runs/reach_v0_clfd_s0/metrics.jsonl "$out/single_clfd_reach_v0_metrics.jsonl" 2>/dev/null || true
+    one clfd_reach_v0 "${SINGLE_S:-200}"
     ;;
   single_matrix)
-    one() {  # tag, timeout, extra env assignments...
-      local tag=$1 limit=$2; shift 2
-      local start; start=$(date +%s.%N)
-      env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
-        run.out_dir=/tmp/runs_$tag --no-progress > "$out/single_$tag.log" 2>&1 || echo "$tag rc=$?"
-      echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
-        | tee -a "$out/single_$tag.log"
-      cp /tmp/runs_$tag/reach_v0_clfd_s0/metrics.jsonl "$out/single_${tag}_metrics.jsonl" 2>/dev/null || true
-    }
     one cold "${COLD_S:-200}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     one warm "${WARM_S:-120}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     [ -n "${SKIP_NOAUTOTUNE:-}" ] ||
