@@ -10,6 +10,8 @@
 #   single       one clfd ReachWithObstacleV0 run of train.py (the reproduction's 60k budget), timed end to end
 #   single_matrix  the single run three times: cold compile cache, warm cache, cold with GPU autotuning
 #                off (all with full-float32 matmuls: JAX_DEFAULT_MATMUL_PRECISION=float32)
+#   profile      bench/sweep_profile.py (AWAC ReachWithObstacleV0 sweeps of 1, 10, 40 runs, a trace of 10), then
+#                the single run cold and warm with full-float32 matmuls (the divergence check)
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -87,6 +89,12 @@ case $phase in
     [ -n "${SKIP_NOAUTOTUNE:-}" ] ||
     one cold_noautotune "${COLD_S:-200}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheB \
       XLA_FLAGS=--xla_gpu_autotune_level=0
+    ;;
+  profile)
+    timeout "${PROFILE_S:-280}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs "${RUNS:-1,10,40}" \
+      --trace 10 --out "$out/sweep_profile_gpu.json" > "$out/sweep_profile_gpu.log" 2>&1 || echo "profile rc=$?"
+    one cold "${COLD_S:-160}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    one warm "${WARM_S:-100}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     ;;
   reproduce)
     timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --out /tmp/repro \

@@ -1,0 +1,135 @@
+"""Where a vmapped sweep's time goes: cost per env step against the number of runs, and a trace.
+
+    python bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs 1,10,40 \
+        --out bench/results/sweep_profile_gpu.json [--trace 10] [section.key=value ...]
+
+For each run count R, one sweep over R seeds (``clfd_jax.sweep.Sweep``, the program
+``reproduce`` runs) is compiled, its first segment run untimed (from the initial state), and the
+next ``--segments`` segments timed (one evaluation point, ``run.eval_every`` env steps, each).
+Reported per R: compile s, ms per env step of the vmapped program (all R runs step together),
+env steps/s per run and in aggregate. If the cost per step barely grows with R, the device is
+waiting on launches and host round-trips, not computing: more runs per program are then nearly
+free, and fewer kernels or loop trips per step are what speeds a run up.
+
+``--trace R`` also records one timed segment of that sweep with ``jax.profiler`` (a Perfetto
+trace) and summarises it here, without TensorBoard: the device's busy time (the union of its
+kernels' intervals) over the wall time, the kernel count per env step, and the kernels that
+take the most time. The summary goes into the JSON; the trace itself stays in ``--trace-dir``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import gzip
+import json
+import pathlib
+import sys
+import time
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+import jax  # noqa: E402
+import numpy as np  # noqa: E402
+
+from bench.machine import machine_info  # noqa: E402
+from clfd_jax.grid import Grid  # noqa: E402
+from clfd_jax.sweep import Sweep  # noqa: E402
+
+
+def busy_seconds(intervals: list[tuple[float, float]]) -> float:
+    """Length of the union of [start, end) intervals (microseconds in, seconds out)."""
+    total, end = 0.0, -np.inf
+    for s, e in sorted(intervals):
+        if s > end:
+            total += e - s
+            end = e
+        elif e > end:
+            total += e - end
+            end = e
+    return total * 1e-6
+
+
+def summarise_trace(trace_dir: pathlib.Path, wall_s: float, env_steps: int) -> dict:
+    """Device kernel time from the newest Perfetto trace under ``trace_dir``."""
+    files = sorted(trace_dir.rglob("*.trace.json.gz"), key=lambda f: f.stat().st_mtime)
+    if not files:
+        return {"error": f"no *.trace.json.gz under {trace_dir}"}
+    events = json.loads(gzip.open(files[-1]).read())
+    events = events.get("traceEvents", events)
+    names = {e["pid"]: e.get("args", {}).get("name", "") for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
+    device_pids = {pid for pid, n in names.items() if "/device:" in n and "CPU" not in n.upper().split("/DEVICE:")[-1]}
+    kernels = [e for e in events if e.get("ph") == "X" and e.get("pid") in device_pids]
+    if not kernels:
+        return {"error": "no device events in the trace", "processes": sorted(set(names.values()))}
+    per_name = collections.Counter()
+    count = collections.Counter()
+    for e in kernels:
+        per_name[e["name"]] += e.get("dur", 0.0)
+        count[e["name"]] += 1
+    busy = busy_seconds([(e["ts"], e["ts"] + e.get("dur", 0.0)) for e in kernels])
+    top = [{"name": n[:80], "total_ms": round(t * 1e-3, 2), "calls": count[n], "mean_us": round(t / count[n], 2)}
+           for n, t in per_name.most_common(15)]
+    return {"trace_file": str(files[-1]), "wall_s": round(wall_s, 3), "device_busy_s": round(busy, 3),
+            "device_busy_fraction": round(busy / wall_s, 3), "kernels": len(kernels),
+            "kernels_per_env_step": round(len(kernels) / max(env_steps, 1), 1),
+            "mean_kernel_us": round(sum(per_name.values()) / len(kernels), 2), "top_kernels": top,
+            "device_processes": sorted(names[p] for p in device_pids)}
+
+
+def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], trace_dir: pathlib.Path | None) -> dict:
+    grid = Grid(name=f"profile_{runs}", config=config, overrides=overrides,
+                axes=(("run.seed", tuple(range(runs))),))
+    sweep = Sweep(grid, n_devices=1, segment_points=1)
+    if sweep.n_segments < segments + 1:
+        raise SystemExit(f"run.total_env_steps / run.eval_every gives {sweep.n_segments} segments; need {segments + 1}")
+    plan = sweep.plan()
+    state, hp = sweep.batch_inputs(sweep._batch_indices(plan["batch"], 0))
+    state, rows = sweep.run_segment(state, hp, 0)  # from the initial state: untimed
+    steps0 = np.asarray(jax.device_get(rows["env_steps"]))[:, -1]
+    t = time.perf_counter()
+    for s in range(1, segments + 1):
+        state, rows = sweep.run_segment(state, hp, s)
+    jax.block_until_ready(state)
+    wall = time.perf_counter() - t
+    steps = np.asarray(jax.device_get(rows["env_steps"]))[:, -1]
+    per_run = float(np.mean(steps - steps0))  # env steps each run advanced while timed
+    out = {"runs": runs, "compile_s": plan["compile_s"], "timed_s": round(wall, 3), "env_steps_per_run": per_run,
+           "ms_per_vmapped_env_step": round(1e3 * wall / per_run, 3),
+           "env_steps_per_s_per_run": round(per_run / wall, 1), "env_steps_per_s_total": round(runs * per_run / wall, 1)}
+    if trace_dir is not None:
+        s = segments + 1
+        if s >= sweep.n_segments:
+            raise SystemExit("--trace needs one segment more than --segments + 1")
+        t = time.perf_counter()
+        with jax.profiler.trace(str(trace_dir), create_perfetto_trace=True):
+            state, rows = sweep.run_segment(state, hp, s)
+            jax.block_until_ready(state)
+        wall = time.perf_counter() - t
+        advanced = int(np.mean(np.asarray(jax.device_get(rows["env_steps"]))[:, -1] - steps))
+        out["trace"] = summarise_trace(trace_dir, wall, advanced)
+    return out
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--config", default="configs/reach_v0/awac.yaml")
+    p.add_argument("--runs", default="1,10,40", help="comma-separated run counts")
+    p.add_argument("--segments", type=int, default=2, help="timed segments of run.eval_every env steps")
+    p.add_argument("--trace", type=int, default=None, help="also trace one segment of the sweep of this many runs")
+    p.add_argument("--trace-dir", type=pathlib.Path, default=pathlib.Path("/tmp/sweep_profile_trace"))
+    p.add_argument("--out", type=pathlib.Path, required=True)
+    p.add_argument("overrides", nargs="*")
+    args = p.parse_args()
+    overrides = ("run.total_env_steps=5000", "run.eval_every=1000", *args.overrides)
+    result = {"machine": machine_info(), "config": args.config, "overrides": list(overrides), "sweeps": []}
+    for runs in (int(r) for r in args.runs.split(",")):
+        row = profile(args.config, runs, args.segments, overrides, args.trace_dir if runs == args.trace else None)
+        print(json.dumps(row), flush=True)
+        result["sweeps"].append(row)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=1))
+
+
+if __name__ == "__main__":
+    main()
