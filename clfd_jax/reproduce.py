@@ -8,7 +8,8 @@ Each (task, method) is ``train.py sweep`` over ``run.seed`` with ``configs/<task
 (the paper's hyperparameters) and the task's env-step budget (``BUDGETS``, long enough for the
 paper's curves to settle), so its seeds run as one vmapped program. Rerunning the command
 continues: a finished sweep (its ``summary.json``) is kept, an interrupted one resumes from its
-checkpoint. Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
+checkpoint. On a GPU the next sweeps' programs compile in threads while one runs
+(``--compile-ahead``), so most of the 16 compilations are hidden behind device work. Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
 step, next to the paper's numbers) and ``<task>_<method>.json`` (the raw per-seed curves and
 summaries, in ``bench/learning_curve.py``'s record format, which ``clfd_jax.report`` reads).
@@ -20,9 +21,11 @@ import argparse
 import json
 import pathlib
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import numpy as np
+from tqdm.auto import tqdm
 
 from clfd_jax import compile_cache, plots, report, runner, sweep, sweep_report
 from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
@@ -57,18 +60,27 @@ def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
     return {"config": grid.config, "overrides": list(grid.overrides), "seeds": seeds, **extra}
 
 
-def run_one(task: str, method: str, seeds: list[int], budget: int, overrides: list[str], out: pathlib.Path,
-            progress: bool) -> dict:
-    grid = Grid(name=f"{task}_{method}", config=str(CONFIG_DIR / task / f"{method}.yaml"),
+def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: list[str]) -> Grid:
+    return Grid(name=f"{task}_{method}", config=str(CONFIG_DIR / task / f"{method}.yaml"),
                 overrides=(f"run.total_env_steps={budget}", *overrides), axes=(("run.seed", tuple(seeds)),))
+
+
+def planned(grid: Grid, log) -> sweep.Sweep:
+    """The grid's sweep with its program compiled (what ``--compile-ahead`` does in threads)."""
+    s = sweep.Sweep(grid)
+    s.plan(log=log)
+    return s
+
+
+def run_one(grid: Grid, out: pathlib.Path, progress: bool, prepared: sweep.Sweep | None = None) -> dict:
+    """Runs (or continues, or just reads) one (task, method) sweep; returns its record."""
     folder = out / grid.name
     if (folder / "summary.json").is_file():
         summary = json.loads((folder / "summary.json").read_text())
     else:
-        summary = sweep.run_sweep(grid, out, progress=progress, resume=runner.has_checkpoint(folder))
-    record = seed_record(sweep_report.read_points(folder), grid,
-                         {"wall_s": summary["wall_s"], "plan": summary["plan"], "backend": summary.get("backend")})
-    return record
+        summary = sweep.run_sweep(grid, out, progress=progress, resume=runner.has_checkpoint(folder), prepared=prepared)
+    return seed_record(sweep_report.read_points(folder), grid,
+                       {"wall_s": summary["wall_s"], "plan": summary["plan"], "backend": summary.get("backend")})
 
 
 def side_by_side(records: dict[tuple[str, str], dict]) -> str:
@@ -93,6 +105,9 @@ def main(argv=None) -> str:
     p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS", help="env-step budget of a task")
     p.add_argument("--out", default="runs/reproduce", help="sweep folders")
     p.add_argument("--docs", default="docs/reproduction", help="figure, table and raw JSON")
+    p.add_argument("--compile-ahead", type=int, default=None, metavar="K",
+                   help="compile the next K sweeps' programs in threads while one runs (default: 3 on a GPU, "
+                        "where compiling is host work that would otherwise leave the device idle; 0 on CPU)")
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", help="section.key=value for every run")
     a = p.parse_args(argv)
@@ -110,12 +125,26 @@ def main(argv=None) -> str:
     out, docs = pathlib.Path(a.out), pathlib.Path(a.docs)
     docs.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    records = {}
-    for task in tasks:
-        for method in methods:
-            rec = run_one(task, method, list(range(a.seeds)), budgets[task], a.overrides, out, not a.no_progress)
-            records[(task, method)] = rec
-            (docs / f"{task}_{method}.json").write_text(json.dumps(rec, indent=1))
+    ahead = a.compile_ahead if a.compile_ahead is not None else (3 if jax.default_backend() == "gpu" else 0)
+    if ahead < 0:
+        raise SystemExit(f"error: --compile-ahead must be >= 0, got {ahead}")
+    grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides) for t in tasks for m in methods}
+    todo = [job for job, g in grids.items() if not (out / g.name / "summary.json").is_file()]
+    log = print if a.no_progress else tqdm.write
+    records, futures = {}, {}
+    pool = ThreadPoolExecutor(max_workers=max(ahead, 1), thread_name_prefix="compile-ahead")
+    try:
+        for job, grid in grids.items():
+            if job in todo and ahead:  # this job and the next K: compiling (or compiled) while this one runs
+                i = todo.index(job)
+                for nxt in todo[i:i + ahead + 1]:
+                    futures.setdefault(nxt, pool.submit(planned, grids[nxt], log))
+            prepared = futures.pop(job).result() if job in futures else None
+            rec = run_one(grid, out, not a.no_progress, prepared)
+            records[job] = rec
+            (docs / f"{job[0]}_{job[1]}.json").write_text(json.dumps(rec, indent=1))
+    finally:  # an interrupted run does not wait for compilations it will not use
+        pool.shutdown(wait=False, cancel_futures=True)
     panels = {}
     for task in tasks:
         mine = {m: records[(task, m)] for m in methods}

@@ -95,7 +95,7 @@ class Sweep:
         pad = self.n_segments * self.segment_points - n_points  # repeat the last point: no iteration, same evaluation
         self.padded_targets = np.concatenate([self.targets, np.full(pad, self.targets[-1], np.int32)])
         self.max_batch = max_batch
-        self._program = self._compiled = None
+        self._compiled = self._plan = None
         self._init_cache: dict[int, object] = {}
 
     def _check_knobs_matter(self) -> None:
@@ -143,7 +143,10 @@ class Sweep:
 
     def plan(self, log=print) -> dict:
         """Compiles the program for the largest batch that fits the device memory and says how
-        the sweep will split; returns the plan (also written to summary.json)."""
+        the sweep will split; returns the plan (also written to summary.json). Done once: a
+        sweep planned ahead (e.g. in a thread while another runs) is not compiled again."""
+        if self._plan is not None:
+            return self._plan
         n_dev = len(self.devices)
         per_run_state = tree_bytes(self.initial_state(self.point_cfgs[0]))
         limit = int(device_memory(self.devices[0]) * MEMORY_FRACTION)  # per device, as XLA reports use
@@ -177,6 +180,7 @@ class Sweep:
             f"program for {batch} runs needs {plan['program_mb']} MB per device of {plan['memory_limit_mb']} MB planned -> "
             f"{n_batches} batch(es) of {batch}; {self.n_segments} segment(s) of {self.segment_points} evaluation points; "
             f"compiled in {compile_s:.1f} s")
+        self._plan = plan
         return plan
 
     def run_segment(self, state, hp, s: int):
@@ -225,15 +229,16 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
 
 def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int | None = None,
               segment_points: int | None = None, max_batch: int | None = None, progress: bool = True,
-              resume: bool = False) -> dict:
-    """Runs (or continues) a sweep; returns its summary (also in ``<out>/summary.json``)."""
+              resume: bool = False, prepared: Sweep | None = None) -> dict:
+    """Runs (or continues) a sweep; returns its summary (also in ``<out>/summary.json``).
+    ``prepared``: this grid's ``Sweep``, already built (and maybe planned) by the caller."""
     from tqdm.auto import tqdm
 
-    sweep = Sweep(grid, n_devices, segment_points, max_batch)
+    sweep = prepared or Sweep(grid, n_devices, segment_points, max_batch)
     out = pathlib.Path(out_root or sweep.cfg.run.out_dir) / grid.name
     ckpt_dir = out / "checkpoints"
     record = {"grid": grid.to_dict(), "static_config": config_to_dict(sweep.cfg),
-              "settings": {"segment_points": sweep.segment_points, "max_batch": max_batch}}
+              "settings": {"segment_points": sweep.segment_points, "max_batch": sweep.max_batch}}
     if resume:
         saved = yaml.safe_load((out / "sweep.yaml").read_text())
         if saved["grid"] != record["grid"] or saved["static_config"] != record["static_config"]:

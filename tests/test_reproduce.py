@@ -33,3 +33,17 @@ def test_bad_arguments_are_refused_with_the_reason(argv, message, tmp_path):
     with pytest.raises(SystemExit) as e:
         reproduce.main([*argv, "--out", str(tmp_path / "r"), "--docs", str(tmp_path / "d")])
     assert message in str(e.value)
+
+
+@pytest.mark.slow
+def test_compiling_ahead_in_threads_gives_the_same_results(tmp_path):
+    """Two sweeps, the second compiled in a thread while the first runs, against both in turn."""
+    common = ["--tasks", "reach_v0", "--methods", "awac,early", "--seeds", "1", "--budget", "reach_v0=400",
+              "--no-progress", "run.eval_every=200", "run.eval_episodes=2", "train.episodes_per_iteration=2",
+              "learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=8",
+              "learner.buffer_capacity=1000", "demos.pool_size=4", "demos.num_offline_demos=2", "early.pool_size=2"]
+    tables = [reproduce.main([*common, "--compile-ahead", k, "--out", str(tmp_path / k / "r"),
+                              "--docs", str(tmp_path / k / "d")]) for k in ("0", "1")]
+    assert tables[0] == tables[1]
+    for k in ("0", "1"):
+        assert (tmp_path / k / "d" / "reproduction.png").is_file()
