@@ -52,30 +52,43 @@ def busy_seconds(intervals: list[tuple[float, float]]) -> float:
 
 
 def summarise_trace(trace_dir: pathlib.Path, wall_s: float, env_steps: int) -> dict:
-    """Device kernel time from the newest Perfetto trace under ``trace_dir``."""
+    """Device kernel time from the newest Perfetto trace under ``trace_dir``.
+
+    A device's process holds a thread per stream ("Stream #N...") and derived lines ("XLA Ops",
+    "XLA Modules", ...) that repeat or span the kernels; busy time and kernel statistics come
+    from the stream threads, and every thread's own busy time is listed too."""
     files = sorted(trace_dir.rglob("*.trace.json.gz"), key=lambda f: f.stat().st_mtime)
     if not files:
         return {"error": f"no *.trace.json.gz under {trace_dir}"}
     events = json.loads(gzip.open(files[-1]).read())
     events = events.get("traceEvents", events)
-    names = {e["pid"]: e.get("args", {}).get("name", "") for e in events if e.get("ph") == "M" and e.get("name") == "process_name"}
-    device_pids = {pid for pid, n in names.items() if "/device:" in n and "CPU" not in n.upper().split("/DEVICE:")[-1]}
-    kernels = [e for e in events if e.get("ph") == "X" and e.get("pid") in device_pids]
-    if not kernels:
-        return {"error": "no device events in the trace", "processes": sorted(set(names.values()))}
-    per_name = collections.Counter()
-    count = collections.Counter()
+    meta = [e for e in events if e.get("ph") == "M"]
+    procs = {e["pid"]: e.get("args", {}).get("name", "") for e in meta if e.get("name") == "process_name"}
+    threads = {(e["pid"], e.get("tid")): e.get("args", {}).get("name", "") for e in meta if e.get("name") == "thread_name"}
+    device_pids = {pid for pid, n in procs.items() if "/device:" in n and "/device:CPU" not in n}
+    spans = collections.defaultdict(list)
+    for e in events:
+        if e.get("ph") == "X" and e.get("pid") in device_pids:
+            spans[(e["pid"], e.get("tid"))].append(e)
+    if not spans:
+        return {"error": "no device events in the trace", "processes": sorted(set(procs.values()))}
+    per_thread = [{"process": procs[k[0]], "thread": threads.get(k, str(k[1])), "events": len(v),
+                   "busy_s": round(busy_seconds([(e["ts"], e["ts"] + e.get("dur", 0.0)) for e in v]), 4)}
+                  for k, v in spans.items()]
+    streams = [k for k in spans if "stream" in threads.get(k, "").lower()] or list(spans)
+    kernels = [e for k in streams for e in spans[k]]
+    per_name, count = collections.Counter(), collections.Counter()
     for e in kernels:
         per_name[e["name"]] += e.get("dur", 0.0)
         count[e["name"]] += 1
     busy = busy_seconds([(e["ts"], e["ts"] + e.get("dur", 0.0)) for e in kernels])
     top = [{"name": n[:80], "total_ms": round(t * 1e-3, 2), "calls": count[n], "mean_us": round(t / count[n], 2)}
            for n, t in per_name.most_common(15)]
-    return {"trace_file": str(files[-1]), "wall_s": round(wall_s, 3), "device_busy_s": round(busy, 3),
+    return {"trace_file": str(files[-1]), "wall_s": round(wall_s, 3), "device_busy_s": round(busy, 4),
             "device_busy_fraction": round(busy / wall_s, 3), "kernels": len(kernels),
             "kernels_per_env_step": round(len(kernels) / max(env_steps, 1), 1),
             "mean_kernel_us": round(sum(per_name.values()) / len(kernels), 2), "top_kernels": top,
-            "device_processes": sorted(names[p] for p in device_pids)}
+            "threads": per_thread}
 
 
 def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], trace_dir: pathlib.Path | None) -> dict:
