@@ -17,9 +17,6 @@ from clfd_jax.compile_cache import default_dir  # noqa: E402  (imports no JAX)
 
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", default_dir())
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")
-# The CLIs' matmul precision (clfd_jax.runtime) from the start: a CLI run in-process then changes
-# no jit cache key, so nothing the session compiled before it compiles again.
-os.environ.setdefault("JAX_DEFAULT_MATMUL_PRECISION", "highest")
 
 import jax  # noqa: E402
 import pytest  # noqa: E402

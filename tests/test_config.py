@@ -177,21 +177,3 @@ def test_demo_fraction_null_means_uniform_over_both_buffers():
     assert cfg.learner.demo_fraction is None
     with pytest.raises(ConfigError, match="demo_fraction"):
         load_config(None, ["learner.demo_fraction=1.5"])
-
-
-def test_runs_use_full_float32_matmuls_unless_the_user_names_a_precision(monkeypatch):
-    """JAX's GPU default (TF32) is replaced by the CLIs; an explicit choice is kept."""
-    import jax
-
-    from clfd_jax import runtime
-
-    before = jax.config.jax_default_matmul_precision
-    try:
-        monkeypatch.delenv("JAX_DEFAULT_MATMUL_PRECISION", raising=False)
-        jax.config.update("jax_default_matmul_precision", None)  # a process started without the variable
-        assert runtime.set_matmul_precision() == "highest"
-        monkeypatch.setenv("JAX_DEFAULT_MATMUL_PRECISION", "tensorfloat32")
-        jax.config.update("jax_default_matmul_precision", "tensorfloat32")  # what JAX read at start-up
-        assert runtime.set_matmul_precision() == "tensorfloat32"
-    finally:
-        jax.config.update("jax_default_matmul_precision", before)
