@@ -50,9 +50,9 @@ def sweep_main(argv) -> int:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    from clfd_jax import runtime
+    from clfd_jax import compile_cache
 
-    runtime.configure()
+    compile_cache.enable()
     if argv[:1] == ["sweep"]:
         return sweep_main(argv[1:])
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])

@@ -47,7 +47,6 @@ if str(ROOT) not in sys.path:  # `python bench/awac_updates.py` from the repo ro
     sys.path.insert(0, str(ROOT))
 
 from bench.machine import machine_info  # noqa: E402
-from clfd_jax import runtime  # noqa: E402
 from clfd_jax.agents.awac import AWACConfig, AWACHparams, Batch, init, update, update_many  # noqa: E402
 
 OBS_SIZE, ACTION_SIZE = 10, 3
@@ -224,7 +223,6 @@ def main(argv=None) -> dict:
     p.add_argument("--out", default=None,
                    help="JSON path (default bench/results/awac_updates_<backend>_<host>[_quick].json)")
     a = p.parse_args(argv)
-    runtime.set_matmul_precision()  # what a run does (full float32 unless JAX_DEFAULT_MATMUL_PRECISION)
     if a.quick:
         a.runs, a.utd, a.repeats = 2, 5, 2
     suffix = "_quick" if a.quick else ""

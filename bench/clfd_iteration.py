@@ -28,7 +28,6 @@ if str(ROOT) not in sys.path:
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 
-from clfd_jax import runtime  # noqa: E402
 from clfd_jax import curriculum as C  # noqa: E402
 from clfd_jax.config import load_config  # noqa: E402
 from clfd_jax.runner import load_pool  # noqa: E402
@@ -55,7 +54,6 @@ def main(argv=None) -> dict:
     p.add_argument("--out", required=True)
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
-    runtime.set_matmul_precision()  # what a run does (full float32 unless JAX_DEFAULT_MATMUL_PRECISION)
     cfg = load_config(a.config, a.overrides)
     tr = Trainer(cfg)
     key = jax.random.PRNGKey(0)

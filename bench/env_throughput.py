@@ -46,7 +46,6 @@ if str(ROOT) not in sys.path:  # `python bench/env_throughput.py` from the repo 
     sys.path.insert(0, str(ROOT))
 
 from bench.machine import machine_info  # noqa: E402
-from clfd_jax import runtime  # noqa: E402
 import envs  # noqa: E402
 from envs import oracle, sampling  # noqa: E402
 from mujoco import mjx  # noqa: E402
@@ -249,7 +248,6 @@ def main(argv=None) -> dict:
                    help="compile the rollout programs of a task in this many threads first (AOT); "
                         "their compile_s is then the concurrent lower+compile time")
     a = p.parse_args(argv)
-    runtime.set_matmul_precision()  # what a run does (full float32 unless JAX_DEFAULT_MATMUL_PRECISION)
     if a.quick:
         a.tasks, a.batch_sizes = QUICK_TASKS, QUICK_BATCHES
     tasks = envs.names() if a.tasks == "all" else [t.strip() for t in a.tasks.split(",") if t.strip()]

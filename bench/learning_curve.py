@@ -21,7 +21,6 @@ ROOT = pathlib.Path(__file__).resolve().parents[1]
 if str(ROOT) not in sys.path:  # `python bench/learning_curve.py` from the repo root
     sys.path.insert(0, str(ROOT))
 
-from clfd_jax import runtime  # noqa: E402
 from clfd_jax.curves import run_seeds  # noqa: E402
 
 
@@ -33,7 +32,6 @@ def main(argv=None) -> dict:
     p.add_argument("--out", required=True)
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
-    runtime.set_matmul_precision()  # what a run does (full float32 unless JAX_DEFAULT_MATMUL_PRECISION)
     overrides = list(a.overrides)
     if not any(o.startswith("run.out_dir=") for o in overrides):
         overrides.append(f"run.out_dir={tempfile.mkdtemp(prefix='learning_curve_')}")

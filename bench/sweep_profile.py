@@ -33,7 +33,6 @@ import jax  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench.machine import machine_info  # noqa: E402
-from clfd_jax import runtime  # noqa: E402
 from clfd_jax.grid import Grid  # noqa: E402
 from clfd_jax.sweep import Sweep  # noqa: E402
 
@@ -135,7 +134,6 @@ def main() -> None:
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("overrides", nargs="*")
     args = p.parse_args()
-    runtime.set_matmul_precision()  # what a run does (full float32 unless JAX_DEFAULT_MATMUL_PRECISION)
     overrides = ("run.total_env_steps=5000", "run.eval_every=1000", *args.overrides)
     result = {"machine": machine_info(), "config": args.config, "overrides": list(overrides), "sweeps": []}
     for runs in (int(r) for r in args.runs.split(",")):

@@ -25,7 +25,6 @@ import jax.numpy as jnp  # noqa: E402
 import numpy as np  # noqa: E402
 
 from bench.machine import machine_info  # noqa: E402
-from clfd_jax import runtime  # noqa: E402
 from clfd_jax.grid import Grid  # noqa: E402
 from clfd_jax.sweep import Sweep  # noqa: E402
 
@@ -37,7 +36,6 @@ def main() -> None:
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("overrides", nargs="*")
     args = p.parse_args()
-    runtime.set_matmul_precision()  # what a run does (full float32 unless JAX_DEFAULT_MATMUL_PRECISION)
 
     grid = Grid(name="bench", config=args.config, overrides=tuple(args.overrides),
                 axes=(("run.seed", tuple(range(args.runs))),))

@@ -16,7 +16,7 @@ from __future__ import annotations
 import argparse
 import pathlib
 
-from clfd_jax import report, runtime
+from clfd_jax import compile_cache, report
 from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
 from clfd_jax.curves import run_seeds
 
@@ -29,7 +29,7 @@ def main(argv=None) -> str:
     p.add_argument("--out", default=None)
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
-    runtime.configure()
+    compile_cache.enable()
     methods = [m for m in a.methods.split(",") if m]
     unknown = [m for m in methods if m not in METHODS]
     if unknown:

@@ -27,7 +27,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from clfd_jax import plots, report, runner, runtime, sweep, sweep_report
+from clfd_jax import compile_cache, plots, report, runner, sweep, sweep_report
 from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
 from clfd_jax.curves import first_reaching
 from clfd_jax.grid import Grid
@@ -111,7 +111,7 @@ def main(argv=None) -> str:
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", help="section.key=value for every run")
     a = p.parse_args(argv)
-    runtime.configure()
+    compile_cache.enable()
     tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]
     bad = [t for t in tasks if t not in TASK_ALIASES] + [m for m in methods if m not in METHODS]
     if bad:

@@ -15,7 +15,7 @@ from typing import Any
 
 import jax
 
-from clfd_jax import analysis, runtime
+from clfd_jax import analysis
 from clfd_jax.checkpoint import RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
 from clfd_jax.metrics_log import MetricsLog
@@ -145,11 +145,10 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             new_state, m = trainer.iteration(state, trainer.hp)
             m = jax.device_get(m)
             if not m["finite"] >= 1.0:
-                # TF32 matmuls (JAX's GPU default, which clfd_jax.runtime replaces unless the user chose
-                # it) diverged a run of the paper's ReachV0 config that converged on the CPU.
-                gpu_hint = ("; this GPU multiplies float32 matrices at reduced precision "
-                            f"(JAX_DEFAULT_MATMUL_PRECISION={jax.config.jax_default_matmul_precision}): also try "
-                            "it unset (full float32)") if runtime.reduced_matmul_precision() else ""
+                # On a GPU JAX multiplies float32 matrices in TF32 unless told otherwise; a run of the
+                # paper's ReachV0 config diverged there and not on the CPU (docs/PERFORMANCE.md, GPU).
+                gpu_hint = ("; on a GPU also try JAX_DEFAULT_MATMUL_PRECISION=float32 (TF32 matmuls are JAX's "
+                            "default there)") if jax.default_backend() == "gpu" else ""
                 raise TrainingDiverged(
                     f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])}; lower "
                     f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun{gpu_hint} "

@@ -60,7 +60,7 @@ def collect(teacher, env, n: int, out: str | pathlib.Path, label: str = "free de
 
 def main(argv=None) -> int:
     import envs
-    from clfd_jax import runtime
+    from clfd_jax import compile_cache
     from clfd_jax.config import TASK_ALIASES
     from clfd_jax.human.teleop import Teleop, TeleopError
 
@@ -74,7 +74,7 @@ def main(argv=None) -> int:
     p.add_argument("--rate", type=float, default=25.0, help="control steps per second (25: real time)")
     p.add_argument("--max-attempts", type=int, default=20)
     a = p.parse_args(argv)
-    runtime.configure()
+    compile_cache.enable()
     try:
         env = envs.make(TASK_ALIASES.get(a.task, a.task))
     except ValueError as e:

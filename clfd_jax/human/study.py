@@ -244,7 +244,7 @@ def train_policies(session: Session, env_steps: int, phase_learner: str = "group
 
 
 def main(argv=None) -> int:
-    from clfd_jax import runtime
+    from clfd_jax import compile_cache
     from clfd_jax.config import ConfigError
     from clfd_jax.human.teleop import Teleop, TeleopError
 
@@ -273,7 +273,7 @@ def main(argv=None) -> int:
         q.add_argument("--set", dest="overrides", action="append", default=[], metavar="SECTION.KEY=VALUE",
                        help="config override for every run of the session (e.g. learner.batch_size=256)")
     a = p.parse_args(argv)
-    runtime.configure()
+    compile_cache.enable()
     try:
         if a.cmd == "run":
             session = Session(a.out)
