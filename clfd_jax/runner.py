@@ -14,18 +14,41 @@ import time
 from typing import Any
 
 import jax
+import numpy as np
 
 from clfd_jax import analysis
 from clfd_jax.checkpoint import RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
 from clfd_jax.metrics_log import MetricsLog
-from clfd_jax.trainer import Trainer
+from clfd_jax.trainer import Trainer, TrainState
 from envs import demo_pool
 from envs.trajectory import Trajectory
 
 
 class TrainingDiverged(RuntimeError):
     """Losses became NaN or infinite."""
+
+
+def divergence_source(before: TrainState, after: TrainState) -> str:
+    """Where a diverged iteration's non-finite values are, for its error message: in the replay
+    data, and if so how far into the iteration the first bad roll-out row was written (the
+    iteration's first roll-outs ran the last finite policy, so non-finite rows there come from
+    the environment), or only in the learner. Host-side, after the fact: training pays nothing."""
+    found = []
+    for name in ("demo_buffer", "rollout_buffer"):
+        buf = getattr(after, name)
+        size, capacity = int(buf.size), int(buf.data.reward.shape[0])
+        rows = np.concatenate([np.asarray(a).reshape(capacity, -1) for a in jax.device_get(vars(buf.data)).values()], 1)
+        bad = np.flatnonzero(~np.isfinite(rows[:size]).all(axis=1))
+        if bad.size:
+            start = int(getattr(before, name).insert)
+            first = int(np.min((bad - start) % capacity))  # in write order from this iteration's first row
+            where = f"the first written {first} rows into this iteration" if first < int(after.env_steps - before.env_steps) \
+                else "written before this iteration"
+            found.append(f"{name}: {bad.size} of {size} rows, {where}")
+    if found:
+        return "non-finite transitions in the replay data: " + "; ".join(found)
+    return "the replay data is finite: the learner itself diverged"
 
 
 def load_pool(cfg: Config, env, key: jax.Array) -> Trajectory:
@@ -145,13 +168,10 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             new_state, m = trainer.iteration(state, trainer.hp)
             m = jax.device_get(m)
             if not m["finite"] >= 1.0:
-                # On a GPU JAX multiplies float32 matrices in TF32 unless told otherwise; a run of the
-                # paper's ReachV0 config diverged there and not on the CPU (docs/PERFORMANCE.md, GPU).
-                gpu_hint = ("; on a GPU also try JAX_DEFAULT_MATMUL_PRECISION=float32 (TF32 matmuls are JAX's "
-                            "default there)") if jax.default_backend() == "gpu" else ""
                 raise TrainingDiverged(
-                    f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])}; lower "
-                    f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun{gpu_hint} "
+                    f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])} "
+                    f"({divergence_source(state, new_state)}); lower "
+                    f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun "
                     f"(metrics so far: {out_dir / 'metrics.jsonl'}; the last checkpoint holds the state before)"
                 )
             asked = 0

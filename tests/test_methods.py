@@ -163,9 +163,30 @@ def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path):
     trainer, _ = clfd
     cfg = load_config("configs/reach_v0/clfd.yaml", [*TINY, "learner.critic_lr=1e30", "learner.actor_lr=1e30",
                                                      "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
-    with pytest.raises(runner.TrainingDiverged, match="became NaN/inf between env steps 0 and .*learner.critic_lr"):
+    with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr"):
         runner.run(cfg, progress=False, trainer=trainer)
     assert metrics_log.read(tmp_path / runner.run_name(cfg) / "metrics.jsonl", "eval")  # the evaluation at step 0
+
+
+def test_a_divergence_message_says_whether_the_replay_data_went_bad_first():
+    """Non-finite roll-out rows written early in the diverged iteration point at the environment."""
+    import types
+
+    import jax.numpy as jnp
+
+    from clfd_jax import buffers, runner
+
+    def state(insert, env_steps, nan_row=None):
+        buf = buffers.ReplayBuffer.create(32, 4)
+        obs = buf.data.obs if nan_row is None else buf.data.obs.at[nan_row, 1].set(jnp.nan)
+        buf = buf.replace(data=buf.data.replace(obs=obs), insert=jnp.int32(insert), size=jnp.int32(insert))
+        return types.SimpleNamespace(demo_buffer=buffers.ReplayBuffer.create(8, 4), rollout_buffer=buf,
+                                     env_steps=jnp.int32(env_steps))
+
+    assert runner.divergence_source(state(10, 100), state(20, 110)) == "the replay data is finite: the learner itself diverged"
+    message = runner.divergence_source(state(10, 100), state(20, 110, nan_row=15))
+    assert "rollout_buffer: 1 of 20 rows, the first written 5 rows into this iteration" in message
+    assert "written before this iteration" in runner.divergence_source(state(10, 100), state(20, 110, nan_row=3))
 
 
 @pytest.mark.slow  # (~1.5 min) the default suite has tests/test_kill_resume.py and the sweep's resume
