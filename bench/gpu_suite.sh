@@ -10,8 +10,9 @@
 #   single       one clfd ReachWithObstacleV0 run of train.py (the reproduction's 60k budget), timed end to end
 #   single_matrix  the single run three times: cold compile cache, warm cache, cold with GPU autotuning
 #                off (all with full-float32 matmuls: JAX_DEFAULT_MATMUL_PRECISION=float32)
-#   profile      bench/sweep_profile.py (AWAC ReachWithObstacleV0 sweeps of 1, 10, 40 runs, a trace of 10), then
-#                the single run cold and warm with full-float32 matmuls (the divergence check)
+#   profile      bench/sweep_profile.py (AWAC ReachWithObstacleV0 sweeps of 10 and 40 runs, a trace of 10), the
+#                single run (cold cache; its divergence message now says where the NaN came from), and AWAC
+#                updates/s at full float32 (JAX_DEFAULT_MATMUL_PRECISION=highest) against the TF32 default
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -91,10 +92,11 @@ case $phase in
       XLA_FLAGS=--xla_gpu_autotune_level=0
     ;;
   profile)
-    timeout "${PROFILE_S:-280}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs "${RUNS:-1,10,40}" \
+    timeout "${PROFILE_S:-300}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs "${RUNS:-10,40}" \
       --trace 10 --out "$out/sweep_profile_gpu.json" > "$out/sweep_profile_gpu.log" 2>&1 || echo "profile rc=$?"
-    one cold "${COLD_S:-160}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
-    one warm "${WARM_S:-100}" JAX_DEFAULT_MATMUL_PRECISION=float32 JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    one cold "${COLD_S:-160}" JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    JAX_DEFAULT_MATMUL_PRECISION=highest timeout "${AWAC_S:-150}" python3 bench/awac_updates.py --repeats 2 \
+      --out "$out/awac_updates_gpu_highest.json" >> "$out/sweep_profile_gpu.log" 2>&1 || echo "awac highest rc=$?"
     ;;
   reproduce)
     timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --out /tmp/repro \

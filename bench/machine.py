@@ -46,6 +46,7 @@ def machine_info() -> dict:
         "jax_devices": [str(d) for d in devs],
         "device_kind": devs[0].device_kind,
         "xla_flags": os.environ.get("XLA_FLAGS", ""),
+        "matmul_precision": jax.config.jax_default_matmul_precision,  # None: the backend default (TF32 on GPU)
         "loadavg_start": os.getloadavg(),  # a busy shared host shows here
         "versions": {p: _version(p) for p in PACKAGES},
     }
