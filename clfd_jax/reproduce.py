@@ -84,12 +84,16 @@ def run_one(grid: Grid, out: pathlib.Path, progress: bool, prepared: sweep.Sweep
 
 
 def side_by_side(records: dict[tuple[str, str], dict]) -> str:
-    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | diverged | paper |",
+    """One row per (task, method). A run counts as converged only if it settled (the paper's rule,
+    ``analysis.convergence_step``) at a final success above 0: a curve flat at 0 "settles" at
+    step 0, and the paper's convergence steps are those of methods that solve the task."""
+    lines = ["| task | method | seeds | final success (mean ± std) | converged (final > 0) | median convergence step | "
+             "diverged | paper |",
              "|---|---|---|---|---|---|---|---|"]
     for (task, method), rec in records.items():
         runs = list(rec["seeds"].values())
         final = np.array([r["final_success"] for r in runs])
-        conv = [r["convergence_step"] for r in runs if r["convergence_step"] is not None]
+        conv = [r["convergence_step"] for r in runs if r["convergence_step"] is not None and r["final_success"] > 0]
         med = f"{int(np.median(conv)):,}" if conv else "-"
         diverged = sum(r.get("diverged_at_step") is not None for r in runs)
         lines.append(f"| {TASK_ALIASES[task]} | {method} | {len(runs)} | {final.mean():.2f} ± {final.std():.2f} | "

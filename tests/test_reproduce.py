@@ -47,3 +47,12 @@ def test_compiling_ahead_in_threads_gives_the_same_results(tmp_path):
     assert tables[0] == tables[1]
     for k in ("0", "1"):
         assert (tmp_path / k / "d" / "reproduction.png").is_file()
+
+
+def test_a_run_flat_at_zero_success_does_not_count_as_converged():
+    grid = Grid(name="push_v0_awac", config="configs/push_v0/awac.yaml", overrides=(), axes=(("run.seed", (0, 1)),))
+    rec = reproduce.seed_record(_points([0.0, 0.0]), grid, {})
+    for r in rec["seeds"].values():
+        r["convergence_step"] = 0  # what the settling rule says of a flat curve
+    row = reproduce.side_by_side({("push_v0", "awac"): rec}).strip().splitlines()[2].split("|")
+    assert [c.strip() for c in row[5:7]] == ["0/2", "-"]
