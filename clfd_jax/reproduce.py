@@ -157,10 +157,14 @@ def main(argv=None) -> str:
         panels[TASK_ALIASES[task]] = {m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
     plots.learning_curve_panels(panels, docs / "reproduction.png")
     table = side_by_side(records)
-    wall = {f"{t}_{m}": {"run_s": r["wall_s"], "compile_s": r["plan"]["compile_s"]} for (t, m), r in records.items()}
+    wall = {f"{t}_{m}": {"run_s": r["wall_s"], "compile_s": r["plan"]["compile_s"], "device": r["plan"]["device"]}
+            for (t, m), r in records.items()}
+    ran = len(todo)
     (docs / "reproduction.md").write_text(
-        f"{table}\nWall-clock per sweep (s): {json.dumps(wall)}; "
-        f"this invocation: {time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
+        f"{table}\nWall-clock per sweep (s, as each sweep recorded it): {json.dumps(wall)}; in all "
+        f"{sum(w['compile_s'] for w in wall.values()):.0f} s compiling and {sum(w['run_s'] for w in wall.values()):.0f} s "
+        f"running. This invocation ran {ran} of the {len(records)} sweeps (the others were finished) in "
+        f"{time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
     print(table)
     return table
 
