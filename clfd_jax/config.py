@@ -139,6 +139,8 @@ class CurriculumConfig:
     max_candidates: int = _f("capacity of the candidate curricula list (fixed shapes)", check="positive")
     arc_samples: int = _f("query starts drawn on the arc; the one farthest from the base state is kept", check="positive")
     demonstrator: str = _f("who answers queries", choices=DEMONSTRATORS)
+    count_eval_steps: bool = _f("clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
+                                "env-step axis (the paper does not say; false counts training and demo steps only)")
 
 
 @dataclasses.dataclass(frozen=True)

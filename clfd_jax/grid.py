@@ -31,6 +31,7 @@ from clfd_jax.config import Config, ConfigError, config_to_dict, load_config
 TRACED_KEYS: tuple[str, ...] = (
     "run.seed",
     "curriculum.w", "curriculum.delta_g", "curriculum.radius", "curriculum.demo_budget", "curriculum.query_every",
+    "curriculum.count_eval_steps",
     "early.rho",
     "learner.lam", "learner.actor_lr", "learner.critic_lr", "learner.discount", "learner.tau",
     "learner.policy_weight_decay",

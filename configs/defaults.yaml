@@ -57,6 +57,7 @@ curriculum:                # method clfd (the paper's Algorithm 1); early reads 
   max_candidates: 16
   arc_samples: 10
   demonstrator: pool       # pool | oracle | human (a person through clfd_jax.human; bare override demonstrator=human)
+  count_eval_steps: true   # clfd: candidate and post-update evaluation roll-outs count as env steps (all simulated steps do)
 
 early:                     # method early (EARLY, Hou et al. 2024)
   rho: 0.3                 # 0.30-0.55 on EARLY's navigation tasks

@@ -104,6 +104,17 @@ def test_queries_respect_the_budget_and_feed_D_and_C(clfd):
     assert bool(jnp.all(jnp.isnan(s.query_starts[1:])))
 
 
+def test_evaluation_steps_can_be_left_out_of_the_budget_without_a_recompile(clfd):
+    """curriculum.count_eval_steps=false: only training (and demo) steps advance env_steps; the
+    same roll-outs happen, so the two settings differ only in the count."""
+    trainer, state = clfd
+    n = trainer.iteration._cache_size()
+    new, m = trainer.iteration(state, _with(trainer, query_every=1000, count_eval_steps=False))
+    assert int(m["eval_steps"]) > 0 and int(m["post_steps"]) > 0
+    assert int(new.env_steps) == int(m["train_steps"])
+    assert trainer.iteration._cache_size() == max(n, 1)
+
+
 def test_no_recompile_across_iterations_and_hparams(clfd):
     trainer, state = clfd
     state, _ = trainer.iteration(state, trainer.hp)

@@ -50,6 +50,7 @@ class CLfDHparams:
     radius: jax.Array  # () float32
     demo_budget: jax.Array  # () int32, at most curriculum.demo_budget (the static capacity)
     query_every: jax.Array  # () int32, iterations between queries
+    count_eval_steps: jax.Array  # () bool, evaluation roll-outs count toward the env-step budget
 
 
 @struct.dataclass
@@ -77,6 +78,7 @@ class CLfD:
             w=jnp.asarray(cur.w, jnp.float32), delta_g=jnp.asarray(cur.delta_g, jnp.int32),
             radius=jnp.asarray(radius, jnp.float32), demo_budget=jnp.asarray(cur.demo_budget, jnp.int32),
             query_every=jnp.asarray(cur.query_every, jnp.int32),
+            count_eval_steps=jnp.asarray(cur.count_eval_steps, jnp.bool_),
         )
 
     def max_demos(self) -> int:
@@ -178,7 +180,8 @@ class CLfD:
         from_curriculum = C.sample_disk(env, k_c, cands.centre[i], h.radius, cur.n_train)
         from_rho0 = jax.vmap(env.sample_start)(jax.random.split(k_rho, cur.n_train))
         train_starts = jnp.where(any_active, from_curriculum, from_rho0)
-        state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + eval_steps)
+        budget_steps = jnp.where(h.count_eval_steps, eval_steps, 0)  # toward the budget and the x-axis (config)
+        state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + budget_steps)
         state, metrics = trainer.train_on(state, train_starts, hp)
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
@@ -192,7 +195,7 @@ class CLfD:
         stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, s.base_length), s.stage)
         cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
         s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1)
-        state = state.replace(strategy=s, env_steps=state.env_steps + post_steps)
+        state = state.replace(strategy=s, env_steps=state.env_steps + jnp.where(h.count_eval_steps, post_steps, 0))
 
         # 5. query.
         want = self.wants_query(s, any_active, h)
