@@ -20,14 +20,15 @@ def convergence_step(
 
     The paper says "variance within 5 % over 10k consecutive steps"; we read it as the spread,
     and require the settled level to hold to the end so that a lucky plateau before a
-    collapse does not count."""
+    collapse does not count. A curve that settles at 0 success has not converged (it would
+    otherwise "converge" at its first evaluation)."""
     steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
     for i in range(len(steps)):
         if steps[-1] - steps[i] < window:
             return None
         inside = (steps >= steps[i]) & (steps <= steps[i] + window)
         if np.ptp(succ[inside]) <= tolerance and np.all(np.abs(succ[i:] - succ[inside].mean()) <= tolerance):
-            return int(steps[i])
+            return int(steps[i]) if np.any(succ[i:] > 0) else None  # settled at 0: nothing learned
     return None
 
 

@@ -9,7 +9,8 @@ Each (task, method) is ``train.py sweep`` over ``run.seed`` with ``configs/<task
 paper's curves to settle), so its seeds run as one vmapped program. Rerunning the command
 continues: a finished sweep (its ``summary.json``) is kept, an interrupted one resumes from its
 checkpoint. On a GPU the next sweeps' programs compile in threads while one runs
-(``--compile-ahead``), so most of the 16 compilations are hidden behind device work. Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
+(``--compile-ahead``), so most of the 16 compilations are hidden behind device work. Outputs,
+under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
 step, next to the paper's numbers) and ``<task>_<method>.json`` (the raw per-seed curves and
 summaries, in ``bench/learning_curve.py``'s record format, which ``clfd_jax.report`` reads).
@@ -27,7 +28,7 @@ import jax
 import numpy as np
 from tqdm.auto import tqdm
 
-from clfd_jax import compile_cache, plots, report, runner, sweep, sweep_report
+from clfd_jax import analysis, compile_cache, plots, report, runner, sweep, sweep_report
 from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
 from clfd_jax.curves import first_reaching
 from clfd_jax.grid import Grid
@@ -51,7 +52,9 @@ def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
     for p in points:
         seeds[str(p["run.seed"])] = {
             "final_success": p["final_success"], "best_success": p["best_success"],
-            "convergence_step": p["convergence_step"], "env_steps": p["env_steps"],
+            # from the curve, not the point's stored field: a sweep finished under an older rule is read by today's
+            "convergence_step": analysis.convergence_step(p["env_steps_curve"], p["success_curve"]),
+            "env_steps": p["env_steps"],
             "env_steps_curve": p["env_steps_curve"], "success_curve": p["success_curve"],
             "first_step_at_0.95": first_reaching(p["env_steps_curve"], p["success_curve"], 0.95),
             "diverged_at_step": p.get("diverged_at_step"),
@@ -84,16 +87,13 @@ def run_one(grid: Grid, out: pathlib.Path, progress: bool, prepared: sweep.Sweep
 
 
 def side_by_side(records: dict[tuple[str, str], dict]) -> str:
-    """One row per (task, method). A run counts as converged only if it settled (the paper's rule,
-    ``analysis.convergence_step``) at a final success above 0: a curve flat at 0 "settles" at
-    step 0, and the paper's convergence steps are those of methods that solve the task."""
-    lines = ["| task | method | seeds | final success (mean ± std) | converged (final > 0) | median convergence step | "
-             "diverged | paper |",
+    """One row per (task, method); convergence by the paper's rule (``analysis.convergence_step``)."""
+    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | diverged | paper |",
              "|---|---|---|---|---|---|---|---|"]
     for (task, method), rec in records.items():
         runs = list(rec["seeds"].values())
         final = np.array([r["final_success"] for r in runs])
-        conv = [r["convergence_step"] for r in runs if r["convergence_step"] is not None and r["final_success"] > 0]
+        conv = [r["convergence_step"] for r in runs if r["convergence_step"] is not None]
         med = f"{int(np.median(conv)):,}" if conv else "-"
         diverged = sum(r.get("diverged_at_step") is not None for r in runs)
         lines.append(f"| {TASK_ALIASES[task]} | {method} | {len(runs)} | {final.mean():.2f} ± {final.std():.2f} | "
@@ -159,11 +159,10 @@ def main(argv=None) -> str:
     table = side_by_side(records)
     wall = {f"{t}_{m}": {"run_s": r["wall_s"], "compile_s": r["plan"]["compile_s"], "device": r["plan"]["device"]}
             for (t, m), r in records.items()}
-    ran = len(todo)
     (docs / "reproduction.md").write_text(
         f"{table}\nWall-clock per sweep (s, as each sweep recorded it): {json.dumps(wall)}; in all "
         f"{sum(w['compile_s'] for w in wall.values()):.0f} s compiling and {sum(w['run_s'] for w in wall.values()):.0f} s "
-        f"running. This invocation ran {ran} of the {len(records)} sweeps (the others were finished) in "
+        f"running. This invocation ran {len(todo)} of the {len(records)} sweeps (the others were finished) in "
         f"{time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
     print(table)
     return table

@@ -9,9 +9,13 @@ from clfd_jax import reproduce
 from clfd_jax.grid import Grid
 
 
+STEPS = list(range(0, 60_001, 1000))
+
+
 def _points(finals, diverged=()):
-    return [{"run.seed": i, "final_success": f, "best_success": f, "convergence_step": 20_000 if f == 1.0 else None,
-             "env_steps": 60_000, "env_steps_curve": [0, 60_000], "success_curve": [0.0, f], "last_iteration": {},
+    """Curves at 0 until 20k env steps, then at their final success (so 1.0 converges at 20k)."""
+    return [{"run.seed": i, "final_success": f, "best_success": f, "env_steps": 60_000, "env_steps_curve": STEPS,
+             "success_curve": [0.0 if t < 20_000 else f for t in STEPS], "last_iteration": {},
              "diverged_at_step": 25_000 if i in diverged else None} for i, f in enumerate(finals)]
 
 
@@ -50,9 +54,7 @@ def test_compiling_ahead_in_threads_gives_the_same_results(tmp_path):
 
 
 def test_a_run_flat_at_zero_success_does_not_count_as_converged():
-    grid = Grid(name="push_v0_awac", config="configs/push_v0/awac.yaml", overrides=(), axes=(("run.seed", (0, 1)),))
-    rec = reproduce.seed_record(_points([0.0, 0.0]), grid, {})
-    for r in rec["seeds"].values():
-        r["convergence_step"] = 0  # what the settling rule says of a flat curve
-    row = reproduce.side_by_side({("push_v0", "awac"): rec}).strip().splitlines()[2].split("|")
-    assert [c.strip() for c in row[5:7]] == ["0/2", "-"]
+    from clfd_jax.analysis import convergence_step
+
+    assert convergence_step(STEPS, [0.0] * len(STEPS)) is None  # it would "settle" at step 0
+    assert convergence_step(STEPS, [p["success_curve"] for p in _points([1.0])][0]) == 20_000
