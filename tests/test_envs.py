@@ -88,6 +88,20 @@ def test_reset_to_places_what_it_is_given_and_64_mixed_starts_step_in_one_call(f
     np.testing.assert_allclose(nxt.obs[:, 0:3], state.obs[:, 0:3], atol=5e-3)  # at rest, holds still
 
 
+@pytest.mark.parametrize("name", ["ReachWithObstacleV1", "PushWithObstacleV1"])
+def test_bang_bang_actions_from_anywhere_in_the_start_area_keep_observations_finite(fns, name):
+    """No NaN/inf from the physics at the extremes (a suspect of the GPU divergence, PERFORMANCE)."""
+    f = fns(name)
+    from envs import sampling
+
+    starts = jax.vmap(lambda k: sampling.uniform_start(f.env, k))(jax.random.split(jax.random.PRNGKey(5), 64))
+    state = f.reset_to(jax.random.split(jax.random.PRNGKey(0), 64), starts)
+    actions = jnp.sign(jax.random.normal(jax.random.PRNGKey(6), (f.env.spec.horizon, 64, 3)))
+    for a in actions:
+        state = f.step(state, a)
+        assert bool(jnp.isfinite(state.obs).all() & jnp.isfinite(state.reward).all())
+
+
 def test_cube_rests_stably_and_obs_layout(fns):
     f = fns("PushWithObstacleV0")
     env = f.env
