@@ -133,7 +133,9 @@ def test_same_seed_same_result(clfd):
     np.testing.assert_array_equal(a.learner.policy_params["params"]["log_std"], b.learner.policy_params["params"]["log_std"])
 
 
-@pytest.mark.parametrize("method", METHODS)
+# early under -m slow (suite time on 2 cores): its iteration is tested in test_early.py, and the CLI
+# path it would take is the one the other methods take.
+@pytest.mark.parametrize("method", [m if m != "early" else pytest.param(m, marks=pytest.mark.slow) for m in METHODS])
 def test_train_py_short_run(method, tmp_path, capsys):
     rc = train.main([
         "--config", f"configs/reach_v0/{method}.yaml", *TINY, "run.total_env_steps=100", "run.eval_every=50",

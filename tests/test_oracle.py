@@ -43,7 +43,9 @@ def _check_oracle(fns, name: str, n: int, bound: float) -> None:
     assert f.demos._cache_size() == compiled_before  # the second noise level reused the program
 
 
-@pytest.mark.parametrize("name", envs.names())
+# PushWithObstacleV1 under -m slow (suite time on 2 cores): PushWithObstacleV0 checks the Push oracle here.
+@pytest.mark.parametrize("name", [n if n != "PushWithObstacleV1" else pytest.param(n, marks=pytest.mark.slow)
+                                  for n in envs.names()])
 def test_oracle_succeeds_from_random_valid_starts(fns, name):
     _check_oracle(fns, name, N_STARTS_QUICK, MIN_SUCCESS_QUICK.get(name, 0.98))
 
