@@ -13,6 +13,8 @@
 #   profile      bench/sweep_profile.py (AWAC ReachWithObstacleV0 sweeps of 10 and 40 runs, a trace of 10), the
 #                single run (cold cache; its divergence message now says where the NaN came from), and AWAC
 #                updates/s at full float32 (JAX_DEFAULT_MATMUL_PRECISION=highest) against the TF32 default
+#   cmdbuf       bench/sweep_profile.py for 10 and 40 runs with a trace of 10 at XLA's default flags, then 10 runs
+#                with while loops and conditionals captured as CUDA graphs too (CMDBUF_FLAGS): launch cost or FLOPs?
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -97,6 +99,13 @@ case $phase in
     one cold "${COLD_S:-160}" JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     JAX_DEFAULT_MATMUL_PRECISION=highest timeout "${AWAC_S:-150}" python3 bench/awac_updates.py --repeats 2 \
       --out "$out/awac_updates_gpu_highest.json" >> "$out/sweep_profile_gpu.log" 2>&1 || echo "awac highest rc=$?"
+    ;;
+  cmdbuf)
+    timeout "${PROFILE_S:-260}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs "${RUNS:-10,40}" \
+      --trace 10 --out "$out/sweep_profile_gpu.json" > "$out/sweep_profile_gpu.log" 2>&1 || echo "profile rc=$?"
+    XLA_FLAGS="${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}" \
+      timeout "${CMDBUF_S:-200}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs 10 \
+      --out "$out/sweep_profile_gpu_cmdbuf.json" > "$out/sweep_profile_gpu_cmdbuf.log" 2>&1 || echo "cmdbuf rc=$?"
     ;;
   reproduce)
     timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --out /tmp/repro \
