@@ -24,6 +24,10 @@ class RunCheckpoints:
         self.manager = ocp.CheckpointManager((run_dir / "checkpoints").absolute(), options=options)
 
     def save(self, step: int, state: Any, meta: dict) -> None:
+        """Saves ``state`` as the checkpoint of env step ``step``; a step already saved holds the
+        same state (a run's state is a function of its env step), so it is kept, not rewritten."""
+        if step in self.manager.all_steps():
+            return
         self.manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
         self.manager.wait_until_finished()
 

@@ -168,11 +168,13 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             new_state, m = trainer.iteration(state, trainer.hp)
             m = jax.device_get(m)
             if not m["finite"] >= 1.0:
+                checkpoint()  # the state before the diverging iteration: it can be replayed (on another machine)
                 raise TrainingDiverged(
                     f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])} "
                     f"({divergence_source(state, new_state)}); lower "
                     f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun "
-                    f"(metrics so far: {out_dir / 'metrics.jsonl'}; the last checkpoint holds the state before)"
+                    f"(metrics so far: {out_dir / 'metrics.jsonl'}; the state before the diverging iteration is "
+                    f"the checkpoint of step {before}: `python train.py --resume {out_dir}` repeats that iteration)"
                 )
             asked = 0
             if human is not None:  # a Ctrl-C while the person demonstrates redoes this iteration

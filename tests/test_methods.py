@@ -176,9 +176,13 @@ def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path):
     trainer, _ = clfd
     cfg = load_config("configs/reach_v0/clfd.yaml", [*TINY, "learner.critic_lr=1e30", "learner.actor_lr=1e30",
                                                      "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
-    with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr"):
+    with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
         runner.run(cfg, progress=False, trainer=trainer)
-    assert metrics_log.read(tmp_path / runner.run_name(cfg) / "metrics.jsonl", "eval")  # the evaluation at step 0
+    run_dir = tmp_path / runner.run_name(cfg)
+    assert metrics_log.read(run_dir / "metrics.jsonl", "eval")  # the evaluation at step 0
+    # The state before the diverging iteration is kept: a resume repeats exactly that iteration.
+    with pytest.raises(runner.TrainingDiverged, match="between env steps 0 and"):
+        runner.run(cfg, progress=False, trainer=trainer, resume=True)
 
 
 def test_a_divergence_message_says_whether_the_replay_data_went_bad_first():
