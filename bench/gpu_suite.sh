@@ -13,7 +13,7 @@
 #   profile      bench/sweep_profile.py (AWAC ReachWithObstacleV0 sweeps of 10 and 40 runs, a trace of 10), the
 #                single run (cold cache; its divergence message now says where the NaN came from), and AWAC
 #                updates/s at full float32 (JAX_DEFAULT_MATMUL_PRECISION=highest) against the TF32 default
-#   cmdbuf       bench/sweep_profile.py for 10 and 40 runs with a trace of 10 at XLA's default flags, then 10 runs
+#   cmdbuf       (WITH_SINGLE=1: the single run first, its folder back as a tarball if it diverged) bench/sweep_profile.py for 10 and 40 runs with a trace of 10 at XLA's default flags, then 10 runs
 #                with while loops and conditionals captured as CUDA graphs too (CMDBUF_FLAGS): launch cost or FLOPs?
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz
@@ -35,11 +35,16 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > 
 one() {  # tag, timeout, extra env assignments...
   local tag=$1 limit=$2; shift 2
   local start; start=$(date +%s.%N)
-  env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
-    run.out_dir=/tmp/runs_$tag --no-progress > "$out/single_$tag.log" 2>&1 || echo "$tag rc=$?"
+  # each output line prefixed with seconds since the start (where the time between an error and the exit goes)
+  { env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
+    run.out_dir=/tmp/runs_$tag --no-progress 2>&1 || echo "$tag rc=$?"; } \
+    | python3 -c "import sys, time; [print(f'{time.time() - $start:7.1f}', l, end='', flush=True) for l in sys.stdin]" \
+    > "$out/single_$tag.log"
   echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
     | tee -a "$out/single_$tag.log"
   cp /tmp/runs_$tag/reach_v0_clfd_s0/metrics.jsonl "$out/single_${tag}_metrics.jsonl" 2>/dev/null || true
+  # a diverged run's folder holds the state before the diverging iteration: bring it back to replay it elsewhere
+  if grep -q "NaN/inf" "$out/single_$tag.log"; then tar -czf "$out/single_${tag}_run.tgz" -C /tmp "runs_$tag" --exclude tb; fi
 }
 case $phase in
   perf)
@@ -101,6 +106,7 @@ case $phase in
       --out "$out/awac_updates_gpu_highest.json" >> "$out/sweep_profile_gpu.log" 2>&1 || echo "awac highest rc=$?"
     ;;
   cmdbuf)
+    [ -z "${WITH_SINGLE:-}" ] || one cold "${COLD_S:-160}" JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     timeout "${PROFILE_S:-260}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs "${RUNS:-10,40}" \
       --trace 10 --out "$out/sweep_profile_gpu.json" > "$out/sweep_profile_gpu.log" 2>&1 || echo "profile rc=$?"
     XLA_FLAGS="${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}" \
