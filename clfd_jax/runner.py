@@ -169,8 +169,10 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             m = jax.device_get(m)
             if not m["finite"] >= 1.0:
                 checkpoint()  # the state before the diverging iteration: it can be replayed (on another machine)
+                log.write("train", m)  # its means over the updates before the NaN (a resume drops this row)
                 raise TrainingDiverged(
-                    f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])} "
+                    f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])}, first at update "
+                    f"{int(m['first_nonfinite_update'])} of the iteration's {int(m['updates'])} "
                     f"({divergence_source(state, new_state)}); lower "
                     f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun "
                     f"(metrics so far: {out_dir / 'metrics.jsonl'}; the state before the diverging iteration is "

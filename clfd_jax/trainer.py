@@ -149,8 +149,9 @@ class Trainer:
         keys = jax.random.split(key, starts.shape[0])
         return jax.vmap(lambda s, k: run_episode(self.env, policy, jnp.zeros(()), s, k))(starts, keys)
 
-    def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp):
-        """``n_updates`` (traced) learner updates on balanced batches; returns summed metrics."""
+    def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp, tally):
+        """``n_updates`` (traced) learner updates on balanced batches, counted on into ``tally``
+        (``_new_tally``)."""
         L = self.cfg.learner
         if L.demo_fraction is None:  # uniform over D and R together: D's share of all stored steps
             fraction = demo_buffer.size / jnp.maximum(demo_buffer.size + rollout_buffer.size, 1)
@@ -158,30 +159,45 @@ class Trainer:
             fraction = L.demo_fraction
 
         def body(i, carry):
-            learner, sums = carry
+            learner, t = carry
             k_batch, k_step = jax.random.split(jax.random.fold_in(key, i))
             batch, is_demo = buffers.sample_balanced_tagged(demo_buffer, rollout_buffer, k_batch, L.batch_size, fraction)
             learner, m = self.learner.update(learner, batch, is_demo, k_step, hp.learner)
-            flat = {n: jnp.asarray(getattr(m, n), jnp.float32) for n in self._metric_names}
-            return learner, jax.tree.map(jnp.add, sums, flat)
+            ok = jnp.asarray(m.finite, bool)
+            sums = {n: t[n] + jnp.where(ok, jnp.asarray(getattr(m, n), jnp.float32), 0.0) for n in self._metric_names}
+            first = t["first_nonfinite_update"]
+            first = jnp.where((first < 0) & ~ok, t["updates"], first)
+            return learner, {**sums, "updates": t["updates"] + 1, "first_nonfinite_update": first}
 
-        return jax.lax.fori_loop(0, n_updates, body, (learner, self._zero_metrics()))
+        return jax.lax.fori_loop(0, n_updates, body, (learner, tally))
 
-    def _zero_metrics(self) -> dict[str, jax.Array]:
-        return {n: jnp.zeros((), jnp.float32) for n in self._metric_names}
+    def _new_tally(self) -> dict[str, jax.Array]:
+        """Metric sums over the *finite* updates (``finite``: how many), all updates, and the index
+        of the first non-finite one (-1: none): a diverged iteration's means still show the
+        magnitudes that led up to the NaN, and where in the iteration it came."""
+        sums = {n: jnp.zeros((), jnp.float32) for n in self._metric_names}
+        return {**sums, "updates": jnp.zeros((), jnp.int32), "first_nonfinite_update": jnp.full((), -1, jnp.int32)}
 
     @staticmethod
-    def _means(sums: dict[str, jax.Array], n_updates: jax.Array) -> dict[str, jax.Array]:
-        """Per-update means of summed metrics (``finite`` is 1 when there was no update)."""
-        metrics = {k: v / jnp.maximum(n_updates, 1) for k, v in sums.items()}
-        metrics["finite"] = jnp.where(n_updates > 0, metrics["finite"], 1.0)  # no updates: nothing diverged
-        metrics["updates"] = n_updates
-        return metrics
+    def _means(tally: dict[str, jax.Array]) -> dict[str, jax.Array]:
+        """Per-update means over the finite updates; ``finite`` the fraction of finite updates (1
+        when there was no update)."""
+        n, n_ok = tally["updates"], tally["finite"]
+        metrics = {k: v / jnp.maximum(n_ok, 1) for k, v in tally.items() if k not in ("updates", "first_nonfinite_update")}
+        metrics["finite"] = jnp.where(n > 0, n_ok / jnp.maximum(n, 1), 1.0)  # no updates: nothing diverged
+        return {**metrics, "updates": n, "first_nonfinite_update": tally["first_nonfinite_update"]}
+
+    def _tally_of(self, metrics: dict[str, jax.Array]) -> dict[str, jax.Array]:
+        """The tally that ``_means`` made ``metrics`` from (to count more updates into them)."""
+        n = metrics["updates"]
+        n_ok = jnp.round(metrics["finite"] * n)
+        sums = {k: metrics[k] * n_ok for k in self._metric_names}
+        return {**sums, "finite": n_ok, "updates": n, "first_nonfinite_update": metrics["first_nonfinite_update"]}
 
     def train_on(self, state: TrainState, starts: jax.Array, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
         """Training episodes from ``starts`` [N, start_size], in batches of
         ``train.episodes_per_iteration`` (N must be a multiple), each batch followed by as many
-        updates as its real steps times ``utd``. Metrics: means over all updates."""
+        updates as its real steps times ``utd``. Metrics: means over its finite updates (``_means``)."""
         return self.train_episodes(state, starts, hp)[:2]
 
     def train_episodes(
@@ -192,25 +208,21 @@ class Trainer:
         chunks = starts.reshape(-1, batch, starts.shape[-1])
 
         def chunk(carry, xs):
-            learner, rollout_buffer, sums, n_updates_total = carry
+            learner, rollout_buffer, tally = carry
             chunk_starts, key = xs
             k_roll, k_upd = jax.random.split(key)
             traj = self.rollouts(learner, chunk_starts, k_roll, deterministic=False)
             rollout_buffer = buffers.add_trajectories(rollout_buffer, traj)
-            n_steps = jnp.sum(traj.length)
-            n_updates = n_steps * self.cfg.learner.utd
-            learner, chunk_sums = self._updates(learner, state.demo_buffer, rollout_buffer, n_updates, k_upd, hp)
-            sums = jax.tree.map(jnp.add, sums, chunk_sums)
-            return (learner, rollout_buffer, sums, n_updates_total + n_updates), traj
+            n_updates = jnp.sum(traj.length) * self.cfg.learner.utd
+            learner, tally = self._updates(learner, state.demo_buffer, rollout_buffer, n_updates, k_upd, hp, tally)
+            return (learner, rollout_buffer, tally), traj
 
         key, sub = jax.random.split(state.key)
-        init = (state.learner, state.rollout_buffer, self._zero_metrics(), jnp.zeros((), jnp.int32))
-        (learner, rollout_buffer, sums, n_updates), traj = jax.lax.scan(
-            chunk, init, (chunks, jax.random.split(sub, chunks.shape[0]))
-        )
+        init = (state.learner, state.rollout_buffer, self._new_tally())
+        (learner, rollout_buffer, tally), traj = jax.lax.scan(chunk, init, (chunks, jax.random.split(sub, chunks.shape[0])))
         traj = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), traj)
         n_eps, n_steps = starts.shape[0], jnp.sum(traj.length).astype(jnp.int32)
-        metrics = self._means(sums, n_updates)
+        metrics = self._means(tally)
         metrics.update(
             train_steps=n_steps,
             train_success=jnp.mean(traj.success), train_return=jnp.sum(traj.reward) / n_eps, train_length=n_steps / n_eps,
@@ -225,12 +237,11 @@ class Trainer:
         self, state: TrainState, n_updates: jax.Array, hp: Hparams, metrics: dict[str, jax.Array]
     ) -> tuple[TrainState, dict[str, jax.Array]]:
         """``n_updates`` (traced) more updates after ``train_on`` (e.g. EARLY trains on a queried
-        demo's steps), folded into its ``metrics``: means over all updates, ``updates`` the total."""
+        demo's steps), folded into its ``metrics``: means over all finite updates, ``updates`` the total."""
         key, sub = jax.random.split(state.key)
-        learner, sums = self._updates(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp)
-        before = metrics["updates"]
-        sums = {n: metrics[n] * before + sums[n] for n in self._metric_names}
-        return state.replace(learner=learner, key=key), {**metrics, **self._means(sums, before + n_updates)}
+        tally = self._tally_of(metrics)
+        learner, tally = self._updates(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp, tally)
+        return state.replace(learner=learner, key=key), {**metrics, **self._means(tally)}
 
     def _iteration(self, state: TrainState, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
         state, metrics = self.method.iteration(self, state, hp)

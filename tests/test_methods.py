@@ -176,10 +176,12 @@ def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path):
     trainer, _ = clfd
     cfg = load_config("configs/reach_v0/clfd.yaml", [*TINY, "learner.critic_lr=1e30", "learner.actor_lr=1e30",
                                                      "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
-    with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
+    with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
         runner.run(cfg, progress=False, trainer=trainer)
     run_dir = tmp_path / runner.run_name(cfg)
     assert metrics_log.read(run_dir / "metrics.jsonl", "eval")  # the evaluation at step 0
+    diverged, = metrics_log.read(run_dir / "metrics.jsonl", "train")  # the diverged iteration's row
+    assert diverged["finite"] < 1.0 and 0 <= diverged["first_nonfinite_update"] < diverged["updates"]
     # The state before the diverging iteration is kept: a resume repeats exactly that iteration.
     with pytest.raises(runner.TrainingDiverged, match="between env steps 0 and"):
         runner.run(cfg, progress=False, trainer=trainer, resume=True)
