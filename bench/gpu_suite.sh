@@ -13,8 +13,10 @@
 #   profile      bench/sweep_profile.py (AWAC ReachWithObstacleV0 sweeps of 10 and 40 runs, a trace of 10), the
 #                single run (cold cache; its divergence message now says where the NaN came from), and AWAC
 #                updates/s at full float32 (JAX_DEFAULT_MATMUL_PRECISION=highest) against the TF32 default
-#   cmdbuf       (WITH_SINGLE=1: the single run first, its folder back as a tarball if it diverged) bench/sweep_profile.py for 10 and 40 runs with a trace of 10 at XLA's default flags, then 10 runs
-#                with while loops and conditionals captured as CUDA graphs too (CMDBUF_FLAGS): launch cost or FLOPs?
+#   cmdbuf       (WITH_SINGLE=1: the single run first, its folder back as a tarball if it diverged)
+#                bench/sweep_profile.py for RUNS (10,40) runs with a trace of 10 at XLA's default flags, then two
+#                10-run processes at once, then 10 runs with while loops and conditionals captured as CUDA graphs
+#                too (CMDBUF_FLAGS): does a sweep step cost launches or FLOPs, and which of the two cures helps?
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
 #                sweep continues in the next call if that call finds the machine still warm (its checkpoint is under runs/)
@@ -110,9 +112,15 @@ case $phase in
     [ -z "${WITH_SINGLE:-}" ] || one cold "${COLD_S:-160}" JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     timeout "${PROFILE_S:-260}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs "${RUNS:-10,40}" \
       --trace 10 --out "$out/sweep_profile_gpu.json" > "$out/sweep_profile_gpu.log" 2>&1 || echo "profile rc=$?"
+    # Two processes at once, each the 10-run sweep (loaded from the cache the first filled): if the device
+    # waits on launches, two programs interleave and the aggregate grows.
+    for i in 1 2; do XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 timeout "${PAIR_S:-120}" python3 bench/sweep_profile.py \
+      --config configs/reach_v0/awac.yaml --runs 10 --out "$out/sweep_profile_gpu_pair$i.json" \
+      > "$out/sweep_profile_gpu_pair$i.log" 2>&1 & done; wait
     XLA_FLAGS="${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}" \
       timeout "${CMDBUF_S:-200}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs 10 \
       --out "$out/sweep_profile_gpu_cmdbuf.json" > "$out/sweep_profile_gpu_cmdbuf.log" 2>&1 || echo "cmdbuf rc=$?"
+    tar -czf "$out/sweep_profile_logs.tgz" "$out"/sweep_profile_gpu_pair* "$out"/sweep_profile_gpu_cmdbuf* 2>/dev/null || true
     ;;
   reproduce)
     # Under runs/ (git-ignored, in the repo copy): a call right after this one, on the still-warm machine,
