@@ -114,13 +114,15 @@ case $phase in
       --trace 10 --out "$out/sweep_profile_gpu.json" > "$out/sweep_profile_gpu.log" 2>&1 || echo "profile rc=$?"
     # Two processes at once, each the 10-run sweep (loaded from the cache the first filled): if the device
     # waits on launches, two programs interleave and the aggregate grows.
+    mkdir -p /tmp/more  # ($OUT takes 8 files: these come back as one tarball)
     for i in 1 2; do XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 timeout "${PAIR_S:-120}" python3 bench/sweep_profile.py \
-      --config configs/reach_v0/awac.yaml --runs 10 --out "$out/sweep_profile_gpu_pair$i.json" \
-      > "$out/sweep_profile_gpu_pair$i.log" 2>&1 & done; wait
+      --config configs/reach_v0/awac.yaml --runs 10 --out /tmp/more/sweep_profile_gpu_pair$i.json \
+      > /tmp/more/sweep_profile_gpu_pair$i.log 2>&1 & done; wait
     XLA_FLAGS="${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}" \
       timeout "${CMDBUF_S:-200}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs 10 \
-      --out "$out/sweep_profile_gpu_cmdbuf.json" > "$out/sweep_profile_gpu_cmdbuf.log" 2>&1 || echo "cmdbuf rc=$?"
-    tar -czf "$out/sweep_profile_logs.tgz" "$out"/sweep_profile_gpu_pair* "$out"/sweep_profile_gpu_cmdbuf* 2>/dev/null || true
+      --out /tmp/more/sweep_profile_gpu_cmdbuf.json > /tmp/more/sweep_profile_gpu_cmdbuf.log 2>&1 || echo "cmdbuf rc=$?"
+    tail -n 2 /tmp/more/*.log
+    tar -czf "$out/sweep_profile_more.tgz" -C /tmp more
     ;;
   reproduce)
     # Under runs/ (git-ignored, in the repo copy): a call right after this one, on the still-warm machine,
