@@ -17,6 +17,7 @@
 #                bench/sweep_profile.py for RUNS (10,40) runs with a trace of 10 at XLA's default flags, then two
 #                10-run processes at once, then 10 runs with while loops and conditionals captured as CUDA graphs
 #                too (CMDBUF_FLAGS): does a sweep step cost launches or FLOPs, and which of the two cures helps?
+#   cmdbuf_awac  AWAC updates/s at XLA's default flags, then with CMDBUF_FLAGS (about 2.5 minutes)
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
 #                sweep continues in the next call if that call finds the machine still warm (its checkpoint is under runs/)
@@ -123,6 +124,13 @@ case $phase in
       --out /tmp/more/sweep_profile_gpu_cmdbuf.json > /tmp/more/sweep_profile_gpu_cmdbuf.log 2>&1 || echo "cmdbuf rc=$?"
     tail -n 2 /tmp/more/*.log
     tar -czf "$out/sweep_profile_more.tgz" -C /tmp more
+    ;;
+  cmdbuf_awac)  # the short form of cmdbuf: AWAC updates/s (lax.scan of updates, 16 vmapped runs) without and with
+    timeout "${AWAC_S:-60}" python3 bench/awac_updates.py --repeats 1 --out "$out/awac_updates_gpu.json" \
+      > "$out/awac_updates_gpu.log" 2>&1 || echo "awac rc=$?"
+    XLA_FLAGS="${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}" \
+      timeout "${AWAC_S:-60}" python3 bench/awac_updates.py --repeats 1 --out "$out/awac_updates_gpu_cmdbuf.json" \
+      > "$out/awac_updates_gpu_cmdbuf.log" 2>&1 || echo "awac cmdbuf rc=$?"
     ;;
   reproduce)
     # Under runs/ (git-ignored, in the repo copy): a call right after this one, on the still-warm machine,
