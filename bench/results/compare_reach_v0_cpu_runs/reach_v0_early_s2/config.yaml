@@ -1,0 +1,27 @@
+run: {name: null, seed: 2, out_dir: runs/compare/reach_v0_cpu/runs/early, total_env_steps: 30000,
+  eval_every: 1000, eval_episodes: 20, checkpoint_every: 10000, log_every: 1000}
+env: {task: ReachWithObstacleV0}
+method: {name: early}
+demos: {pool_size: 60, num_offline_demos: 10, noise: null, speed: null, pool_path: null}
+learner:
+  policy_hidden: [256, 256]
+  critic_hidden: [256, 256]
+  num_critics: 2
+  layer_norm: true
+  weighting: softmax
+  max_weight: 100.0
+  lam: 0.3
+  actor_lr: 0.0003
+  critic_lr: 0.0003
+  discount: 0.99
+  tau: 0.005
+  policy_weight_decay: 0.0001
+  batch_size: 256
+  demo_fraction: 0.5
+  utd: 1
+  buffer_capacity: 1000000
+train: {episodes_per_iteration: 20}
+curriculum: {n_eval: 10, n_train: 20, w: 0.7, delta_g: 10, demo_budget: 10, query_every: 5,
+  radius: null, max_candidates: 16, arc_samples: 10, demonstrator: pool}
+early: {rho: 0.3, pool_size: 20}
+ddpgfd_bc: {lambda1: 0.001, exploration_std: 0.1}
