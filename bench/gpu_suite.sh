@@ -48,7 +48,7 @@ one() {  # tag, timeout, extra env assignments...
     | tee -a "$out/single_$tag.log"
   cp /tmp/runs_$tag/reach_v0_clfd_s0/metrics.jsonl "$out/single_${tag}_metrics.jsonl" 2>/dev/null || true
   # a diverged run's folder holds the state before the diverging iteration: bring it back to replay it elsewhere
-  if grep -q "NaN/inf" "$out/single_$tag.log"; then tar -czf "$out/single_${tag}_run.tgz" -C /tmp "runs_$tag" --exclude tb; fi
+  if grep -q "NaN/inf" "$out/single_$tag.log"; then tar -czf "$out/single_${tag}_run.tgz" -C /tmp --exclude tb "runs_$tag"; fi
 }
 case $phase in
   perf)
