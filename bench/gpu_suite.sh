@@ -33,6 +33,8 @@ if ! python3 -c "import mujoco.mjx, brax" 2>/dev/null; then
   export PYTHONPATH=/tmp/site:$PWD
 fi
 # A carried .jax_cache/ (unpacked from an earlier call's jax_cache.tgz) saves recompiling what that call compiled.
+# XLA capturing while loops and conditionals as CUDA graphs too (phases cmdbuf, cmdbuf_awac)
+CMDBUF_FLAGS=${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$out/gpu.txt" || true
 # One clfd ReachWithObstacleV0 run of train.py (60k env steps), timed from process start to exit.
@@ -119,7 +121,7 @@ case $phase in
     for i in 1 2; do XLA_PYTHON_CLIENT_MEM_FRACTION=0.45 timeout "${PAIR_S:-120}" python3 bench/sweep_profile.py \
       --config configs/reach_v0/awac.yaml --runs 10 --out /tmp/more/sweep_profile_gpu_pair$i.json \
       > /tmp/more/sweep_profile_gpu_pair$i.log 2>&1 & done; wait
-    XLA_FLAGS="${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}" \
+    XLA_FLAGS="$CMDBUF_FLAGS" \
       timeout "${CMDBUF_S:-200}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml --runs 10 \
       --out /tmp/more/sweep_profile_gpu_cmdbuf.json > /tmp/more/sweep_profile_gpu_cmdbuf.log 2>&1 || echo "cmdbuf rc=$?"
     tail -n 2 /tmp/more/*.log
@@ -128,7 +130,7 @@ case $phase in
   cmdbuf_awac)  # the short form of cmdbuf: AWAC updates/s (lax.scan of updates, 16 vmapped runs) without and with
     timeout "${AWAC_S:-60}" python3 bench/awac_updates.py --repeats 1 --out "$out/awac_updates_gpu.json" \
       > "$out/awac_updates_gpu.log" 2>&1 || echo "awac rc=$?"
-    XLA_FLAGS="${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}" \
+    XLA_FLAGS="$CMDBUF_FLAGS" \
       timeout "${AWAC_S:-60}" python3 bench/awac_updates.py --repeats 1 --out "$out/awac_updates_gpu_cmdbuf.json" \
       > "$out/awac_updates_gpu_cmdbuf.log" 2>&1 || echo "awac cmdbuf rc=$?"
     ;;

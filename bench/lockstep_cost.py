@@ -21,12 +21,16 @@ from __future__ import annotations
 import argparse
 import json
 import pathlib
+import sys
+
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
+
+from clfd_jax import metrics_log  # noqa: E402
 
 
 def iterations(path: pathlib.Path) -> list[tuple[int, int]]:
     """(env steps after the iteration, updates in it) for each train row of a metrics.jsonl."""
-    rows = [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
-    return [(int(r["env_steps"]), int(r["updates"])) for r in rows if r.get("kind") == "train"]
+    return [(int(r["env_steps"]), int(r["updates"])) for r in metrics_log.read(path, "train")]
 
 
 def lockstep(runs: list[list[tuple[int, int]]], eval_every: int) -> dict:

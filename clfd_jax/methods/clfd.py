@@ -180,8 +180,10 @@ class CLfD:
         from_curriculum = C.sample_disk(env, k_c, cands.centre[i], h.radius, cur.n_train)
         from_rho0 = jax.vmap(env.sample_start)(jax.random.split(k_rho, cur.n_train))
         train_starts = jnp.where(any_active, from_curriculum, from_rho0)
-        budget_steps = jnp.where(h.count_eval_steps, eval_steps, 0)  # toward the budget and the x-axis (config)
-        state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + budget_steps)
+        def counted(steps):  # evaluation steps toward the budget and the x-axis (curriculum.count_eval_steps)
+            return jnp.where(h.count_eval_steps, steps, 0)
+
+        state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + counted(eval_steps))
         state, metrics = trainer.train_on(state, train_starts, hp)
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
@@ -195,7 +197,7 @@ class CLfD:
         stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, s.base_length), s.stage)
         cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
         s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1)
-        state = state.replace(strategy=s, env_steps=state.env_steps + jnp.where(h.count_eval_steps, post_steps, 0))
+        state = state.replace(strategy=s, env_steps=state.env_steps + counted(post_steps))
 
         # 5. query.
         want = self.wants_query(s, any_active, h)
