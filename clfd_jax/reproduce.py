@@ -9,7 +9,10 @@ Each (task, method) is ``train.py sweep`` over ``run.seed`` with ``configs/<task
 paper's curves to settle), so its seeds run as one vmapped program. Rerunning the command
 continues: a finished sweep (its ``summary.json``) is kept, an interrupted one resumes from its
 checkpoint. On a GPU the next sweeps' programs compile in threads while one runs
-(``--compile-ahead``), so most of the 16 compilations are hidden behind device work. Outputs,
+(``--compile-ahead``), so most of the 16 compilations are hidden behind device work; with
+``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
+method), its log in ``<out>/logs/``), which fills the gaps a launch-bound sweep leaves on the
+device (PERFORMANCE measures when that pays). Outputs,
 under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
 step, next to the paper's numbers) and ``<task>_<method>.json`` (the raw per-seed curves and
@@ -20,7 +23,10 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import pathlib
+import subprocess
+import sys
 import time
 from concurrent.futures import ThreadPoolExecutor
 
@@ -86,6 +92,41 @@ def run_one(grid: Grid, out: pathlib.Path, progress: bool, prepared: sweep.Sweep
                        {"wall_s": summary["wall_s"], "plan": summary["plan"], "backend": summary.get("backend")})
 
 
+def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pathlib.Path, log) -> None:
+    """Runs each (task, method) sweep as its own ``python -m clfd_jax.reproduce`` process, at most
+    ``n_workers`` at once, longest budget first; on a GPU each gets an equal share of its memory.
+    A worker that fails stops the rest (its log's tail says why); rerunning continues."""
+    logs = out / "logs"
+    logs.mkdir(parents=True, exist_ok=True)
+    env = dict(os.environ)
+    env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{0.9 / n_workers:.3f}")
+    queue, running = list(jobs), {}
+    try:
+        while queue or running:
+            while queue and len(running) < n_workers:
+                job = queue.pop(0)
+                path = logs / f"{job[0]}_{job[1]}.log"
+                with path.open("w") as f:
+                    running[job] = (subprocess.Popen([sys.executable, "-m", "clfd_jax.reproduce", *argv_of(job)],
+                                                     stdout=f, stderr=subprocess.STDOUT, env=env), path)
+                log(f"worker started: {job[0]} {job[1]} (log {path})")
+            time.sleep(1.0)
+            for job, (proc, path) in list(running.items()):
+                if proc.poll() is None:
+                    continue
+                del running[job]
+                if proc.returncode != 0:
+                    tail = "".join(path.read_text().splitlines(keepends=True)[-15:])
+                    raise SystemExit(f"error: the {job[0]} {job[1]} sweep failed (exit {proc.returncode}); "
+                                     f"the end of {path}:\n{tail}\nfix it and rerun the same command to continue")
+                log(f"worker done: {job[0]} {job[1]}")
+    finally:  # an interrupted parent leaves no orphan sweeps (they resume from their checkpoints)
+        for proc, _ in running.values():
+            proc.terminate()
+        for proc, _ in running.values():
+            proc.wait()
+
+
 def side_by_side(records: dict[tuple[str, str], dict]) -> str:
     """One row per (task, method); convergence by the paper's rule (``analysis.convergence_step``)."""
     lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | diverged | paper |",
@@ -112,6 +153,9 @@ def main(argv=None) -> str:
     p.add_argument("--compile-ahead", type=int, default=None, metavar="K",
                    help="compile the next K sweeps' programs in threads while one runs (default: 3 on a GPU, "
                         "where compiling is host work that would otherwise leave the device idle; 0 on CPU)")
+    p.add_argument("--jobs", type=int, default=1, metavar="N",
+                   help="run the sweeps in N worker processes at once (default 1: one after another in this one)")
+    p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", help="section.key=value for every run")
     a = p.parse_args(argv)
@@ -132,9 +176,20 @@ def main(argv=None) -> str:
     ahead = a.compile_ahead if a.compile_ahead is not None else (3 if jax.default_backend() == "gpu" else 0)
     if ahead < 0:
         raise SystemExit(f"error: --compile-ahead must be >= 0, got {ahead}")
+    if a.jobs < 1:
+        raise SystemExit(f"error: --jobs must be >= 1, got {a.jobs}")
     grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides) for t in tasks for m in methods}
     todo = [job for job, g in grids.items() if not (out / g.name / "summary.json").is_file()]
+    ran = list(todo)  # the sweeps this invocation runs (the others were finished)
     log = print if a.no_progress else tqdm.write
+    if a.jobs > 1 and todo:
+        def argv_of(job):
+            return ["--tasks", job[0], "--methods", job[1], "--seeds", str(a.seeds), "--budget", f"{job[0]}={budgets[job[0]]}",
+                    "--out", str(out), "--docs", str(docs), "--compile-ahead", "0", "--sweeps-only", "--no-progress",
+                    *a.overrides]
+
+        run_in_workers(sorted(todo, key=lambda job: -budgets[job[0]]), a.jobs, argv_of, out, log)
+        todo = []  # all finished: the loop below reads them
     records, futures = {}, {}
     pool = ThreadPoolExecutor(max_workers=max(ahead, 1), thread_name_prefix="compile-ahead")
     try:
@@ -149,6 +204,8 @@ def main(argv=None) -> str:
             (docs / f"{job[0]}_{job[1]}.json").write_text(json.dumps(rec, indent=1))
     finally:  # an interrupted run does not wait for compilations it will not use
         pool.shutdown(wait=False, cancel_futures=True)
+    if a.sweeps_only:
+        return ""
     panels = {}
     for task in tasks:
         mine = {m: records[(task, m)] for m in methods}
@@ -162,7 +219,7 @@ def main(argv=None) -> str:
     (docs / "reproduction.md").write_text(
         f"{table}\nWall-clock per sweep (s, as each sweep recorded it): {json.dumps(wall)}; in all "
         f"{sum(w['compile_s'] for w in wall.values()):.0f} s compiling and {sum(w['run_s'] for w in wall.values()):.0f} s "
-        f"running. This invocation ran {len(todo)} of the {len(records)} sweeps (the others were finished) in "
+        f"running. This invocation ran {len(ran)} of the {len(records)} sweeps (the others were finished) in "
         f"{time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
     print(table)
     return table

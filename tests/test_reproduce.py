@@ -32,6 +32,7 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
     (["--tasks", "reach_v9"], "unknown ['reach_v9']"),
     (["--methods", "sac"], "unknown ['sac']"),
     (["--budget", "reach_v0=lots"], "must look like reach_v0=60000"),
+    (["--jobs", "0"], "--jobs must be >= 1"),
 ])
 def test_bad_arguments_are_refused_with_the_reason(argv, message, tmp_path):
     with pytest.raises(SystemExit) as e:
@@ -46,11 +47,22 @@ def test_compiling_ahead_in_threads_gives_the_same_results(tmp_path):
               "--no-progress", "run.eval_every=200", "run.eval_episodes=2", "train.episodes_per_iteration=2",
               "learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=8",
               "learner.buffer_capacity=1000", "demos.pool_size=4", "demos.num_offline_demos=2", "early.pool_size=2"]
-    tables = [reproduce.main([*common, "--compile-ahead", k, "--out", str(tmp_path / k / "r"),
-                              "--docs", str(tmp_path / k / "d")]) for k in ("0", "1")]
-    assert tables[0] == tables[1]
-    for k in ("0", "1"):
+    ways = {"0": ["--compile-ahead", "0"], "1": ["--compile-ahead", "1"], "jobs": ["--jobs", "2"]}
+    tables = {k: reproduce.main([*common, *way, "--out", str(tmp_path / k / "r"), "--docs", str(tmp_path / k / "d")])
+              for k, way in ways.items()}
+    assert tables["0"] == tables["1"] == tables["jobs"]
+    for k in ways:
         assert (tmp_path / k / "d" / "reproduction.png").is_file()
+    assert (tmp_path / "jobs" / "r" / "logs" / "reach_v0_early.log").is_file()
+
+
+def test_a_failing_worker_stops_the_run_and_shows_its_log(tmp_path):
+    def argv_of(job):
+        return ["--tasks", job[0], "--out", str(tmp_path / "r"), "--docs", str(tmp_path / "d")]
+
+    with pytest.raises(SystemExit) as e:
+        reproduce.run_in_workers([("reach_v9", "awac")], 2, argv_of, tmp_path / "r", log=lambda m: None)
+    assert "the reach_v9 awac sweep failed" in str(e.value) and "unknown ['reach_v9']" in str(e.value)
 
 
 def test_a_run_flat_at_zero_success_does_not_count_as_converged():
