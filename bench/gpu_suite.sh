@@ -18,7 +18,7 @@
 #                10-run processes at once, then 10 runs with while loops and conditionals captured as CUDA graphs
 #                too (CMDBUF_FLAGS): does a sweep step cost launches or FLOPs, and which of the two cures helps?
 #   cmdbuf_awac  AWAC updates/s at XLA's default flags, then with CMDBUF_FLAGS (about 2.5 minutes)
-#   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0) within REPRO_S seconds;
+#   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes) within REPRO_S s;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
 #                sweep continues in the next call if that call finds the machine still warm (its checkpoint is under runs/)
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -138,7 +138,7 @@ case $phase in
     # Under runs/ (git-ignored, in the repo copy): a call right after this one, on the still-warm machine,
     # finds the interrupted sweep's checkpoint there and continues it. (A 10-run sweep checkpoint holds the
     # replay buffers, tens to hundreds of MB: too big to come back through $OUT and be carried.)
-    timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --out runs/repro \
+    timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --out runs/repro \
       --docs runs/repro_docs --no-progress > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true
