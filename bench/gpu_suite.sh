@@ -143,6 +143,7 @@ case $phase in
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true
     done
+    cp -r runs/repro/logs runs/repro_docs/ 2>/dev/null || true  # the --jobs workers' logs
     tar -czf "$out/reproduction.tgz" -C runs repro_docs
     ;;
   *) echo "unknown phase $phase"; exit 2 ;;
