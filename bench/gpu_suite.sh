@@ -136,8 +136,10 @@ case $phase in
     ;;
   reproduce)
     # Under runs/ (git-ignored, in the repo copy): a call right after this one, on the still-warm machine,
-    # finds the interrupted sweep's checkpoint there and continues it. (A 10-run sweep checkpoint holds the
-    # replay buffers, tens to hundreds of MB: too big to come back through $OUT and be carried.)
+    # finds the interrupted sweep's checkpoint there and continues it. For a later call on a fresh machine the
+    # sweeps' state (finished sweeps' rows, unfinished ones' latest checkpoint) comes back as
+    # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (45: a carry holds
+    # 64 MiB, .whl takes 19): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
     timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --out runs/repro \
       --docs runs/repro_docs --no-progress > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
@@ -145,6 +147,16 @@ case $phase in
     done
     cp -r runs/repro/logs runs/repro_docs/ 2>/dev/null || true  # the --jobs workers' logs
     tar -czf "$out/reproduction.tgz" -C runs repro_docs
+    for d in runs/repro/*/; do  # what a resume needs: a finished sweep's rows, an unfinished one's newest checkpoint
+      [ -d "$d/checkpoints" ] || continue
+      if [ -f "$d/summary.json" ]; then rm -rf "$d/checkpoints"; continue; fi
+      newest=$(ls "$d/checkpoints" | grep -E '^[0-9]+$' | sort -n | tail -n 1)
+      for c in "$d"/checkpoints/*; do [ "$(basename "$c")" = "$newest" ] || rm -rf "$c"; done
+    done
+    tar -czf /tmp/repro_state.tgz -C runs repro
+    if [ "$(stat -c %s /tmp/repro_state.tgz)" -le $(( ${PACK_MB:-45} * 1048576 )) ]; then
+      split -b 15M -d /tmp/repro_state.tgz "$out/repro_state.tgz.part"
+    else echo "sweep state $(du -m /tmp/repro_state.tgz | cut -f1) MB > PACK_MB=${PACK_MB:-45}: not brought back"; fi
     ;;
   *) echo "unknown phase $phase"; exit 2 ;;
 esac
