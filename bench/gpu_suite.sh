@@ -18,7 +18,8 @@
 #                10-run processes at once, then 10 runs with while loops and conditionals captured as CUDA graphs
 #                too (CMDBUF_FLAGS): does a sweep step cost launches or FLOPs, and which of the two cures helps?
 #   cmdbuf_awac  AWAC updates/s at XLA's default flags, then with CMDBUF_FLAGS (about 2.5 minutes)
-#   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes) within REPRO_S s;
+#   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes, AHEAD sweeps
+#                compiling ahead in threads, default 3) within REPRO_S s;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
 #                sweep continues in the next call if that call finds the machine still warm (its checkpoint is under runs/)
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -140,7 +141,8 @@ case $phase in
     # sweeps' state (finished sweeps' rows, unfinished ones' latest checkpoint) comes back as
     # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (45: a carry holds
     # 64 MiB, .whl takes 19): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
-    timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --out runs/repro \
+    [ -z "${CMDBUF:-}" ] || export XLA_FLAGS="$CMDBUF_FLAGS"  # CMDBUF=1: while loops as CUDA graphs (session 7)
+    timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --compile-ahead "${AHEAD:-3}" --out runs/repro \
       --docs runs/repro_docs --no-progress > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true

@@ -99,6 +99,9 @@ def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pa
     logs = out / "logs"
     logs.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
+    # Each worker allocates as it needs, up to its share: 4 workers each preallocating 0.225 of an H100
+    # ran out of memory at start (session 7). The share is also what each worker's sweep plans for.
+    env.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
     env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{0.9 / n_workers:.3f}")
     queue, running = list(jobs), {}
     try:

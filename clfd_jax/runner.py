@@ -29,6 +29,12 @@ class TrainingDiverged(RuntimeError):
     """Losses became NaN or infinite."""
 
 
+def diverged(metrics) -> bool:
+    """Whether an iteration had a non-finite update: the exact integer index of the first one, not
+    the ``finite`` fraction (a float division, approximate on a GPU)."""
+    return int(metrics["first_nonfinite_update"]) >= 0
+
+
 def divergence_source(before: TrainState, after: TrainState) -> str:
     """Where a diverged iteration's non-finite values are, for its error message: in the replay
     data, and if so how far into the iteration the first bad roll-out row was written (the
@@ -167,7 +173,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             before = int(state.env_steps)
             new_state, m = trainer.iteration(state, trainer.hp)
             m = jax.device_get(m)
-            if not m["finite"] >= 1.0:
+            if diverged(m):
                 checkpoint()  # the state before the diverging iteration: it can be replayed (on another machine)
                 log.write("train", m)  # its means over the updates before the NaN (a resume drops this row)
                 raise TrainingDiverged(

@@ -203,10 +203,10 @@ def _diverged_at(mine: dict[str, np.ndarray]) -> int | None:
     """The env step of a run's first evaluation after losses that were NaN/inf, or None.
 
     A run whose losses became NaN/inf keeps running in its batch (it cannot stop alone): it is
-    flagged so that a diverged seed never reads as a method that failed to learn. ``mine`` are
-    the run's deduplicated rows (``dedupe_evaluations``): the repeats, and the row at step 0,
-    precede any iteration of their segment and hold zeros for its metrics."""
-    bad = np.flatnonzero((mine["iter/finite"] < 1.0) & (mine["env_steps"] > 0))
+    flagged so that a diverged seed never reads as a method that failed to learn. Read from the
+    exact ``first_nonfinite_update`` (``runner.diverged``); ``mine`` are the run's deduplicated rows
+    (``dedupe_evaluations``): the row at step 0 precedes any iteration and holds no update."""
+    bad = np.flatnonzero((mine["iter/first_nonfinite_update"] >= 0) & (mine["env_steps"] > 0))
     return int(mine["env_steps"][bad[0]]) if bad.size else None
 
 

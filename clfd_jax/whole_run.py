@@ -45,7 +45,7 @@ class WholeRun:
 
     def _zero_iteration_metrics(self, state: TrainState, hp: Hparams) -> dict[str, jax.Array]:
         shapes = jax.eval_shape(self.trainer._iteration, state, hp)[1]
-        return jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
+        return self.trainer.no_update_metrics(jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes))
 
     def segment(self, state: TrainState, hp: Hparams, targets: jax.Array) -> tuple[TrainState, dict]:
         trainer = self.trainer

@@ -98,10 +98,14 @@ def test_a_run_whose_losses_became_nan_is_flagged(tmp_path):
 
     fake = SimpleNamespace(targets=[0, 1000, 2000, 3000, 4000], points=[{"run.seed": 0}, {"run.seed": 1}])
     # Point 2000 was jumped over by the iteration that reached 2100 and fell in a segment of its
-    # own: that repeat, like the step-0 row, precedes any iteration and holds zero metrics.
+    # own: that repeat, like the step-0 row, precedes any iteration and holds no update (-1). The
+    # healthy run's `finite` is a hair below 1 as a GPU's approximate division left it (H100: 300 /
+    # 300 = 0.99999994) with no non-finite update: not a divergence.
     steps = np.array([[0, 1100, 2100, 2100, 3100]] * 2)
     rows = {"env_steps": steps, "success_rate": np.array([[0.0, 0.5, 1.0, 1.0, 1.0], [0.0, 0.5, 0.0, 0.0, 0.0]]),
-            "eval_length": np.full((2, 5), 50.0), "iter/finite": np.array([[0.0, 1, 1, 0, 1], [0.0, 1, 0, 0, 0]])}
+            "eval_length": np.full((2, 5), 50.0),
+            "iter/finite": np.array([[1.0, 1, np.float32(0.99999994), 1, 1], [1.0, 1, 0.5, 0.5, 0]]),
+            "iter/first_nonfinite_update": np.array([[-1, -1, -1, -1, -1], [-1, -1, 17, -1, 0]])}
     healthy, diverged = sweep._point_records(fake, rows)
     assert healthy["diverged_at_step"] is None
     assert diverged["diverged_at_step"] == 2100
