@@ -38,7 +38,8 @@ class WholeRun:
 
     ``rows`` is a dict of arrays [S, ...] (S = len(targets)): ``env_steps`` reached,
     ``success_rate`` and ``eval_length`` of the evaluation there, and ``iter/<name>`` for each
-    metric of the last iteration before it (zeros before the first iteration)."""
+    metric of the last iteration before it (before the first iteration: zeros, with ``finite`` 1 and
+    ``first_nonfinite_update`` -1, as for an iteration without updates)."""
 
     def __init__(self, trainer: Trainer):
         self.trainer = trainer
