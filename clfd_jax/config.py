@@ -125,6 +125,11 @@ class TrainConfig:
         "such call per iteration)",
         check="positive",
     )
+    rollout_chunk: int = _f(
+        "0: every roll-out simulates the whole horizon; k > 0: it stops after the first k-step chunk at whose end "
+        "every episode of its batch is over. Same results; on a GPU it skips the steps of finished episodes",
+        check="nonnegative",
+    )
 
 
 @dataclasses.dataclass(frozen=True)

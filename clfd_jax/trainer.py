@@ -3,7 +3,7 @@
 A method (``clfd_jax.methods``) decides *where episodes start* and *what enters the demo
 buffer*; everything else is here and identical for all methods, so comparisons are fair:
 
-- ``rollouts``: one vmapped call of ``envs.rollout.run_episode`` over a batch of starts;
+- ``rollouts``: one batched call of ``envs.rollout.run_episodes`` over a batch of starts;
 - ``train_on``: roll out episodes from given starts in batches of
   ``train.episodes_per_iteration``, insert only their real steps into the roll-out buffer R,
   then run as many learner updates as there were real steps (times ``learner.utd``), each on a
@@ -36,7 +36,7 @@ import envs
 from clfd_jax import buffers
 from clfd_jax.agents import Learner, awac
 from clfd_jax.config import Config
-from envs.rollout import run_episode
+from envs.rollout import run_episodes
 from envs.trajectory import Trajectory
 
 
@@ -147,7 +147,7 @@ class Trainer:
             return self.learner.act(learner, env_state.obs, k, deterministic), carry
 
         keys = jax.random.split(key, starts.shape[0])
-        return jax.vmap(lambda s, k: run_episode(self.env, policy, jnp.zeros(()), s, k))(starts, keys)
+        return run_episodes(self.env, policy, jnp.zeros(()), starts, keys, self.cfg.train.rollout_chunk)
 
     def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp, tally):
         """``n_updates`` (traced) learner updates on balanced batches, counted on into ``tally``

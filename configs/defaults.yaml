@@ -45,6 +45,7 @@ learner:
 
 train:
   episodes_per_iteration: 20
+  rollout_chunk: 0         # k > 0: roll-outs stop after the k-step chunk in which all their episodes ended (same results)
 
 curriculum:                # method clfd (the paper's Algorithm 1); early reads demo_budget, demonstrator
   n_eval: 10

@@ -19,10 +19,8 @@ from envs.trajectory import Trajectory
 Policy = Callable[[Any, Any, jax.Array], tuple[jax.Array, Any]]
 
 
-def run_episode(env: ObstacleEnv, policy: Policy, carry0: Any, start: jax.Array, key: jax.Array) -> Trajectory:
-    """Runs one episode of at most ``env.spec.horizon`` steps from ``start``."""
-    reset_key, step_key = jax.random.split(key)
-    state0 = env.reset_to(reset_key, start)
+def _step(env: ObstacleEnv, policy: Policy):
+    """One env step of an episode; a finished episode stays frozen (its rows are padding)."""
 
     def body(c, k):
         env_state, carry, alive = c
@@ -34,10 +32,12 @@ def run_episode(env: ObstacleEnv, policy: Policy, carry0: Any, start: jax.Array,
         alive = alive & (nxt.done == 0)
         return (env_state, carry, alive), record
 
-    keys = jax.random.split(step_key, env.spec.horizon)
-    (final, _, _), (obs, action, reward, next_obs, done, valid, states) = jax.lax.scan(
-        body, (state0, carry0, jnp.array(True)), keys
-    )
+    return body
+
+
+def _trajectory(env: ObstacleEnv, final, records) -> Trajectory:
+    """One episode's ``Trajectory`` from its final env state and its per-step records [T, ...]."""
+    obs, action, reward, next_obs, done, valid, states = records
     states = jnp.concatenate([states, env.state_of(final.pipeline_state)[None]], axis=0)
     length = jnp.sum(valid).astype(jnp.int32)
     # Zero the padding so that a padded step can never masquerade as data.
@@ -53,3 +53,61 @@ def run_episode(env: ObstacleEnv, policy: Policy, carry0: Any, start: jax.Array,
         length=length,
         success=final.metrics["success"] > 0,
     )
+
+
+def _keys(key: jax.Array, horizon: int) -> tuple[jax.Array, jax.Array]:
+    reset_key, step_key = jax.random.split(key)
+    return reset_key, jax.random.split(step_key, horizon)
+
+
+def run_episode(env: ObstacleEnv, policy: Policy, carry0: Any, start: jax.Array, key: jax.Array) -> Trajectory:
+    """Runs one episode of at most ``env.spec.horizon`` steps from ``start``."""
+    reset_key, keys = _keys(key, env.spec.horizon)
+    state0 = env.reset_to(reset_key, start)
+    (final, _, _), records = jax.lax.scan(_step(env, policy), (state0, carry0, jnp.array(True)), keys)
+    return _trajectory(env, final, records)
+
+
+def run_episodes(
+    env: ObstacleEnv, policy: Policy, carry0: Any, starts: jax.Array, keys: jax.Array, chunk: int = 0
+) -> Trajectory:
+    """``vmap(run_episode)`` over starts [N, d] and keys [N]: a batch of episodes [N, T].
+
+    ``chunk`` > 0 stops stepping after the first chunk of that many steps at whose end every
+    episode of the batch is over, instead of always simulating the whole horizon. The result
+    is the same (a finished episode is frozen and its rows are padding: zeros, its final
+    state), so this only changes cost: where a step costs its launches (a GPU), a batch of
+    short, successful episodes then costs about its longest one. On a CPU a step costs its
+    arithmetic and the chunked loop saves little (``train.rollout_chunk``, PERFORMANCE)."""
+    if chunk <= 0:
+        return jax.vmap(lambda s, k: run_episode(env, policy, carry0, s, k))(starts, keys)
+    horizon, n = env.spec.horizon, starts.shape[0]
+    n_chunks = -(-horizon // chunk)
+    reset_keys, step_keys = jax.vmap(lambda k: _keys(k, horizon))(keys)  # the keys run_episode uses
+    step_keys = jnp.swapaxes(step_keys, 0, 1)  # [T, N]; padded to whole chunks (no episode is alive past T)
+    step_keys = jnp.concatenate([step_keys, jnp.repeat(step_keys[-1:], n_chunks * chunk - horizon, axis=0)])
+    state0 = jax.vmap(env.reset_to)(reset_keys, starts)
+    carry = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), carry0)
+    step = jax.vmap(_step(env, policy))
+    c0 = (state0, carry, jnp.ones(n, bool))
+    shapes = jax.eval_shape(step, c0, step_keys[0])[1]
+    records0 = jax.tree.map(lambda x: jnp.zeros((n_chunks * chunk, *x.shape), x.dtype), shapes)
+
+    def body(loop):
+        j, c, records = loop
+        keys_j = jax.lax.dynamic_slice_in_dim(step_keys, j * chunk, chunk)
+        c, out = jax.lax.scan(step, c, keys_j)
+        records = jax.tree.map(lambda r, o: jax.lax.dynamic_update_slice_in_dim(r, o, j * chunk, 0), records, out)
+        return j + 1, c, records
+
+    def running(loop):
+        j, (_, _, alive), _ = loop
+        return (j < n_chunks) & jnp.any(alive)
+
+    _, (final, _, _), records = jax.lax.while_loop(running, body, (jnp.zeros((), jnp.int32), c0, records0))
+    records = jax.tree.map(lambda r: jnp.swapaxes(r[:horizon], 0, 1), records)  # [N, T, ...]
+    *rest, valid, states = records
+    # Rows never stepped (after the exit) hold what the frozen episode would have recorded: its final state.
+    last = jax.vmap(env.state_of)(final.pipeline_state)
+    states = jnp.where(valid[..., None], states, last[:, None])
+    return jax.vmap(lambda f, r: _trajectory(env, f, r))(final, (*rest, valid, states))
