@@ -18,6 +18,8 @@
 #                10-run processes at once, then 10 runs with while loops and conditionals captured as CUDA graphs
 #                too (CMDBUF_FLAGS): does a sweep step cost launches or FLOPs, and which of the two cures helps?
 #   cmdbuf_awac  AWAC updates/s at XLA's default flags, then with CMDBUF_FLAGS (about 2.5 minutes)
+#   rollout_chunk  bench/rollout_chunk.py, then the 10-run AWAC sweep profile after 15k env steps (converged) with
+#                train.rollout_chunk 0 and 10 (CMDBUF=1: with CUDA-graph while loops)
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes, AHEAD sweeps
 #                compiling ahead in threads, default 3) within REPRO_S s;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
@@ -134,6 +136,15 @@ case $phase in
     XLA_FLAGS="$CMDBUF_FLAGS" \
       timeout "${AWAC_S:-60}" python3 bench/awac_updates.py --repeats 1 --out "$out/awac_updates_gpu_cmdbuf.json" \
       > "$out/awac_updates_gpu_cmdbuf.log" 2>&1 || echo "awac cmdbuf rc=$?"
+    ;;
+  rollout_chunk)  # roll-outs that stop when their batch is over (train.rollout_chunk, session 7): the roll-out bench,
+    # then the 10-run AWAC sweep profile in the converged regime (after 15k env steps) without and with it
+    timeout 120 python3 bench/rollout_chunk.py --out "$out/rollout_chunk_gpu.json" > "$out/rollout_chunk_gpu.log" 2>&1 \
+      || echo "rollout_chunk rc=$?"
+    [ -z "${CMDBUF:-}" ] || export XLA_FLAGS="$CMDBUF_FLAGS"
+    for c in 0 10; do timeout "${PROFILE_S:-200}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml \
+      --runs 10 --warmup-points 16 --out "$out/sweep_profile_gpu_chunk$c.json" train.rollout_chunk=$c \
+      > "$out/sweep_profile_gpu_chunk$c.log" 2>&1 || echo "profile chunk $c rc=$?"; done
     ;;
   reproduce)
     # Under runs/ (git-ignored, in the repo copy): a call right after this one, on the still-warm machine,

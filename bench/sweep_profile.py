@@ -4,8 +4,8 @@
         --out bench/results/sweep_profile_gpu.json [--trace 10] [section.key=value ...]
 
 For each run count R, one sweep over R seeds (``clfd_jax.sweep.Sweep``, the program
-``reproduce`` runs) is compiled, its first segment run untimed (from the initial state), and the
-next ``--segments`` segments timed (one evaluation point, ``run.eval_every`` env steps, each).
+``reproduce`` runs) is compiled, its first ``--warmup-points`` segments run untimed (from the
+initial state), and the next ``--segments`` segments timed (one evaluation point, ``run.eval_every`` env steps, each).
 Reported per R: compile s, ms per env step of the vmapped program (all R runs step together),
 env steps/s per run and in aggregate. If the cost per step barely grows with R, the device is
 waiting on launches and host round-trips, not computing: more runs per program are then nearly
@@ -90,30 +90,34 @@ def summarise_trace(trace_dir: pathlib.Path, wall_s: float, env_steps: int) -> d
             "threads": per_thread}
 
 
-def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], trace_dir: pathlib.Path | None) -> dict:
+def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], trace_dir: pathlib.Path | None,
+            warmup: int = 1) -> dict:
     grid = Grid(name=f"profile_{runs}", config=config, overrides=overrides,
                 axes=(("run.seed", tuple(range(runs))),))
     sweep = Sweep(grid, n_devices=1, segment_points=1)
-    if sweep.n_segments < segments + 1:
-        raise SystemExit(f"run.total_env_steps / run.eval_every gives {sweep.n_segments} segments; need {segments + 1}")
+    if sweep.n_segments < warmup + segments:
+        raise SystemExit(f"run.total_env_steps / run.eval_every gives {sweep.n_segments} segments; need {warmup + segments}")
     plan = sweep.plan()
     state, hp = sweep.batch_inputs(sweep._batch_indices(plan["batch"], 0))
-    state, rows = sweep.run_segment(state, hp, 0)  # from the initial state: untimed
+    for s in range(warmup):  # from the initial state, untimed (many: to time the converged regime)
+        state, rows = sweep.run_segment(state, hp, s)
     steps0 = np.asarray(jax.device_get(rows["env_steps"]))[:, -1]
     t = time.perf_counter()
-    for s in range(1, segments + 1):
+    for s in range(warmup, warmup + segments):
         state, rows = sweep.run_segment(state, hp, s)
     jax.block_until_ready(state)
     wall = time.perf_counter() - t
     steps = np.asarray(jax.device_get(rows["env_steps"]))[:, -1]
     per_run = float(np.mean(steps - steps0))  # env steps each run advanced while timed
-    out = {"runs": runs, "compile_s": plan["compile_s"], "timed_s": round(wall, 3), "env_steps_per_run": per_run,
+    out = {"runs": runs, "compile_s": plan["compile_s"], "warmup_points": warmup,
+           "success_rate_at_end": round(float(np.mean(np.asarray(jax.device_get(rows["success_rate"]))[:, -1])), 3),
+           "timed_s": round(wall, 3), "env_steps_per_run": per_run,
            "ms_per_vmapped_env_step": round(1e3 * wall / per_run, 3),
            "env_steps_per_s_per_run": round(per_run / wall, 1), "env_steps_per_s_total": round(runs * per_run / wall, 1)}
     if trace_dir is not None:
-        s = segments + 1
+        s = warmup + segments
         if s >= sweep.n_segments:
-            raise SystemExit("--trace needs one segment more than --segments + 1")
+            raise SystemExit("--trace needs one segment more than --warmup-points + --segments")
         t = time.perf_counter()
         with jax.profiler.trace(str(trace_dir), create_perfetto_trace=True):
             state, rows = sweep.run_segment(state, hp, s)
@@ -129,15 +133,19 @@ def main() -> None:
     p.add_argument("--config", default="configs/reach_v0/awac.yaml")
     p.add_argument("--runs", default="1,10,40", help="comma-separated run counts")
     p.add_argument("--segments", type=int, default=2, help="timed segments of run.eval_every env steps")
+    p.add_argument("--warmup-points", type=int, default=1,
+                   help="untimed segments first (e.g. 15 on ReachWithObstacleV0 to time the converged regime)")
     p.add_argument("--trace", type=int, default=None, help="also trace one segment of the sweep of this many runs")
     p.add_argument("--trace-dir", type=pathlib.Path, default=pathlib.Path("/tmp/sweep_profile_trace"))
     p.add_argument("--out", type=pathlib.Path, required=True)
     p.add_argument("overrides", nargs="*")
     args = p.parse_args()
-    overrides = ("run.total_env_steps=5000", "run.eval_every=1000", *args.overrides)
+    overrides = (f"run.total_env_steps={1000 * (args.warmup_points + args.segments + 2)}", "run.eval_every=1000",
+                 *args.overrides)
     result = {"machine": machine_info(), "config": args.config, "overrides": list(overrides), "sweeps": []}
     for runs in (int(r) for r in args.runs.split(",")):
-        row = profile(args.config, runs, args.segments, overrides, args.trace_dir if runs == args.trace else None)
+        row = profile(args.config, runs, args.segments, overrides, args.trace_dir if runs == args.trace else None,
+                      args.warmup_points)
         print(json.dumps(row), flush=True)
         result["sweeps"].append(row)
         args.out.parent.mkdir(parents=True, exist_ok=True)
