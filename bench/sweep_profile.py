@@ -109,6 +109,8 @@ def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], t
     wall = time.perf_counter() - t
     steps = np.asarray(jax.device_get(rows["env_steps"]))[:, -1]
     per_run = float(np.mean(steps - steps0))  # env steps each run advanced while timed
+    if per_run == 0:
+        raise SystemExit(f"the {segments} timed segment(s) advanced no env steps (one iteration spans them): raise --segments")
     out = {"runs": runs, "compile_s": plan["compile_s"], "warmup_points": warmup,
            "success_rate_at_end": round(float(np.mean(np.asarray(jax.device_get(rows["success_rate"]))[:, -1])), 3),
            "timed_s": round(wall, 3), "env_steps_per_run": per_run,
