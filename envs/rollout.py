@@ -4,6 +4,7 @@ A policy is ``policy(carry, env_state, key) -> (action, carry)``: it sees the fu
 so scripted demonstrators can use privileged information while learned policies read
 ``env_state.obs``. Episodes end at different steps; the runner freezes the env once it is done
 (fixed shapes for vmap) and marks the padding, so only real steps are ever used.
+``run_episodes`` runs a batch, optionally stopping once every episode of it is over.
 """
 
 from __future__ import annotations
@@ -76,9 +77,10 @@ def run_episodes(
     ``chunk`` > 0 stops stepping after the first chunk of that many steps at whose end every
     episode of the batch is over, instead of always simulating the whole horizon. The result
     is the same (a finished episode is frozen and its rows are padding: zeros, its final
-    state), so this only changes cost: where a step costs its launches (a GPU), a batch of
-    short, successful episodes then costs about its longest one. On a CPU a step costs its
-    arithmetic and the chunked loop saves little (``train.rollout_chunk``, PERFORMANCE)."""
+    state), so this only changes cost: a batch of short, successful episodes then costs about
+    its longest one (frozen steps are not free: an episode that ended in contact keeps the
+    solver busy). The price is ~4 s more compilation per roll-out program on the CPU
+    (``train.rollout_chunk``, docs/PERFORMANCE.md)."""
     if chunk <= 0:
         return jax.vmap(lambda s, k: run_episode(env, policy, carry0, s, k))(starts, keys)
     horizon, n = env.spec.horizon, starts.shape[0]
