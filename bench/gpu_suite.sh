@@ -38,6 +38,8 @@ fi
 # A carried .jax_cache/ (unpacked from an earlier call's jax_cache.tgz) saves recompiling what that call compiled.
 # XLA capturing while loops and conditionals as CUDA graphs too (phases cmdbuf, cmdbuf_awac)
 CMDBUF_FLAGS=${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}
+# CMDBUF=1: every phase runs with CMDBUF_FLAGS (e.g. rollout_chunk, reproduce; not cmdbuf*, which compare both)
+[ -z "${CMDBUF:-}" ] || export XLA_FLAGS="$CMDBUF_FLAGS"
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$out/gpu.txt" || true
 # One clfd ReachWithObstacleV0 run of train.py (60k env steps), timed from process start to exit.
@@ -141,7 +143,6 @@ case $phase in
     # then the 10-run AWAC sweep profile in the converged regime (after 15k env steps) without and with it
     timeout 120 python3 bench/rollout_chunk.py --out "$out/rollout_chunk_gpu.json" > "$out/rollout_chunk_gpu.log" 2>&1 \
       || echo "rollout_chunk rc=$?"
-    [ -z "${CMDBUF:-}" ] || export XLA_FLAGS="$CMDBUF_FLAGS"
     for c in 0 10; do timeout "${PROFILE_S:-200}" python3 bench/sweep_profile.py --config configs/reach_v0/awac.yaml \
       --runs 10 --warmup-points 16 --out "$out/sweep_profile_gpu_chunk$c.json" train.rollout_chunk=$c \
       > "$out/sweep_profile_gpu_chunk$c.log" 2>&1 || echo "profile chunk $c rc=$?"; done
@@ -152,7 +153,6 @@ case $phase in
     # sweeps' state (finished sweeps' rows, unfinished ones' latest checkpoint) comes back as
     # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (45: a carry holds
     # 64 MiB, .whl takes 19): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
-    [ -z "${CMDBUF:-}" ] || export XLA_FLAGS="$CMDBUF_FLAGS"  # CMDBUF=1: while loops as CUDA graphs (session 7)
     timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --compile-ahead "${AHEAD:-3}" --out runs/repro \
       --docs runs/repro_docs --no-progress ${REPRO_ARGS:-} > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"

@@ -21,7 +21,6 @@ import argparse
 import json
 import pathlib
 import sys
-import time
 
 import jax
 import jax.numpy as jnp
@@ -29,6 +28,7 @@ import jax.numpy as jnp
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import envs  # noqa: E402
+from bench.clfd_iteration import timed  # noqa: E402
 from bench.machine import machine_info  # noqa: E402
 from envs import oracle  # noqa: E402
 from envs.rollout import run_episodes  # noqa: E402
@@ -37,19 +37,6 @@ from envs.rollout import run_episodes  # noqa: E402
 def still(carry, env_state, key):
     """Holds the hand where it is: no episode ends before the horizon."""
     return jnp.zeros(3), carry
-
-
-def time_call(fn, *args, repeats: int) -> tuple[float, float, object]:
-    """(first call s, best of ``repeats`` s, result)."""
-    t = time.perf_counter()
-    out = jax.block_until_ready(fn(*args))
-    first = time.perf_counter() - t
-    best = float("inf")
-    for _ in range(repeats):
-        t = time.perf_counter()
-        jax.block_until_ready(fn(*args))
-        best = min(best, time.perf_counter() - t)
-    return first, best, out
 
 
 def main() -> None:
@@ -69,9 +56,10 @@ def main() -> None:
         base = None
         for chunk in (int(c) for c in a.chunks.split(",")):
             fn = jax.jit(lambda s, k, chunk=chunk, policy=policy, carry0=carry0: run_episodes(env, policy, carry0, s, k, chunk))
-            first, best, traj = time_call(fn, starts, keys, repeats=a.repeats)
+            t = timed(fn, starts, keys, repeats=a.repeats)
+            best, traj = t["best_s"], fn(starts, keys)
             base = best if chunk == 0 else base
-            row = {"policy": name, "chunk": chunk, "compile_s": round(first - best, 2), "best_s": round(best, 4),
+            row = {"policy": name, "chunk": chunk, "compile_s": round(t["compile_s"], 2), "best_s": round(best, 4),
                    "mean_length": round(float(jnp.mean(traj.length)), 1), "max_length": int(jnp.max(traj.length)),
                    "speedup_vs_chunk0": round(base / best, 2) if base else None}
             print(json.dumps(row), flush=True)

@@ -29,10 +29,11 @@ class TrainingDiverged(RuntimeError):
     """Losses became NaN or infinite."""
 
 
-def diverged(metrics) -> bool:
-    """Whether an iteration had a non-finite update: the exact integer index of the first one, not
-    the ``finite`` fraction (a float division, approximate on a GPU)."""
-    return int(metrics["first_nonfinite_update"]) >= 0
+def diverged(first_nonfinite_update):
+    """Whether iterations (a scalar or an array of their ``first_nonfinite_update``) had a non-finite
+    update: read from that exact integer index, not the ``finite`` fraction (a float division,
+    approximate on a GPU)."""
+    return np.asarray(first_nonfinite_update) >= 0
 
 
 def divergence_source(before: TrainState, after: TrainState) -> str:
@@ -173,7 +174,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
             before = int(state.env_steps)
             new_state, m = trainer.iteration(state, trainer.hp)
             m = jax.device_get(m)
-            if diverged(m):
+            if diverged(m["first_nonfinite_update"]):
                 checkpoint()  # the state before the diverging iteration: it can be replayed (on another machine)
                 log.write("train", m)  # its means over the updates before the NaN (a resume drops this row)
                 raise TrainingDiverged(

@@ -206,7 +206,7 @@ def _diverged_at(mine: dict[str, np.ndarray]) -> int | None:
     flagged so that a diverged seed never reads as a method that failed to learn. Read from the
     exact ``first_nonfinite_update`` (``runner.diverged``); ``mine`` are the run's deduplicated rows
     (``dedupe_evaluations``): the row at step 0 precedes any iteration and holds no update."""
-    bad = np.flatnonzero((mine["iter/first_nonfinite_update"] >= 0) & (mine["env_steps"] > 0))
+    bad = np.flatnonzero(runner.diverged(mine["iter/first_nonfinite_update"]) & (mine["env_steps"] > 0))
     return int(mine["env_steps"][bad[0]]) if bad.size else None
 
 

@@ -186,15 +186,9 @@ class Trainer:
         metrics = {k: v / jnp.maximum(n_ok, 1) for k, v in tally.items() if k not in ("updates", "first_nonfinite_update")}
         # Exactly 1 when every update was finite (also with none): on a GPU XLA divides approximately,
         # and 300 / 300 came out 0.99999994 (H100, session 7). Divergence itself is read from the exact
-        # integer ``first_nonfinite_update`` (``diverged``), never from this fraction.
+        # integer ``first_nonfinite_update`` (``runner.diverged``), never from this fraction.
         metrics["finite"] = jnp.where(n_ok >= n, 1.0, n_ok / jnp.maximum(n, 1))
         return {**metrics, "updates": n, "first_nonfinite_update": tally["first_nonfinite_update"]}
-
-    @staticmethod
-    def no_update_metrics(metrics: dict[str, jax.Array]) -> dict[str, jax.Array]:
-        """``metrics`` (zeros, say) as an iteration without updates has them: finite, none diverged."""
-        return {**metrics, "finite": jnp.ones_like(metrics["finite"]),
-                "first_nonfinite_update": jnp.full_like(metrics["first_nonfinite_update"], -1)}
 
     def _tally_of(self, metrics: dict[str, jax.Array]) -> dict[str, jax.Array]:
         """The tally that ``_means`` made ``metrics`` from (to count more updates into them)."""
