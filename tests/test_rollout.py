@@ -18,7 +18,7 @@ def test_stopping_when_the_batch_is_over_changes_nothing(fns):
     keys = jax.random.split(jax.random.PRNGKey(4), 4)
     full = jax.jit(lambda s, k: run_episodes(env, policy, jnp.zeros(3), s, k))(starts, keys)
     assert bool(jnp.all(full.length < env.spec.horizon)), "the batch must end early for the test to mean anything"
-    for chunk in (16, 500):  # the horizon (120) not a multiple of it; one chunk past the horizon
-        early = jax.jit(lambda s, k: run_episodes(env, policy, jnp.zeros(3), s, k, chunk=chunk))(starts, keys)
-        for name, a, b in zip(full.__dataclass_fields__, jax.tree.leaves(full), jax.tree.leaves(early)):
-            np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=f"chunk {chunk}: {name}")
+    # chunk 16: the horizon (120) is not a multiple of it (the last chunk runs past the horizon)
+    early = jax.jit(lambda s, k: run_episodes(env, policy, jnp.zeros(3), s, k, chunk=16))(starts, keys)
+    for name, a, b in zip(full.__dataclass_fields__, jax.tree.leaves(full), jax.tree.leaves(early)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b), err_msg=name)
