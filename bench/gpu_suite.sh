@@ -153,7 +153,9 @@ case $phase in
     # sweeps' state (finished sweeps' rows, unfinished ones' latest checkpoint) comes back as
     # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (45: a carry holds
     # 64 MiB, .whl takes 19): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
-    timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --compile-ahead "${AHEAD:-3}" --out runs/repro \
+    # On the limit: SIGABRT, which faulthandler turns into every thread's Python stack in the log (where a stall
+    # waits: session 7's stopped printing at 55k of 60k steps), then SIGKILL 15 s later so the card is freed.
+    PYTHONFAULTHANDLER=1 timeout -s ABRT -k 15 "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --compile-ahead "${AHEAD:-3}" --out runs/repro \
       --docs runs/repro_docs --no-progress ${REPRO_ARGS:-} > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true
