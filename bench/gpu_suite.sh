@@ -40,6 +40,11 @@ fi
 CMDBUF_FLAGS=${CMDBUF_FLAGS:---xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL}
 # CMDBUF=1: every phase runs with CMDBUF_FLAGS (e.g. rollout_chunk, reproduce; not cmdbuf*, which compare both)
 [ -z "${CMDBUF:-}" ] || export XLA_FLAGS="$CMDBUF_FLAGS"
+# A command past its limit gets SIGABRT, which faulthandler turns into every thread's Python stack in its log
+# (where a stall waits: in session 7 the reproduction stopped printing at 55k of 60k steps, and default-flag
+# profiles printed nothing after compiling), then SIGKILL 15 s later so that the card is freed for the next.
+timeout() { command timeout -s ABRT -k 15 "$@"; }
+export PYTHONFAULTHANDLER=1
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$out/gpu.txt" || true
 # One clfd ReachWithObstacleV0 run of train.py (60k env steps), timed from process start to exit.
@@ -153,9 +158,7 @@ case $phase in
     # sweeps' state (finished sweeps' rows, unfinished ones' latest checkpoint) comes back as
     # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (45: a carry holds
     # 64 MiB, .whl takes 19): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
-    # On the limit: SIGABRT, which faulthandler turns into every thread's Python stack in the log (where a stall
-    # waits: session 7's stopped printing at 55k of 60k steps), then SIGKILL 15 s later so the card is freed.
-    PYTHONFAULTHANDLER=1 timeout -s ABRT -k 15 "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --compile-ahead "${AHEAD:-3}" --out runs/repro \
+    timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --compile-ahead "${AHEAD:-3}" --out runs/repro \
       --docs runs/repro_docs --no-progress ${REPRO_ARGS:-} > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true
