@@ -24,6 +24,7 @@ File schema (``.npz``, written by ``save`` and checked by ``load``):
 
 from __future__ import annotations
 
+import functools
 import pathlib
 
 import jax
@@ -52,8 +53,7 @@ def build(
     Demos are drawn in batches of ``size``; failures are discarded and more are drawn (at most
     ``max_rounds`` batches), as a person would repeat a failed attempt.
     """
-    noise, speed = oracle.human_like(env, noise, speed)
-    demo = jax.jit(jax.vmap(lambda k: oracle.demonstrate(env, env.sample_start(k), k, noise, speed)))
+    demo = _demonstrator(env, *oracle.human_like(env, noise, speed))
     kept: list[Trajectory] = []
     n_kept = 0
     for _ in range(max_rounds):
@@ -67,6 +67,13 @@ def build(
     if n_kept < size:
         raise RuntimeError(f"only {n_kept} of {size} demos succeeded in {max_rounds} rounds; lower the noise")
     return jax.tree.map(lambda *xs: jnp.asarray(np.concatenate(xs)[:size]), *kept)
+
+
+@functools.cache
+def _demonstrator(env: ObstacleEnv, noise: float, speed: float):
+    """The jitted batch of oracle demos from rho_0, one per env and demo style: a sweep builds a
+    pool per seed, and a new ``jax.jit`` each time traced and compiled it again (~3-8 s a seed)."""
+    return jax.jit(jax.vmap(lambda k: oracle.demonstrate(env, env.sample_start(k), k, noise, speed)))
 
 
 def _position_distance(states: jax.Array, query: jax.Array) -> jax.Array:

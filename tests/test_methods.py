@@ -16,7 +16,7 @@ from clfd_jax import curriculum as C
 from clfd_jax import metrics_log
 from clfd_jax.config import METHODS, load_config
 from clfd_jax.trainer import Trainer
-from envs import demo_pool
+from envs import demo_pool, oracle
 
 TINY = [
     "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
@@ -36,6 +36,15 @@ def clfd(fns):
 
 def _with(trainer, **method_hp):
     return trainer.hp.replace(method=trainer.hp.method.replace(**{k: jnp.asarray(v, getattr(trainer.hp.method, k).dtype) for k, v in method_hp.items()}))
+
+
+def test_a_second_demo_pool_reuses_the_compiled_demonstrator(clfd):
+    """A sweep builds one pool per seed: the oracle roll-out compiles once, not once per pool."""
+    trainer, _ = clfd
+    demonstrator = demo_pool._demonstrator(trainer.env, *oracle.human_like(trainer.env))
+    assert demonstrator._cache_size() == 1  # the fixture's pool
+    demo_pool.build(trainer.env, jax.random.PRNGKey(7), size=4)
+    assert demonstrator._cache_size() == 1
 
 
 def test_init_puts_the_base_demo_in_D_and_one_candidate(clfd):
