@@ -47,6 +47,10 @@ timeout() { command timeout -s ABRT -k 15 "$@"; }
 export PYTHONFAULTHANDLER=1
 export JAX_COMPILATION_CACHE_DIR=$PWD/.jax_cache JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS=2 PYTHONUNBUFFERED=1
 nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > "$out/gpu.txt" || true
+# Each line of stdin prefixed with the seconds since $1 (where the time between two lines goes).
+stamp() {
+  python3 -c "import sys, time; s = float(sys.argv[1]); [print(f'{time.time() - s:7.1f}', l, end='', flush=True) for l in sys.stdin]" "$1"
+}
 # One clfd ReachWithObstacleV0 run of train.py (60k env steps), timed from process start to exit.
 one() {  # tag, timeout, extra env assignments...
   local tag=$1 limit=$2; shift 2
@@ -54,8 +58,7 @@ one() {  # tag, timeout, extra env assignments...
   # each output line prefixed with seconds since the start (where the time between an error and the exit goes)
   { env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
     run.out_dir=/tmp/runs_$tag --no-progress 2>&1 || echo "$tag rc=$?"; } \
-    | python3 -c "import sys, time; [print(f'{time.time() - $start:7.1f}', l, end='', flush=True) for l in sys.stdin]" \
-    > "$out/single_$tag.log"
+    | stamp "$start" > "$out/single_$tag.log"
   echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
     | tee -a "$out/single_$tag.log"
   cp /tmp/runs_$tag/reach_v0_clfd_s0/metrics.jsonl "$out/single_${tag}_metrics.jsonl" 2>/dev/null || true
@@ -158,8 +161,15 @@ case $phase in
     # sweeps' state (finished sweeps' rows, unfinished ones' latest checkpoint) comes back as
     # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (45: a carry holds
     # 64 MiB, .whl takes 19): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
-    timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" --compile-ahead "${AHEAD:-3}" --out runs/repro \
-      --docs runs/repro_docs --no-progress ${REPRO_ARGS:-} > "$out/reproduce_${TASKS:-reach_v0}.log" 2>&1 || echo "reproduce rc=$?"
+    # The sweeps finished in earlier sessions (their rows, committed under FINISHED) are read, not run again.
+    FINISHED=${FINISHED:-docs/reproduction_gpu/sweeps}
+    for d in "$FINISHED"/*/; do
+      [ -f "$d/summary.json" ] && [ ! -e "runs/repro/$(basename "$d")" ] && mkdir -p runs/repro && cp -r "$d" runs/repro/
+    done
+    start=$(date +%s.%N)
+    { timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" \
+        --compile-ahead "${AHEAD:-3}" --out runs/repro --docs runs/repro_docs --no-progress ${REPRO_ARGS:-} 2>&1 \
+        || echo "reproduce rc=$?"; } | stamp "$start" > "$out/reproduce_${TASKS:-reach_v0}.log"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true
     done
