@@ -55,7 +55,6 @@ stamp() {
 one() {  # tag, timeout, extra env assignments...
   local tag=$1 limit=$2; shift 2
   local start; start=$(date +%s.%N)
-  # each output line prefixed with seconds since the start (where the time between an error and the exit goes)
   { env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
     run.out_dir=/tmp/runs_$tag --no-progress 2>&1 || echo "$tag rc=$?"; } \
     | stamp "$start" > "$out/single_$tag.log"
