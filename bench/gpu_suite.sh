@@ -21,7 +21,8 @@
 #   rollout_chunk  bench/rollout_chunk.py, then the 10-run AWAC sweep profile after 15k env steps (converged) with
 #                train.rollout_chunk 0 and 10 (CMDBUF=1: with CUDA-graph while loops)
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes, AHEAD sweeps
-#                compiling ahead in threads, default 3; REPRO_ARGS: overrides, e.g. train.rollout_chunk=10) within REPRO_S s;
+#                compiling ahead in threads, default 1; REPRO_ARGS: more arguments, default train.rollout_chunk=10, e.g.
+#                "--methods ddpgfd_bc train.rollout_chunk=10") within REPRO_S s; the sweeps finished before are read;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
 #                sweep continues in the next call if that call finds the machine still warm (its checkpoint is under runs/)
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -167,7 +168,7 @@ case $phase in
     done
     start=$(date +%s.%N)
     { timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" \
-        --compile-ahead "${AHEAD:-3}" --out runs/repro --docs runs/repro_docs --no-progress ${REPRO_ARGS:-} 2>&1 \
+        --compile-ahead "${AHEAD:-1}" --out runs/repro --docs runs/repro_docs --no-progress ${REPRO_ARGS:-train.rollout_chunk=10} 2>&1 \
         || echo "reproduce rc=$?"; } | stamp "$start" > "$out/reproduce_${TASKS:-reach_v0}.log"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true

@@ -154,8 +154,9 @@ def main(argv=None) -> str:
     p.add_argument("--out", default="runs/reproduce", help="sweep folders")
     p.add_argument("--docs", default="docs/reproduction", help="figure, table and raw JSON")
     p.add_argument("--compile-ahead", type=int, default=None, metavar="K",
-                   help="compile the next K sweeps' programs in threads while one runs (default: 3 on a GPU, "
-                        "where compiling is host work that would otherwise leave the device idle; 0 on CPU)")
+                   help="compile the next K sweeps' programs in threads while one runs (default: 1 on a GPU, "
+                        "where compiling is host work that would otherwise leave the device idle, and a sweep runs "
+                        "longer than the next one compiles; 0 on CPU)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
                    help="run the sweeps in N worker processes at once (default 1: one after another in this one)")
     p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
@@ -176,7 +177,7 @@ def main(argv=None) -> str:
     out, docs = pathlib.Path(a.out), pathlib.Path(a.docs)
     docs.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    ahead = a.compile_ahead if a.compile_ahead is not None else (3 if jax.default_backend() == "gpu" else 0)
+    ahead = a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
     if ahead < 0:
         raise SystemExit(f"error: --compile-ahead must be >= 0, got {ahead}")
     if a.jobs < 1:
