@@ -159,8 +159,8 @@ case $phase in
     # Under runs/ (git-ignored, in the repo copy): a call right after this one, on the still-warm machine,
     # finds the interrupted sweep's checkpoint there and continues it. For a later call on a fresh machine the
     # sweeps' state (finished sweeps' rows, unfinished ones' latest checkpoint) comes back as
-    # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (45: a carry holds
-    # 64 MiB, .whl takes 19): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
+    # repro_state.tgz.partNN (15 MiB each, $OUT's per-file limit) when it fits PACK_MB (33: a carry holds
+    # 64 MiB, .whl takes 19 and .jax_cache 12): locally `cat repro_state.tgz.part* | tar -xz -C runs`, then carry runs/repro.
     # The sweeps finished in earlier sessions (their rows, committed under FINISHED) are read, not run again.
     FINISHED=${FINISHED:-docs/reproduction_gpu/sweeps}
     for d in "$FINISHED"/*/; do
@@ -182,9 +182,9 @@ case $phase in
       for c in "$d"/checkpoints/*; do [ "$(basename "$c")" = "$newest" ] || rm -rf "$c"; done
     done
     tar -czf /tmp/repro_state.tgz -C runs repro
-    if [ "$(stat -c %s /tmp/repro_state.tgz)" -le $(( ${PACK_MB:-45} * 1048576 )) ]; then
+    if [ "$(stat -c %s /tmp/repro_state.tgz)" -le $(( ${PACK_MB:-33} * 1048576 )) ]; then
       split -b 15M -d /tmp/repro_state.tgz "$out/repro_state.tgz.part"
-    else echo "sweep state $(du -m /tmp/repro_state.tgz | cut -f1) MB > PACK_MB=${PACK_MB:-45}: not brought back"; fi
+    else echo "sweep state $(du -m /tmp/repro_state.tgz | cut -f1) MB > PACK_MB=${PACK_MB:-33}: not brought back"; fi
     ;;
   *) echo "unknown phase $phase"; exit 2 ;;
 esac
