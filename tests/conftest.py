@@ -3,6 +3,8 @@ so every test that needs a task's step / oracle uses the same jitted callables."
 
 from __future__ import annotations
 
+import concurrent.futures
+import contextlib
 import functools
 import os
 
@@ -47,3 +49,24 @@ def task_fns(name: str) -> TaskFns:
 @pytest.fixture(scope="session")
 def fns():
     return task_fns
+
+
+@contextlib.contextmanager
+def _host_call(teleop, fn, *args):
+    """Runs a blocking host-side call (``demonstrate``, ``ask``...) in a thread and yields its
+    future. A test that fails while the call waits for the page closes ``teleop``, which makes
+    the call raise, so the failure is reported instead of the suite hanging on the thread."""
+    ex = concurrent.futures.ThreadPoolExecutor(1)
+    job = ex.submit(fn, *args)
+    try:
+        yield job
+    except BaseException:
+        teleop.close()
+        raise
+    finally:
+        ex.shutdown(wait=True)
+
+
+@pytest.fixture(scope="session")
+def host_call():
+    return _host_call

@@ -4,7 +4,6 @@ disconnect mid-demo discarding that attempt only."""
 
 from __future__ import annotations
 
-import concurrent.futures
 import json
 import time
 import urllib.error
@@ -15,7 +14,8 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from clfd_jax.human.teleop import ProtocolError, Teleop, parse_message, validate_answers
+from clfd_jax.human.study import form
+from clfd_jax.human.teleop import ProtocolError, Teleop, TeleopError, parse_message, validate_answers
 
 TASK = "ReachWithObstacleV0"
 
@@ -110,13 +110,12 @@ def test_message_and_answer_validation():
             validate_answers(form, answers)
 
 
-def test_a_disconnect_mid_demo_discards_only_that_attempt(fns):
+def test_a_disconnect_mid_demo_discards_only_that_attempt(fns, host_call):
     env = fns(TASK).env
     t = _teleop(fns, max_attempts=1)
     start = np.asarray(env.start_line(np.float32(-0.1)))  # behind the wall: straight on is a touch
     try:
-        with concurrent.futures.ThreadPoolExecutor(1) as ex:
-            job = ex.submit(t.demonstrate, start, "q")
+        with host_call(t, t.demonstrate, start, "q") as job:
             with connect(_ws_url(t)) as ws:
                 _recv_until(ws, lambda m: m.get("type") == "frame" and m["phase"] == "ready")
                 ws.send(json.dumps({"type": "control", "axes": [-1, 0, 0]}))
@@ -136,3 +135,18 @@ def test_a_disconnect_mid_demo_discards_only_that_attempt(fns):
     # the discarded attempt did not use up max_attempts = 1 and is not a failure
     assert [a.outcome for a in res.attempts] == ["disconnected", "touch"]
     assert res.failed_attempts == 1 and res.demo is None and not res.success
+
+
+def test_close_releases_host_calls_waiting_for_the_teacher(fns, host_call):
+    """A run stopped while it waits for a person (no page, or a page that never answers) gets a
+    TeleopError from the waiting call, not a thread blocked for ever."""
+    env = fns(TASK).env
+    t = _teleop(fns)
+    start = np.asarray(env.start_line(np.float32(0.0)))
+    with host_call(t, t.demonstrate, start, "q") as demo, host_call(t, t.ask, form(1)) as asked:
+        time.sleep(0.5)
+        assert not demo.done() and not asked.done()  # both wait: no page is connected
+        t.close()
+        for job in (demo, asked):
+            with pytest.raises(TeleopError, match="closed while waiting"):
+                job.result(timeout=5)

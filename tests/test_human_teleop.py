@@ -4,7 +4,6 @@ page's Gamepad API polling) while the host waits in ``Teleop.demonstrate`` / ``L
 
 from __future__ import annotations
 
-import concurrent.futures
 import json
 import shutil
 import time
@@ -98,7 +97,7 @@ def _ready(page, attempt: int):
     _wait(page, f"window.clfd.frame && window.clfd.frame.phase === 'ready' && window.clfd.frame.attempt === {attempt}")
 
 
-def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page, tmp_path):
+def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page, tmp_path, host_call):
     env = fns(TASK).env
     cfg = load_config("configs/reach_v0/clfd.yaml", [*TINY, f"run.out_dir={tmp_path}"])
     trainer = Trainer(cfg)
@@ -110,8 +109,7 @@ def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page
     start = np.asarray(env.start_line(np.float32(-0.1)))  # behind the wall
     m = {"human_query": np.bool_(True), "human_query_start": start, "queried": False, "n_queried": 0}
     d_before, n_out = int(state.demo_buffer.size), page.evaluate("window.clfd.outcomes.length")
-    with concurrent.futures.ThreadPoolExecutor(1) as pool_ex:
-        job = pool_ex.submit(live.answer, state, m)
+    with host_call(teleop, live.answer, state, m) as job:
         _wait(page, "window.clfd.prompt && window.clfd.prompt.mode === 'demo'")
         np.testing.assert_allclose(page.evaluate("window.clfd.prompt.start"), start, atol=1e-6)  # the marker
         _ready(page, 1)
@@ -142,11 +140,10 @@ def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page
     assert row["steps_per_s"] >= 20 and shown >= 20
 
 
-def test_free_demo_choose_start_then_demonstrate(fns, teleop, page, tmp_path):
+def test_free_demo_choose_start_then_demonstrate(fns, teleop, page, tmp_path, host_call):
     env = fns(TASK).env
     out = tmp_path / "free.npz"
-    with concurrent.futures.ThreadPoolExecutor(1) as ex:
-        job = ex.submit(free.collect, teleop, env, 1, out, "free demo", lambda s: None)
+    with host_call(teleop, free.collect, teleop, env, 1, out, "free demo", lambda s: None) as job:
         _wait(page, "window.clfd.prompt && window.clfd.prompt.mode === 'choose'")
         page.keyboard.down("ArrowLeft")  # nudges the marker to +y while choosing
         time.sleep(0.25)
@@ -165,15 +162,14 @@ def test_free_demo_choose_start_then_demonstrate(fns, teleop, page, tmp_path):
     assert row["success"] and row["failed_attempts"] == 0
 
 
-def test_gamepad_stick_and_questionnaire(teleop, page):
+def test_gamepad_stick_and_questionnaire(teleop, page, host_call):
     page.evaluate("window.__pad.axes = [0, -1, 0, 0.5]")  # left stick up (+x), right stick down (-z)
     time.sleep(0.15)
     axes, _ = teleop._input()
     np.testing.assert_allclose(axes, [1.0, 0.0, -0.5], atol=1e-6)
     page.evaluate("window.__pad.axes = [0, 0, 0, 0]")
     f = form(2)  # NASA-TLX + an open question
-    with concurrent.futures.ThreadPoolExecutor(1) as ex:
-        job = ex.submit(teleop.ask, f)
+    with host_call(teleop, teleop.ask, f) as job:
         _wait(page, "window.clfd.prompt && window.clfd.prompt.mode === 'form'")
         page.evaluate("document.getElementById('q_tlx_mental').value = 7")
         page.fill("#q_strategy", "it asked from near the goal first")

@@ -55,6 +55,7 @@ STATIC_DIR = pathlib.Path(__file__).with_name("static")
 LOCAL_HOSTS = ("127.0.0.1", "localhost", "::1")
 MAX_MESSAGE_BYTES = 64 * 1024  # a questionnaire with long free-text answers fits
 STALE_INPUT_S = 0.5  # control input older than this counts as zero (a frozen tab cannot keep pushing)
+POLL_S = 0.1  # how often a host-side wait looks whether close() was called
 MAX_TEXT = 5000
 
 
@@ -225,6 +226,7 @@ class Teleop:
         self._ws = None
         self._conn = 0  # increments on every connect and disconnect
         self._connected = threading.Event()
+        self._closed = threading.Event()  # set by close(): host-side waits raise instead of blocking on
         self._prompt: dict | None = None
         self._expect: str | None = None  # the answer type currently asked for ("choose" / form id)
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -241,6 +243,7 @@ class Teleop:
     def start(self) -> str:
         """Compiles the step, starts serving, returns the URL (also printed)."""
         self.warmup()
+        self._closed.clear()
         started, err = threading.Event(), []
 
         def serve():
@@ -287,6 +290,8 @@ class Teleop:
             self.port = site._server.sockets[0].getsockname()[1]
 
     def close(self) -> None:
+        """Stops serving; a host-side call still waiting for the teacher raises TeleopError."""
+        self._closed.set()
         if self._loop is None:
             return
         loop = self._loop
@@ -410,7 +415,25 @@ class Teleop:
 
     # ------------------------------------------------------------------ host-side calls
     def wait_for_teacher(self, timeout: float | None = None) -> bool:
-        return self._connected.wait(timeout)
+        """True once a page is connected; False after ``timeout`` seconds (None: no limit)."""
+        t_end = None if timeout is None else time.monotonic() + timeout
+        while not self._connected.wait(POLL_S):
+            self._raise_if_closed()
+            if t_end is not None and time.monotonic() >= t_end:
+                return False
+        return True
+
+    def _raise_if_closed(self) -> None:
+        if self._closed.is_set():
+            raise TeleopError("the teacher interface was closed while waiting for the teacher")
+
+    def _next_message(self) -> dict:
+        """The next accepted answer from the page (blocks until one comes or close())."""
+        while True:
+            try:
+                return self._inbox.get(timeout=POLL_S)
+            except queue.Empty:
+                self._raise_if_closed()
 
     def _input(self) -> tuple[np.ndarray, int]:
         with self._lock:
@@ -443,6 +466,7 @@ class Teleop:
                 axes, conn = self._input()
                 if np.any(axes != 0) and self._connected.is_set():
                     break
+                self._raise_if_closed()
                 time.sleep(0.01)
             rec = {k: [] for k in ("obs", "action", "reward", "next_obs", "done", "states")}
             t0 = next_t = t_last = time.monotonic()
@@ -495,7 +519,7 @@ class Teleop:
         self._send(prompt, remember=True)
         try:
             while True:
-                msg = self._inbox.get()
+                msg = self._next_message()
                 start = np.asarray(msg["start"], np.float32)
                 if start.shape != (size,):
                     self._send({"type": "error", "message": f"a start of {self.env.spec.name} has {size} numbers"})
@@ -517,7 +541,7 @@ class Teleop:
         self._send(prompt, remember=True)
         try:
             while True:
-                msg = self._inbox.get()
+                msg = self._next_message()
                 try:
                     answers = validate_answers(form, msg["answers"])
                 except ProtocolError as e:
