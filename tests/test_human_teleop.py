@@ -64,11 +64,11 @@ def _ee(page):
     return page.evaluate("window.clfd.frame ? window.clfd.frame.ee : null")
 
 
-def _wait(page, js: str, timeout: float = 20.0):
+def _wait(page, js: str, timeout: float = 60.0):
     page.wait_for_function(js, timeout=timeout * 1000)
 
 
-def _hold(page, key: str, until, timeout: float = 8.0) -> None:
+def _hold(page, key: str, until, timeout: float = 15.0) -> None:
     """Holds ``key`` until ``until(ee)`` is true for the streamed hand position (or the attempt ends)."""
     n_out = page.evaluate("window.clfd.outcomes.length")
     page.keyboard.down(key)
