@@ -177,11 +177,14 @@ def main(argv=None) -> str:
     out, docs = pathlib.Path(a.out), pathlib.Path(a.docs)
     docs.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
-    ahead = a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
-    if ahead < 0:
-        raise SystemExit(f"error: --compile-ahead must be >= 0, got {ahead}")
+    if a.compile_ahead is not None and a.compile_ahead < 0:
+        raise SystemExit(f"error: --compile-ahead must be >= 0, got {a.compile_ahead}")
     if a.jobs < 1:
         raise SystemExit(f"error: --jobs must be >= 1, got {a.jobs}")
+    if a.jobs > 1:  # the workers run the sweeps; this process starts no JAX backend before them: on a GPU
+        ahead = 0  # it would preallocate 75 % of the card's memory, and the workers would not fit (session 7)
+    else:
+        ahead = a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
     grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides) for t in tasks for m in methods}
     todo = [job for job, g in grids.items() if not (out / g.name / "summary.json").is_file()]
     ran = list(todo)  # the sweeps this invocation runs (the others were finished)

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import numpy as np
 
 from envs.base import ObstacleEnv
 from envs.geometry import shortest_path_next
@@ -31,7 +32,8 @@ HUMAN_NOISE = {"reach": 0.2, "push": 0.1}
 # needs full throttle for the re-positioning moves to fit in the 120-step limit (pushes
 # themselves are capped by PUSH_SPEED).
 HUMAN_SPEED = {"reach": 0.5, "push": 1.0}
-NOISE_AXES = jnp.array([1.0, 1.0, 0.0])  # people steer in the table plane; height stays deliberate
+NOISE_AXES = np.array([1.0, 1.0, 0.0], np.float32)  # people steer in the table plane; height stays deliberate
+# (numpy, like every module-level constant here: importing envs starts no JAX backend)
 NOISE_FADE = (0.01, 0.04)  # noise is 0 at this clearance (m) from an obstacle and full beyond
 # Planning margins (m), (corner, edge): corners are placed `corner` outside the grown obstacle,
 # and edges between corners must clear it by `edge`. The pushed cube drifts and turns more than

@@ -11,11 +11,14 @@ obstacles, as in the original tasks.
 from __future__ import annotations
 
 import jax.numpy as jnp
+import numpy as np
 
 from envs import geometry
 from envs.base import ObstacleEnv
 
-_IDENTITY_QUAT = jnp.array([1.0, 0.0, 0.0, 0.0])
+# numpy, not jnp: a module-level jnp array would start a JAX backend at import (on a GPU, claiming its
+# memory in a parent process that only launches workers: clfd_jax.reproduce --jobs).
+_IDENTITY_QUAT = np.array([1.0, 0.0, 0.0, 0.0], np.float32)
 
 
 class PushWithObstacle(ObstacleEnv):

@@ -3,6 +3,9 @@ sweeps it runs are tested in test_sweep.py)."""
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import pytest
 
 from clfd_jax import reproduce
@@ -33,6 +36,7 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
     (["--methods", "sac"], "unknown ['sac']"),
     (["--budget", "reach_v0=lots"], "must look like reach_v0=60000"),
     (["--jobs", "0"], "--jobs must be >= 1"),
+    (["--compile-ahead", "-1"], "--compile-ahead must be >= 0"),
 ])
 def test_bad_arguments_are_refused_with_the_reason(argv, message, tmp_path):
     with pytest.raises(SystemExit) as e:
@@ -63,6 +67,20 @@ def test_a_failing_worker_stops_the_run_and_shows_its_log(tmp_path):
     with pytest.raises(SystemExit) as e:
         reproduce.run_in_workers([("reach_v9", "awac")], 2, argv_of, tmp_path / "r", log=lambda m: None)
     assert "the reach_v9 awac sweep failed" in str(e.value) and "unknown ['reach_v9']" in str(e.value)
+
+
+def test_with_workers_this_process_starts_no_jax_backend_before_them(tmp_path):
+    """On a GPU a started backend preallocates 75 % of the card, and the workers would not fit."""
+    probe = (
+        "import sys; from jax._src import xla_bridge as xb; from clfd_jax import reproduce\n"
+        "def workers(*args, **kwargs):\n"
+        "    print('backend started before the workers:', xb.backends_are_initialized()); sys.exit(0)\n"
+        "reproduce.run_in_workers = workers\n"
+        f"reproduce.main(['--tasks', 'reach_v0', '--methods', 'awac,early', '--jobs', '2', '--out', r'{tmp_path / 'r'}',"
+        f" '--docs', r'{tmp_path / 'd'}', '--no-progress'])\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)
+    assert "backend started before the workers: False" in out.stdout, out.stdout + out.stderr[-2000:]
 
 
 def test_a_run_flat_at_zero_success_does_not_count_as_converged():
