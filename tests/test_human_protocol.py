@@ -14,7 +14,7 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from clfd_jax.human.study import form
+from clfd_jax.human import study
 from clfd_jax.human.teleop import ProtocolError, Teleop, TeleopError, parse_message, validate_answers
 
 TASK = "ReachWithObstacleV0"
@@ -143,7 +143,7 @@ def test_close_releases_host_calls_waiting_for_the_teacher(fns, host_call):
     env = fns(TASK).env
     t = _teleop(fns)
     start = np.asarray(env.start_line(np.float32(0.0)))
-    with host_call(t, t.demonstrate, start, "q") as demo, host_call(t, t.ask, form(1)) as asked:
+    with host_call(t, t.demonstrate, start, "q") as demo, host_call(t, t.ask, study.form(1)) as asked:
         time.sleep(0.5)
         assert not demo.done() and not asked.done()  # both wait: no page is connected
         t.close()
