@@ -142,9 +142,10 @@ def test_same_seed_same_result(clfd):
     np.testing.assert_array_equal(a.learner.policy_params["params"]["log_std"], b.learner.policy_params["params"]["log_std"])
 
 
-# early under -m slow (suite time on 2 cores): its iteration is tested in test_early.py, and the CLI
-# path it would take is the one the other methods take.
-@pytest.mark.parametrize("method", [m if m != "early" else pytest.param(m, marks=pytest.mark.slow) for m in METHODS])
+# Only clfd in the default suite (suite time on 2 cores: 26-52 s per method with a cold cache): the CLI path
+# is the same for every method, AWAC also goes through it in test_kill_resume.py and test_compare.py, and
+# each method's iteration has its own tests (test_early.py, test_ddpgfd_bc.py, test_awac.py).
+@pytest.mark.parametrize("method", [m if m == "clfd" else pytest.param(m, marks=pytest.mark.slow) for m in METHODS])
 def test_train_py_short_run(method, tmp_path, capsys):
     rc = train.main([
         "--config", f"configs/reach_v0/{method}.yaml", *TINY, "run.total_env_steps=100", "run.eval_every=50",
