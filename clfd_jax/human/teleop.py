@@ -226,7 +226,6 @@ class Teleop:
         self._ws = None
         self._conn = 0  # increments on every connect and disconnect
         self._connected = threading.Event()
-        self._closed = threading.Event()  # set by close(): host-side waits raise instead of blocking on
         self._prompt: dict | None = None
         self._expect: str | None = None  # the answer type currently asked for ("choose" / form id)
         self._loop: asyncio.AbstractEventLoop | None = None
@@ -243,7 +242,6 @@ class Teleop:
     def start(self) -> str:
         """Compiles the step, starts serving, returns the URL (also printed)."""
         self.warmup()
-        self._closed.clear()
         started, err = threading.Event(), []
 
         def serve():
@@ -291,7 +289,6 @@ class Teleop:
 
     def close(self) -> None:
         """Stops serving; a host-side call still waiting for the teacher raises TeleopError."""
-        self._closed.set()
         if self._loop is None:
             return
         loop = self._loop
@@ -424,7 +421,7 @@ class Teleop:
         return True
 
     def _raise_if_closed(self) -> None:
-        if self._closed.is_set():
+        if self._loop is None:  # close() ran (or start() never did)
             raise TeleopError("the teacher interface was closed while waiting for the teacher")
 
     def _next_message(self) -> dict:
