@@ -204,7 +204,8 @@ def main(argv=None) -> str:
             if job in todo and ahead:  # this job and the next K: compiling (or compiled) while this one runs
                 i = todo.index(job)
                 for nxt in todo[i:i + ahead + 1]:
-                    futures.setdefault(nxt, pool.submit(planned, grids[nxt], log))
+                    if nxt not in futures:  # (setdefault would submit, and so compile, a second time)
+                        futures[nxt] = pool.submit(planned, grids[nxt], log)
             prepared = futures.pop(job).result() if job in futures else None
             rec = run_one(grid, out, not a.no_progress, prepared)
             records[job] = rec

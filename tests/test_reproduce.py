@@ -88,3 +88,14 @@ def test_a_run_flat_at_zero_success_does_not_count_as_converged():
 
     assert convergence_step(STEPS, [0.0] * len(STEPS)) is None  # it would "settle" at step 0
     assert convergence_step(STEPS, [p["success_curve"] for p in _points([1.0])][0]) == 20_000
+
+
+def test_compiling_ahead_compiles_each_sweep_once(tmp_path, monkeypatch):
+    """Session 10's GPU log showed every sweep after the first compiled twice (the second copy thrown
+    away), slowing the sweep running beside it."""
+    compiled = []
+    monkeypatch.setattr(reproduce, "planned", lambda grid, log: compiled.append(grid.name) or grid.name)
+    monkeypatch.setattr(reproduce, "run_one", lambda grid, out, progress, prepared=None: {"prepared": prepared})
+    reproduce.main(["--tasks", "reach_v0", "--methods", "awac,early,clfd", "--compile-ahead", "1", "--sweeps-only",
+                    "--no-progress", "--out", str(tmp_path / "r"), "--docs", str(tmp_path / "d")])
+    assert compiled == ["reach_v0_awac", "reach_v0_early", "reach_v0_clfd"]
