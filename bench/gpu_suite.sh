@@ -20,7 +20,8 @@
 #   cmdbuf_awac  AWAC updates/s at XLA's default flags, then with CMDBUF_FLAGS (about 2.5 minutes)
 #   rollout_chunk  bench/rollout_chunk.py, then the 10-run AWAC sweep profile after 15k env steps (converged) with
 #                train.rollout_chunk 0 and 10 (CMDBUF=1: with CUDA-graph while loops)
-#   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes, AHEAD sweeps
+#   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes (keep 1 on one
+#                GPU: 7 at once made each sweep 7.4x slower, PERFORMANCE session 10), AHEAD sweeps
 #                compiling ahead in threads, default 1; REPRO_ARGS: more arguments, default train.rollout_chunk=10, e.g.
 #                "--methods ddpgfd_bc train.rollout_chunk=10") within REPRO_S s; the sweeps finished before are read;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
@@ -166,10 +167,11 @@ case $phase in
     for d in "$FINISHED"/*/; do
       [ -f "$d/summary.json" ] && [ ! -e "runs/repro/$(basename "$d")" ] && mkdir -p runs/repro && cp -r "$d" runs/repro/
     done
+    tasks_tag=${TASKS:-reach_v0}; tasks_tag=${tasks_tag//,/+}  # $OUT brings back no file with a comma in its name
     start=$(date +%s.%N)
     { timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" \
         --compile-ahead "${AHEAD:-1}" --out runs/repro --docs runs/repro_docs --no-progress ${REPRO_ARGS:-train.rollout_chunk=10} 2>&1 \
-        || echo "reproduce rc=$?"; } | stamp "$start" > "$out/reproduce_${TASKS:-reach_v0}.log"
+        || echo "reproduce rc=$?"; } | stamp "$start" > "$out/reproduce_${tasks_tag}.log"
     for d in runs/repro/*/; do mkdir -p "runs/repro_docs/sweeps/$(basename "$d")"
       cp "$d"/{points.jsonl,table.md,summary.json,sweep.yaml} "runs/repro_docs/sweeps/$(basename "$d")/" 2>/dev/null || true
     done
@@ -178,7 +180,9 @@ case $phase in
     for d in runs/repro/*/; do  # what a resume needs: a finished sweep's rows, an unfinished one's newest checkpoint
       [ -d "$d/checkpoints" ] || continue
       if [ -f "$d/summary.json" ]; then rm -rf "$d/checkpoints"; continue; fi
-      newest=$(ls "$d/checkpoints" | grep -E '^[0-9]+$' | sort -n | tail -n 1)
+      # (a sweep that saved no checkpoint yet has none: grep's status must not stop the script under set -e,
+      # as in session 10, where it cost the call its compile cache)
+      newest=$(ls "$d/checkpoints" | { grep -E '^[0-9]+$' || true; } | sort -n | tail -n 1)
       for c in "$d"/checkpoints/*; do [ "$(basename "$c")" = "$newest" ] || rm -rf "$c"; done
     done
     tar -czf /tmp/repro_state.tgz -C runs repro

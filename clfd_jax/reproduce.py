@@ -11,8 +11,9 @@ continues: a finished sweep (its ``summary.json``) is kept, an interrupted one r
 checkpoint. On a GPU the next sweeps' programs compile in threads while one runs
 (``--compile-ahead``), so most of the 16 compilations are hidden behind device work; with
 ``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
-method), its log in ``<out>/logs/``), which fills the gaps a launch-bound sweep leaves on the
-device (PERFORMANCE measures when that pays). Outputs,
+method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On one GPU it does
+not pay: the processes take turns on the card (7 at once made each sweep 7.4x slower,
+PERFORMANCE session 10), and unfinished sweeps are lost with the machine. Outputs,
 under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
 step, next to the paper's numbers) and ``<task>_<method>.json`` (the raw per-seed curves and
@@ -158,7 +159,8 @@ def main(argv=None) -> str:
                         "where compiling is host work that would otherwise leave the device idle, and a sweep runs "
                         "longer than the next one compiles; 0 on CPU)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="run the sweeps in N worker processes at once (default 1: one after another in this one)")
+                   help="run the sweeps in N worker processes at once (default 1: one after another in this one; "
+                        "more only pays on CPU cores left idle, not on one GPU)")
     p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", help="section.key=value for every run")
