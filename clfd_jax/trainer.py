@@ -140,14 +140,16 @@ class Trainer:
         return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero)
 
     # ------------------------------------------------------------------ pieces
-    def rollouts(self, learner, starts: jax.Array, key: jax.Array, deterministic: bool) -> Trajectory:
-        """One episode per start ([N, start_size]), in one vmapped call."""
+    def rollouts(self, learner, starts: jax.Array, key: jax.Array, deterministic: bool,
+                 active: jax.Array | None = None) -> Trajectory:
+        """One episode per start ([N, start_size]), in one vmapped call; only the ``active`` ones
+        [N] are simulated (``run_episodes``)."""
 
         def policy(carry, env_state, k):
             return self.learner.act(learner, env_state.obs, k, deterministic), carry
 
         keys = jax.random.split(key, starts.shape[0])
-        return run_episodes(self.env, policy, jnp.zeros(()), starts, keys, self.cfg.train.rollout_chunk)
+        return run_episodes(self.env, policy, jnp.zeros(()), starts, keys, self.cfg.train.rollout_chunk, active)
 
     def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp, tally):
         """``n_updates`` (traced) learner updates on balanced batches, counted on into ``tally``

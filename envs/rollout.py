@@ -61,18 +61,23 @@ def _keys(key: jax.Array, horizon: int) -> tuple[jax.Array, jax.Array]:
     return reset_key, jax.random.split(step_key, horizon)
 
 
-def run_episode(env: ObstacleEnv, policy: Policy, carry0: Any, start: jax.Array, key: jax.Array) -> Trajectory:
-    """Runs one episode of at most ``env.spec.horizon`` steps from ``start``."""
+def run_episode(env: ObstacleEnv, policy: Policy, carry0: Any, start: jax.Array, key: jax.Array,
+                active: jax.Array | bool = True) -> Trajectory:
+    """Runs one episode of at most ``env.spec.horizon`` steps from ``start`` (an episode that is
+    not ``active`` is over before its first step: length 0, all rows padding)."""
     reset_key, keys = _keys(key, env.spec.horizon)
     state0 = env.reset_to(reset_key, start)
-    (final, _, _), records = jax.lax.scan(_step(env, policy), (state0, carry0, jnp.array(True)), keys)
+    (final, _, _), records = jax.lax.scan(_step(env, policy), (state0, carry0, jnp.asarray(active, bool)), keys)
     return _trajectory(env, final, records)
 
 
 def run_episodes(
-    env: ObstacleEnv, policy: Policy, carry0: Any, starts: jax.Array, keys: jax.Array, chunk: int = 0
+    env: ObstacleEnv, policy: Policy, carry0: Any, starts: jax.Array, keys: jax.Array, chunk: int = 0,
+    active: jax.Array | None = None,
 ) -> Trajectory:
     """``vmap(run_episode)`` over starts [N, d] and keys [N]: a batch of episodes [N, T].
+    ``active`` [N] (default all): the others are over before their first step (length 0), so a
+    caller that discards some episodes of a fixed-shape batch does not make the batch wait for them.
 
     ``chunk`` > 0 stops stepping after the first chunk of that many steps at whose end every
     episode of the batch is over, instead of always simulating the whole horizon. The result
@@ -81,9 +86,10 @@ def run_episodes(
     its longest one (frozen steps are not free: an episode that ended in contact keeps the
     solver busy). The price is ~4 s more compilation per roll-out program on the CPU
     (``train.rollout_chunk``, docs/PERFORMANCE.md)."""
-    if chunk <= 0:
-        return jax.vmap(lambda s, k: run_episode(env, policy, carry0, s, k))(starts, keys)
     horizon, n = env.spec.horizon, starts.shape[0]
+    active = jnp.ones(n, bool) if active is None else jnp.asarray(active, bool)
+    if chunk <= 0:
+        return jax.vmap(lambda s, k, a: run_episode(env, policy, carry0, s, k, a))(starts, keys, active)
     n_chunks = -(-horizon // chunk)
     reset_keys, step_keys = jax.vmap(lambda k: _keys(k, horizon))(keys)  # the keys run_episode uses
     step_keys = jnp.swapaxes(step_keys, 0, 1)  # [T, N]; padded to whole chunks (no episode is alive past T)
@@ -91,7 +97,7 @@ def run_episodes(
     state0 = jax.vmap(env.reset_to)(reset_keys, starts)
     carry = jax.tree.map(lambda x: jnp.broadcast_to(x, (n, *jnp.shape(x))), carry0)
     step = jax.vmap(_step(env, policy))
-    c0 = (state0, carry, jnp.ones(n, bool))
+    c0 = (state0, carry, active)
     shapes = jax.eval_shape(step, c0, step_keys[0])[1]
     records0 = jax.tree.map(lambda x: jnp.zeros((n_chunks * chunk, *x.shape), x.dtype), shapes)
 

@@ -149,10 +149,12 @@ class CLfD:
         return any_active & (s.iteration % hp.query_every == 0) & (s.n_queried < hp.demo_budget)
 
     # ------------------------------------------------------------------ one iteration
-    def _success_rates(self, trainer, learner, starts: jax.Array, key: jax.Array):
-        """Stochastic-policy roll-outs from starts [K, n, d]: (success rate [K], Trajectory [K*n])."""
+    def _success_rates(self, trainer, learner, starts: jax.Array, key: jax.Array, active: jax.Array):
+        """Stochastic-policy roll-outs from starts [K, n, d] of the ``active`` [K] candidates:
+        (success rate [K], Trajectory [K*n]). The others' episodes, whose results are discarded,
+        are not simulated (length 0), so the roll-out ends with the active ones' episodes."""
         k, n, d = starts.shape
-        traj = trainer.rollouts(learner, starts.reshape(k * n, d), key, deterministic=False)
+        traj = trainer.rollouts(learner, starts.reshape(k * n, d), key, deterministic=False, active=jnp.repeat(active, n))
         return jnp.mean(traj.success.reshape(k, n), axis=1), traj
 
     def iteration(self, trainer, state, hp):
@@ -163,11 +165,11 @@ class CLfD:
         any_active = jnp.any(cands.active)
         K = cands.active.shape[0]
 
-        # 1. evaluate every candidate (inactive slots are simulated too: fixed shapes; they are
-        # masked out of R, the scores and the step count).
+        # 1. evaluate every active candidate (inactive slots keep the shapes fixed; their episodes
+        # are not simulated, and they are masked out of R, the scores and the step count).
         disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval))
         eval_starts = disk(cands.centre, jax.random.split(k_disk, K))
-        q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval)
+        q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval, cands.active)
         counted = jnp.repeat(cands.active, cur.n_eval)
         rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj.replace(valid=traj.valid & counted[:, None]))
         eval_steps = jnp.sum(jnp.where(counted, traj.length, 0)).astype(jnp.int32)
@@ -188,7 +190,7 @@ class CLfD:
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
         post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval)
-        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll)
+        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, any_active[None])
         q_post = q_post[0]
         post_steps = jnp.where(any_active, jnp.sum(post.length), 0).astype(jnp.int32)
         remove = any_active & (q_post >= h.w)
