@@ -166,13 +166,12 @@ class CLfD:
         K = cands.active.shape[0]
 
         # 1. evaluate every active candidate (inactive slots keep the shapes fixed; their episodes
-        # are not simulated, and they are masked out of R, the scores and the step count).
+        # are not simulated, so they add nothing to R or the step count, and are masked out of the scores).
         disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval))
         eval_starts = disk(cands.centre, jax.random.split(k_disk, K))
         q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval, cands.active)
-        counted = jnp.repeat(cands.active, cur.n_eval)
-        rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj.replace(valid=traj.valid & counted[:, None]))
-        eval_steps = jnp.sum(jnp.where(counted, traj.length, 0)).astype(jnp.int32)
+        rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj)  # inactive slots' episodes hold no step
+        eval_steps = jnp.sum(traj.length).astype(jnp.int32)
         score = jnp.where(cands.active, C.reachability_score(q, h.w), C.SCORE_INACTIVE)
         cands = cands.replace(success=jnp.where(cands.active, q, cands.success), score=score)
         i = C.select(k_sel, score, cands.active)
@@ -192,7 +191,7 @@ class CLfD:
         post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval)
         q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, any_active[None])
         q_post = q_post[0]
-        post_steps = jnp.where(any_active, jnp.sum(post.length), 0).astype(jnp.int32)
+        post_steps = jnp.sum(post.length).astype(jnp.int32)  # 0 when no candidate was left (not simulated)
         remove = any_active & (q_post >= h.w)
         cands = cands.replace(active=cands.active & ~((jnp.arange(K) == i) & remove))
         advance_base = any_active & (cands.origin[i] == C.ORIGIN_BASE) & (s.stage < s.base_length)
