@@ -3,12 +3,14 @@
     python -m clfd_jax.reproduce                                   # everything, 10 seeds
     python -m clfd_jax.reproduce --tasks reach_v0 --seeds 5 --docs docs/reproduction
     python -m clfd_jax.reproduce --budget push_v1=300000 learner.batch_size=512
+    python -m clfd_jax.reproduce --report-only --out docs/reproduction_gpu/sweeps --docs docs/reproduction_gpu
 
 Each (task, method) is ``train.py sweep`` over ``run.seed`` with ``configs/<task>/<method>.yaml``
 (the paper's hyperparameters) and the task's env-step budget (``BUDGETS``, long enough for the
 paper's curves to settle), so its seeds run as one vmapped program. Rerunning the command
 continues: a finished sweep (its ``summary.json``) is kept, an interrupted one resumes from its
-checkpoint. On a GPU the next sweeps' programs compile in threads while one runs
+checkpoint; ``--report-only`` runs nothing and tables the finished sweeps (the others as "not
+run yet"), for a comparison that spans several GPU sessions. On a GPU the next sweeps' programs compile in threads while one runs
 (``--compile-ahead``), so most of the 16 compilations are hidden behind device work; with
 ``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
 method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On one GPU it does
@@ -43,6 +45,9 @@ from clfd_jax.grid import Grid
 # Env-step budget per task: the paper's method converges at ~22k on ReachV0; the baselines and
 # the Push tasks need several times that.
 BUDGETS = {"reach_v0": 60_000, "reach_v1": 100_000, "push_v0": 200_000, "push_v1": 200_000}
+# Env steps at which the table gives the mean success over seeds: how fast, where all methods end at 1.00.
+CHECKPOINTS = {"reach_v0": (10_000, 30_000), "reach_v1": (20_000, 50_000), "push_v0": (50_000, 100_000),
+               "push_v1": (50_000, 100_000)}
 # The paper's reported results (REFERENCE.md, 10 seeds): final success and, where given, the
 # env step of convergence. Quoted for the side-by-side, never used as results.
 PAPER = {
@@ -131,18 +136,24 @@ def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pa
             proc.wait()
 
 
-def side_by_side(records: dict[tuple[str, str], dict]) -> str:
-    """One row per (task, method); convergence by the paper's rule (``analysis.convergence_step``)."""
-    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | diverged | paper |",
-             "|---|---|---|---|---|---|---|---|"]
-    for (task, method), rec in records.items():
-        runs = list(rec["seeds"].values())
-        final = np.array([r["final_success"] for r in runs])
-        conv = [r["convergence_step"] for r in runs if r["convergence_step"] is not None]
-        med = f"{int(np.median(conv)):,}" if conv else "-"
-        diverged = sum(r.get("diverged_at_step") is not None for r in runs)
-        lines.append(f"| {TASK_ALIASES[task]} | {method} | {len(runs)} | {final.mean():.2f} ± {final.std():.2f} | "
-                     f"{len(conv)}/{len(runs)} | {med} | {diverged} | {PAPER[task][method]} |")
+def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, str]] = ()) -> str:
+    """One row per (task, method), tasks and methods in their canonical order; convergence by the
+    paper's rule (``analysis.convergence_step``), the first step at 95 % and the mean success at
+    the task's ``CHECKPOINTS`` (``report.summary_cells``); the sweeps in ``not_run``
+    (``--report-only``'s unfinished) as rows that say so."""
+    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | reached 95 % "
+             "| median first step at 95 % | mean success at checkpoints | diverged | paper |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    order = {t: i for i, t in enumerate(TASK_ALIASES)}, {m: i for i, m in enumerate(METHODS)}
+    for task, method in sorted([*records, *not_run], key=lambda job: (order[0][job[0]], order[1][job[1]])):
+        if (task, method) not in records:
+            lines.append(f"| {TASK_ALIASES[task]} | {method} | not run yet | | | | | | | | {PAPER[task][method]} |")
+            continue
+        rec = records[(task, method)]
+        cells = report.summary_cells(rec, CHECKPOINTS[task])
+        at = ", ".join(f"{v} ({s // 1000}k)" for v, s in zip(cells[6:], CHECKPOINTS[task]))
+        diverged = sum(r.get("diverged_at_step") is not None for r in rec["seeds"].values())
+        lines.append("| " + " | ".join([TASK_ALIASES[task], method, *cells[:6], at, str(diverged), PAPER[task][method]]) + " |")
     return "\n".join(lines) + "\n"
 
 
@@ -161,6 +172,9 @@ def main(argv=None) -> str:
     p.add_argument("--jobs", type=int, default=1, metavar="N",
                    help="run the sweeps in N worker processes at once (default 1: one after another in this one; "
                         "more only pays on CPU cores left idle, not on one GPU)")
+    p.add_argument("--report-only", action="store_true",
+                   help="run nothing: the figure and table from the sweeps finished under --out, the others listed "
+                        "as not run yet (e.g. after a GPU session that finished some of them)")
     p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", help="section.key=value for every run")
@@ -189,6 +203,12 @@ def main(argv=None) -> str:
         ahead = a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
     grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides) for t in tasks for m in methods}
     todo = [job for job, g in grids.items() if not (out / g.name / "summary.json").is_file()]
+    not_run = todo if a.report_only else []
+    if a.report_only:
+        if len(todo) == len(grids):
+            raise SystemExit(f"error: --report-only found no finished sweep under {out} (a finished one holds summary.json)")
+        grids = {job: g for job, g in grids.items() if job not in todo}
+        todo = []
     ran = list(todo)  # the sweeps this invocation runs (the others were finished)
     log = print if a.no_progress else tqdm.write
     if a.jobs > 1 and todo:
@@ -218,12 +238,14 @@ def main(argv=None) -> str:
         return ""
     panels = {}
     for task in tasks:
-        mine = {m: records[(task, m)] for m in methods}
+        mine = {m: records[(task, m)] for m in methods if (task, m) in records}
+        if not mine:  # (--report-only: none of this task's sweeps finished)
+            continue
         end = max(max(r["env_steps"] for r in rec["seeds"].values()) for rec in mine.values())
         step_grid = np.linspace(0, end, 200)
         panels[TASK_ALIASES[task]] = {m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
     plots.learning_curve_panels(panels, docs / "reproduction.png")
-    table = side_by_side(records)
+    table = side_by_side(records, not_run)
     wall = {f"{t}_{m}": {"run_s": r["wall_s"], "compile_s": r["plan"]["compile_s"], "device": r["plan"]["device"]}
             for (t, m), r in records.items()}
     (docs / "reproduction.md").write_text(

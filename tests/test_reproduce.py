@@ -25,10 +25,38 @@ def _points(finals, diverged=()):
 def test_side_by_side_puts_our_numbers_next_to_the_papers():
     grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(), axes=(("run.seed", (0, 1, 2)),))
     rec = reproduce.seed_record(_points([1.0, 1.0, 0.0], diverged={2}), grid, {})
-    table = reproduce.side_by_side({("reach_v0", "clfd"): rec})
-    row = table.strip().splitlines()[2].split("|")
-    assert [c.strip() for c in row[1:-1]] == ["ReachWithObstacleV0", "clfd", "3", "0.67 ± 0.47", "2/3", "20,000", "1",
-                                               reproduce.PAPER["reach_v0"]["clfd"]]
+    table = reproduce.side_by_side({("reach_v0", "clfd"): rec}, not_run=[("reach_v0", "awac")])
+    rows = [[c.strip() for c in line.split("|")[1:-1]] for line in table.strip().splitlines()[2:]]
+    # the unfinished sweep first (awac precedes clfd in METHODS), saying so
+    assert rows[0][:3] == ["ReachWithObstacleV0", "awac", "not run yet"]
+    assert rows[1] == ["ReachWithObstacleV0", "clfd", "3", "0.67 ± 0.47", "2/3", "20,000", "2/3", "20,000",
+                       "0.00 (10k), 0.67 (30k)", "1", reproduce.PAPER["reach_v0"]["clfd"]]
+
+
+def _finished_sweep(out, name, finals):
+    """A sweep folder as ``sweep.run_sweep`` leaves it: points and a summary."""
+    import json
+    folder = out / name
+    folder.mkdir(parents=True)
+    (folder / "points.jsonl").write_text("".join(json.dumps(p) + "\n" for p in _points(finals)))
+    (folder / "summary.json").write_text(json.dumps({"wall_s": 1.0, "plan": {"compile_s": 2.0, "device": "cpu"}}))
+
+
+def test_report_only_tables_the_finished_sweeps_and_runs_nothing(tmp_path):
+    out, docs = tmp_path / "r", tmp_path / "d"
+    _finished_sweep(out, "reach_v0_awac", [1.0, 0.5])
+    table = reproduce.main(["--report-only", "--tasks", "reach_v0,reach_v1", "--seeds", "2", "--no-progress",
+                            "--out", str(out), "--docs", str(docs)])
+    rows = {tuple(c.strip() for c in line.split("|")[1:4]) for line in table.strip().splitlines()[2:]}
+    assert ("ReachWithObstacleV0", "awac", "2") in rows
+    assert ("ReachWithObstacleV1", "clfd", "not run yet") in rows and len(rows) == 8
+    assert (docs / "reproduction.png").is_file()
+    assert sorted(p.name for p in out.iterdir()) == ["reach_v0_awac"]  # no sweep was started
+
+
+def test_report_only_without_a_finished_sweep_says_so(tmp_path):
+    with pytest.raises(SystemExit, match="found no finished sweep"):
+        reproduce.main(["--report-only", "--out", str(tmp_path / "r"), "--docs", str(tmp_path / "d")])
 
 
 @pytest.mark.parametrize("argv, message", [
