@@ -13,6 +13,10 @@ from typing import Any
 
 import orbax.checkpoint as ocp
 
+class ResumeError(RuntimeError):
+    """A resume that cannot continue the run it names."""
+
+
 KEEP = 2  # the newest two: one can be mid-write while the other is complete
 
 
@@ -36,9 +40,18 @@ class RunCheckpoints:
         step = self.manager.latest_step()
         if step is None:
             return None
-        restored = self.manager.restore(
-            step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore())
-        )
+        try:
+            restored = self.manager.restore(
+                step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore())
+            )
+        except ValueError as e:
+            if "structures do not match" not in str(e):
+                raise
+            # orbax's tree diff, without its hint to restore partially (a partial state cannot continue a run)
+            diff = " ".join(str(e).split("If this mismatch")[0].split("\n")[1:]).split()
+            raise ResumeError(f"the checkpoint of env step {step} in {self.manager.directory} holds another state "
+                              f"structure than this version of clfd-jax ({' '.join(diff)}); resume it with the "
+                              "version that wrote it, or start the run anew in an empty folder") from None
         return restored.state, restored.meta
 
     def close(self) -> None:

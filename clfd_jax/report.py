@@ -46,6 +46,10 @@ def table_row(label: str, result: dict) -> str:
     return "| " + " | ".join([label, *summary_cells(result)]) + " |"
 
 
+TABLE_HEAD = ("| method | seeds | final success | converged | median convergence step | reached 95 % | median first step at 95 % |\n"
+              "|---|---|---|---|---|---|---|")
+
+
 def main(argv=None) -> str:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", help="label=path/to/learning_curve.json")

@@ -17,7 +17,7 @@ import jax
 import numpy as np
 
 from clfd_jax import analysis
-from clfd_jax.checkpoint import RunCheckpoints
+from clfd_jax.checkpoint import ResumeError, RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
 from clfd_jax.metrics_log import MetricsLog
 from clfd_jax.trainer import Trainer, TrainState
@@ -83,10 +83,6 @@ def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
 
 
 RESUMABLE_CHANGES = ("run.total_env_steps", "run.out_dir", "run.name")  # where the run lives, how long it goes
-
-
-class ResumeError(RuntimeError):
-    """A resume that cannot continue the run it names."""
 
 
 def has_checkpoint(out_dir: pathlib.Path) -> bool:

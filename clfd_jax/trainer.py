@@ -50,6 +50,11 @@ class TrainState:
     env_steps: jax.Array  # () int32: every step the method simulated
     eval_env_steps: jax.Array  # () int32: steps of evaluation-protocol roll-outs
     episodes: jax.Array  # () int32: training episodes so far
+    # () bool, False while this run's iteration is speculative: in a vmapped sweep a run already at
+    # its evaluation point still executes the others' loop body, and its results are discarded
+    # (``WholeRun.segment``); then its roll-outs simulate nothing and its update loops run no trip,
+    # so it does not stretch the batch's loops to its own (unused) lengths. True outside sweeps.
+    live: jax.Array
 
 
 @struct.dataclass
@@ -137,7 +142,7 @@ class Trainer:
         demo_buffer = buffers.add_trajectories(demo_buffer, demos)
         rollout_buffer = buffers.ReplayBuffer.create(L.buffer_capacity, env.observation_size)
         zero = jnp.zeros((), jnp.int32)
-        return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero)
+        return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero, jnp.ones((), jnp.bool_))
 
     # ------------------------------------------------------------------ pieces
     def rollouts(self, learner, starts: jax.Array, key: jax.Array, deterministic: bool,
@@ -216,7 +221,8 @@ class Trainer:
             learner, rollout_buffer, tally = carry
             chunk_starts, key = xs
             k_roll, k_upd = jax.random.split(key)
-            traj = self.rollouts(learner, chunk_starts, k_roll, deterministic=False)
+            traj = self.rollouts(learner, chunk_starts, k_roll, deterministic=False,
+                                 active=jnp.broadcast_to(state.live, chunk_starts.shape[:1]))
             rollout_buffer = buffers.add_trajectories(rollout_buffer, traj)
             n_updates = jnp.sum(traj.length) * self.cfg.learner.utd
             learner, tally = self._updates(learner, state.demo_buffer, rollout_buffer, n_updates, k_upd, hp, tally)
@@ -245,6 +251,7 @@ class Trainer:
         demo's steps), folded into its ``metrics``: means over all finite updates, ``updates`` the total."""
         key, sub = jax.random.split(state.key)
         tally = self._tally_of(metrics)
+        n_updates = jnp.where(state.live, n_updates, 0)
         learner, tally = self._updates(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp, tally)
         return state.replace(learner=learner, key=key), {**metrics, **self._means(tally)}
 

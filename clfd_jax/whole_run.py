@@ -56,8 +56,8 @@ class WholeRun:
             def not_there(c):
                 return c[0].env_steps < target
 
-            def iterate(c):
-                return trainer._iteration(c[0], hp)
+            def iterate(c):  # under vmap every run executes this; the ones already there only speculatively
+                return trainer._iteration(c[0].replace(live=not_there(c)), hp)
 
             state, last = jax.lax.while_loop(not_there, iterate, carry)
             state, evaluation = trainer._evaluate(state)

@@ -161,3 +161,12 @@ def test_queries_follow_the_rule_and_the_budget(early):
     demo = demo_pool.closest_start(pool, state.strategy.query_starts[0])  # the pool demonstrator's answer
     assert int(state.demo_buffer.size) == d_before + int(demo.length)
     assert trainer.iteration._cache_size() == 1  # rho and the budget are traced
+
+
+def test_a_speculative_iteration_simulates_and_updates_nothing(early):
+    """``live`` false (a run waiting in a vmapped segment): no training step, no update, also
+    none for a demo its discarded episodes would have queried."""
+    trainer, state, _ = early
+    _, m = trainer.iteration(state.replace(live=jnp.zeros((), jnp.bool_)), _with(trainer, rho=1.0, demo_budget=1))
+    assert int(m["train_steps"]) == 0 and int(m["updates"]) == 0
+

@@ -85,3 +85,17 @@ def test_killed_during_a_checkpoint_save_resumes_from_the_last_complete_one(unin
     left = sorted(p.name for p in (run_dir / "checkpoints").iterdir())
     assert len(_steps(run_dir / "checkpoints")) == 1 and len(left) == 2, left  # one complete, one cut off mid-write
     _resume_and_compare(run_dir, uninterrupted, capsys)
+
+
+def test_a_checkpoint_of_another_state_structure_is_refused_with_what_to_do(tmp_path):
+    """A checkpoint written by a version whose TrainState had other fields (e.g. before
+    ``live``) gets a ResumeError that says so, not orbax's tree diff alone."""
+    import jax.numpy as jnp
+
+    from clfd_jax.checkpoint import ResumeError, RunCheckpoints
+
+    old = RunCheckpoints(tmp_path)
+    old.save(100, {"env_steps": jnp.zeros(())}, {"segment": 1})
+    old.close()
+    with pytest.raises(ResumeError, match=r"another state structure .*live: - Item: True - Metadata: MISSING.*start the run anew"):
+        RunCheckpoints(tmp_path).latest({"env_steps": jnp.zeros(()), "live": jnp.ones((), bool)})

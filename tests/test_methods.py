@@ -73,6 +73,15 @@ def test_iteration_counts_every_step_and_advances_the_base_stage(clfd):
     assert int(jnp.sum(new.strategy.candidates.active)) == 1 + 1 - int(removed)
 
 
+def test_a_speculative_iteration_simulates_and_updates_nothing(clfd):
+    """A run that waits for the others in a vmapped segment (``live`` false) must not lengthen
+    their loops: its roll-outs (candidate, training, post-update) hold no step, it runs no update."""
+    trainer, state = clfd
+    _, m = trainer.iteration(state.replace(live=jnp.zeros((), jnp.bool_)), _with(trainer, query_every=1000))
+    assert [int(m[k]) for k in ("eval_steps", "train_steps", "post_steps", "updates")] == [0, 0, 0, 0]
+    assert bool(m["curriculum_active"])  # the same state, live, evaluates its candidate (test above)
+
+
 @pytest.mark.parametrize("w", [1.0, 0.5, 1e-6])
 def test_removal_exactly_when_post_update_success_reaches_w(clfd, w):
     trainer, state = clfd

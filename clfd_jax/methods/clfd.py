@@ -169,7 +169,7 @@ class CLfD:
         # are not simulated, so they add nothing to R or the step count, and are masked out of the scores).
         disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval))
         eval_starts = disk(cands.centre, jax.random.split(k_disk, K))
-        q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval, cands.active)
+        q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval, cands.active & state.live)
         rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj)  # inactive slots' episodes hold no step
         eval_steps = jnp.sum(traj.length).astype(jnp.int32)
         score = jnp.where(cands.active, C.reachability_score(q, h.w), C.SCORE_INACTIVE)
@@ -189,7 +189,7 @@ class CLfD:
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
         post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval)
-        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, any_active[None])
+        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, (any_active & state.live)[None])
         q_post = q_post[0]
         post_steps = jnp.sum(post.length).astype(jnp.int32)  # 0 when no candidate was left (not simulated)
         remove = any_active & (q_post >= h.w)
