@@ -13,6 +13,7 @@ from typing import Any
 
 import orbax.checkpoint as ocp
 
+
 class ResumeError(RuntimeError):
     """A resume that cannot continue the run it names."""
 

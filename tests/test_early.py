@@ -169,4 +169,3 @@ def test_a_speculative_iteration_simulates_and_updates_nothing(early):
     trainer, state, _ = early
     _, m = trainer.iteration(state.replace(live=jnp.zeros((), jnp.bool_)), _with(trainer, rho=1.0, demo_budget=1))
     assert int(m["train_steps"]) == 0 and int(m["updates"]) == 0
-

@@ -10,10 +10,12 @@ import subprocess
 import sys
 import time
 
+import jax.numpy as jnp
 import pytest
 
 import train
 from clfd_jax import metrics_log
+from clfd_jax.checkpoint import ResumeError, RunCheckpoints
 
 ARGS = [
     "--config", "configs/reach_v0/awac.yaml", "learner.policy_hidden=[32]", "learner.critic_hidden=[32]",
@@ -90,12 +92,9 @@ def test_killed_during_a_checkpoint_save_resumes_from_the_last_complete_one(unin
 def test_a_checkpoint_of_another_state_structure_is_refused_with_what_to_do(tmp_path):
     """A checkpoint written by a version whose TrainState had other fields (e.g. before
     ``live``) gets a ResumeError that says so, not orbax's tree diff alone."""
-    import jax.numpy as jnp
-
-    from clfd_jax.checkpoint import ResumeError, RunCheckpoints
-
     old = RunCheckpoints(tmp_path)
     old.save(100, {"env_steps": jnp.zeros(())}, {"segment": 1})
     old.close()
-    with pytest.raises(ResumeError, match=r"another state structure .*live: - Item: True - Metadata: MISSING.*start the run anew"):
+    diff = r"live: - Item: True - Metadata: MISSING"
+    with pytest.raises(ResumeError, match=rf"another state structure .*{diff}.*start the run anew"):
         RunCheckpoints(tmp_path).latest({"env_steps": jnp.zeros(()), "live": jnp.ones((), bool)})

@@ -3,6 +3,7 @@ sweeps it runs are tested in test_sweep.py)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -35,7 +36,6 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
 
 def _finished_sweep(out, name, finals):
     """A sweep folder as ``sweep.run_sweep`` leaves it: points and a summary."""
-    import json
     folder = out / name
     folder.mkdir(parents=True)
     (folder / "points.jsonl").write_text("".join(json.dumps(p) + "\n" for p in _points(finals)))

@@ -189,7 +189,8 @@ class CLfD:
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
         post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval)
-        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, (any_active & state.live)[None])
+        post_active = (any_active & state.live)[None]
+        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, post_active)
         q_post = q_post[0]
         post_steps = jnp.sum(post.length).astype(jnp.int32)  # 0 when no candidate was left (not simulated)
         remove = any_active & (q_post >= h.w)
