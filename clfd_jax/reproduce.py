@@ -71,6 +71,7 @@ def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
             "first_step_at_0.95": first_reaching(p["env_steps_curve"], p["success_curve"], 0.95),
             "diverged_at_step": p.get("diverged_at_step"),
             "last_iteration": p["last_iteration"],
+            **{k: p[k] for k in ("curriculum_eval_steps_curve",) if k in p},  # clfd's sweeps (CLfDState)
         }
     return {"config": grid.config, "overrides": list(grid.overrides), "seeds": seeds, **extra}
 

@@ -223,6 +223,8 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
             "convergence_step": analysis.convergence_step(steps, succ), "env_steps": steps[-1],
             "diverged_at_step": _diverged_at(mine), "env_steps_curve": steps, "success_curve": succ,
             "eval_length_curve": mine["eval_length"].astype(float).tolist(), "last_iteration": last,
+            **({"curriculum_eval_steps_curve": mine["iter/curriculum_eval_steps"].tolist()}  # clfd: see CLfDState
+               if "iter/curriculum_eval_steps" in mine else {}),
         })
     return out
 

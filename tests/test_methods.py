@@ -63,6 +63,7 @@ def test_iteration_counts_every_step_and_advances_the_base_stage(clfd):
     n_active_before = int(jnp.sum(state.strategy.candidates.active))
     assert int(m["eval_steps"]) > 0 and n_active_before == 1
     assert int(new.env_steps) == int(m["eval_steps"]) + int(m["train_steps"]) + int(m["post_steps"])
+    assert int(new.strategy.curriculum_eval_steps) == int(m["curriculum_eval_steps"]) == int(m["eval_steps"]) + int(m["post_steps"])
     assert int(m["updates"]) == int(m["train_steps"])  # utd 1: one update per training step
     # eval roll-outs of the active candidate and the training roll-outs entered R
     assert int(new.rollout_buffer.size) == int(m["eval_steps"]) + int(m["train_steps"])

@@ -88,6 +88,24 @@ def test_points_equal_the_runs_done_one_by_one(sharded, tmp_path):
         np.testing.assert_allclose([e["eval_length"] for e in evals], rec["eval_length_curve"], rtol=1e-6)
         if "queries" in single:  # the active methods: the same number of queries
             assert int(rec["last_iteration"]["n_queried"]) == len(single["queries"])
+        if "curriculum_eval_steps_curve" in rec:  # clfd: its evaluation steps as of each evaluation
+            trains = metrics_log.read(tmp_path / rec["name"] / "metrics.jsonl", "train")
+            as_of = [max([t["curriculum_eval_steps"] for t in trains if t["env_steps"] <= e["env_steps"]], default=0)
+                     for e in evals]
+            assert as_of == rec["curriculum_eval_steps_curve"], rec["name"]
+
+
+def test_clfd_points_carry_their_curriculum_evaluation_steps():
+    """A clfd point keeps its cumulative evaluation steps per evaluation (repeats dropped, as for
+    the curves), so its curve can be read without them; other methods' points have no such key."""
+    from types import SimpleNamespace
+
+    fake = SimpleNamespace(targets=[0, 1000, 2000, 3000], points=[{"run.seed": 0}])
+    rows = {"env_steps": np.array([[0, 1500, 1500, 3100]]), "success_rate": np.zeros((1, 4)),
+            "eval_length": np.full((1, 4), 50.0), "iter/first_nonfinite_update": np.full((1, 4), -1)}
+    assert "curriculum_eval_steps_curve" not in sweep._point_records(fake, rows)[0]
+    rows["iter/curriculum_eval_steps"] = np.array([[0, 600, 600, 900]])
+    assert sweep._point_records(fake, rows)[0]["curriculum_eval_steps_curve"] == [0, 600, 900]
 
 
 def test_a_run_whose_losses_became_nan_is_flagged(tmp_path):

@@ -62,6 +62,10 @@ class CLfDState:
     query_stage: jax.Array  # () int32 g~
     n_queried: jax.Array  # () int32
     iteration: jax.Array  # () int32 k
+    # () int32 every candidate and post-update evaluation step so far, counted toward env_steps or
+    # not (count_eval_steps): a sweep records it per evaluation point, so clfd's curves can also be
+    # read on an axis of training and demo steps only, without a second sweep
+    curriculum_eval_steps: jax.Array
     query_starts: jax.Array  # [N_d, start_size] queried starts in order (the query trace)
     query_env_steps: jax.Array  # [N_d] int32 env step at which each query was answered
     pool: Trajectory  # the demo pool (the simulated demonstrator's knowledge)
@@ -110,7 +114,8 @@ class CLfD:
         state = CLfDState(
             candidates=cands, base_states=base.states, base_length=base.length, stage=one, query_stage=one,
             n_queried=jnp.zeros((), jnp.int32), iteration=jnp.zeros((), jnp.int32),
-            query_starts=trace_starts, query_env_steps=trace_steps, pool=pool,
+            curriculum_eval_steps=jnp.zeros((), jnp.int32), query_starts=trace_starts, query_env_steps=trace_steps,
+            pool=pool,
         )
         return state, jax.tree.map(lambda x: x[None], base)
 
@@ -198,7 +203,8 @@ class CLfD:
         advance_base = any_active & (cands.origin[i] == C.ORIGIN_BASE) & (s.stage < s.base_length)
         stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, s.base_length), s.stage)
         cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
-        s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1)
+        s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1,
+                      curriculum_eval_steps=s.curriculum_eval_steps + eval_steps + post_steps)
         state = state.replace(strategy=s, env_steps=state.env_steps + counted(post_steps))
 
         # 5. query.
@@ -227,6 +233,7 @@ class CLfD:
             removed=remove, stage=s.stage, query_stage=s.query_stage, query_without_start=no_start,
             candidates=jnp.sum(s.candidates.active), queried=s.n_queried > before, n_queried=s.n_queried,
             query_start=start[:3], eval_steps=eval_steps, post_steps=post_steps,
+            curriculum_eval_steps=s.curriculum_eval_steps,
             candidates_dropped=s.candidates.dropped, base_length=s.base_length, **human_query,
         )
         return state, metrics
