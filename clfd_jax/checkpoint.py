@@ -49,9 +49,9 @@ class RunCheckpoints:
             if "structures do not match" not in str(e):
                 raise
             # orbax's tree diff, without its hint to restore partially (a partial state cannot continue a run)
-            diff = " ".join(str(e).split("If this mismatch")[0].split("\n")[1:]).split()
+            diff = " ".join(str(e).split("If this mismatch")[0].split("\n", 1)[-1].split())
             raise ResumeError(f"the checkpoint of env step {step} in {self.manager.directory} holds another state "
-                              f"structure than this version of clfd-jax ({' '.join(diff)}); resume it with the "
+                              f"structure than this version of clfd-jax ({diff}); resume it with the "
                               "version that wrote it, or start the run anew in an empty folder") from None
         return restored.state, restored.meta
 

@@ -27,19 +27,23 @@ def per_seed_curves(result: dict, grid: np.ndarray) -> np.ndarray:
     return np.stack([analysis.success_at(r["env_steps_curve"], r["success_curve"], grid) for r in result["seeds"].values()])
 
 
-def summary_cells(result: dict, at_steps: tuple[int, ...] = ()) -> list[str]:
+def summary_cells(result: dict) -> list[str]:
     """A record's table cells: seeds, final success (mean +- std), seeds converged and the median
-    convergence step, seeds that reached 95 % and the median first step there, then the mean
-    success at each of ``at_steps`` (the curves' speed, which final success hides when all solve)."""
+    convergence step, seeds that reached 95 % and the median first step there."""
     seeds = list(result["seeds"].values())
     final = np.array([r["final_success"] for r in seeds])
     conv = [r["convergence_step"] for r in seeds if r["convergence_step"] is not None]
     first = [r.get("first_step_at_0.95") for r in seeds]
     first = [f for f in first if f is not None]
     med = lambda xs: f"{int(np.median(xs)):,}" if xs else "-"
-    at = per_seed_curves(result, np.asarray(at_steps, float)).mean(axis=0) if at_steps else []
     return [str(len(seeds)), f"{final.mean():.2f} ± {final.std():.2f}", f"{len(conv)}/{len(seeds)}", med(conv),
-            f"{len(first)}/{len(seeds)}", med(first), *(f"{v:.2f}" for v in at)]
+            f"{len(first)}/{len(seeds)}", med(first)]
+
+
+def mean_success_at(result: dict, steps: tuple[int, ...]) -> np.ndarray:
+    """The mean over seeds of the success at each of ``steps`` (the curves' speed, which final
+    success hides when every method solves the task)."""
+    return per_seed_curves(result, np.asarray(steps, float)).mean(axis=0)
 
 
 def table_row(label: str, result: dict) -> str:

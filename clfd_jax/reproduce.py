@@ -139,9 +139,9 @@ def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pa
 
 def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, str]] = ()) -> str:
     """One row per (task, method), tasks and methods in their canonical order; convergence by the
-    paper's rule (``analysis.convergence_step``), the first step at 95 % and the mean success at
-    the task's ``CHECKPOINTS`` (``report.summary_cells``); the sweeps in ``not_run``
-    (``--report-only``'s unfinished) as rows that say so."""
+    paper's rule (``analysis.convergence_step``) and the first step at 95 % (``report.summary_cells``),
+    the mean success at the task's ``CHECKPOINTS``; the sweeps in ``not_run`` (``--report-only``'s
+    unfinished) as rows that say so."""
     lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | reached 95 % "
              "| median first step at 95 % | mean success at checkpoints | diverged | paper |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
@@ -151,10 +151,11 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
             lines.append(f"| {TASK_ALIASES[task]} | {method} | not run yet | | | | | | | | {PAPER[task][method]} |")
             continue
         rec = records[(task, method)]
-        cells = report.summary_cells(rec, CHECKPOINTS[task])
-        at = ", ".join(f"{v} ({s // 1000}k)" for v, s in zip(cells[6:], CHECKPOINTS[task]))
+        checkpoints = CHECKPOINTS[task]
+        at = ", ".join(f"{v:.2f} ({s // 1000}k)" for v, s in zip(report.mean_success_at(rec, checkpoints), checkpoints))
         diverged = sum(r.get("diverged_at_step") is not None for r in rec["seeds"].values())
-        lines.append("| " + " | ".join([TASK_ALIASES[task], method, *cells[:6], at, str(diverged), PAPER[task][method]]) + " |")
+        cells = [TASK_ALIASES[task], method, *report.summary_cells(rec), at, str(diverged), PAPER[task][method]]
+        lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
