@@ -23,7 +23,7 @@
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes (keep 1 on one
 #                GPU: 7 at once made each sweep 7.4x slower, PERFORMANCE session 10), AHEAD sweeps
 #                compiling ahead in threads, default 1; REPRO_ARGS: more arguments, default train.rollout_chunk=10, e.g.
-#                "--methods ddpgfd_bc train.rollout_chunk=10") within REPRO_S s; the sweeps finished before are read;
+#                "--methods ddpgfd_bc train.rollout_chunk=10") within REPRO_S s (WITH_SINGLE=1: the single run first); the sweeps finished before are read;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
 #                sweep continues in the next call if that call finds the machine still warm (its checkpoint is under runs/)
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -53,12 +53,13 @@ nvidia-smi --query-gpu=name,memory.total,driver_version --format=csv,noheader > 
 stamp() {
   python3 -c "import sys, time; s = float(sys.argv[1]); [print(f'{time.time() - s:7.1f}', l, end='', flush=True) for l in sys.stdin]" "$1"
 }
-# One clfd ReachWithObstacleV0 run of train.py (60k env steps), timed from process start to exit.
+# One clfd ReachWithObstacleV0 run of train.py (60k env steps), timed from process start to exit;
+# SINGLE_ARGS: more overrides (e.g. train.rollout_chunk=10).
 one() {  # tag, timeout, extra env assignments...
   local tag=$1 limit=$2; shift 2
   local start; start=$(date +%s.%N)
   { env "$@" timeout "$limit" python3 train.py --config configs/reach_v0/clfd.yaml run.total_env_steps=60000 \
-    run.out_dir=/tmp/runs_$tag --no-progress 2>&1 || echo "$tag rc=$?"; } \
+    run.out_dir=/tmp/runs_$tag --no-progress ${SINGLE_ARGS:-} 2>&1 || echo "$tag rc=$?"; } \
     | stamp "$start" > "$out/single_$tag.log"
   echo "wall_s (process start to exit, compile included): $(python3 -c "import time; print(round(time.time() - $start, 1))")" \
     | tee -a "$out/single_$tag.log"
@@ -167,6 +168,8 @@ case $phase in
     for d in "$FINISHED"/*/; do
       [ -f "$d/summary.json" ] && [ ! -e "runs/repro/$(basename "$d")" ] && mkdir -p runs/repro && cp -r "$d" runs/repro/
     done
+    # WITH_SINGLE=1: first the single run (cold compile cache: its own folder), within COLD_S s
+    [ -z "${WITH_SINGLE:-}" ] || one cold "${COLD_S:-160}" JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     tasks_tag=${TASKS:-reach_v0}; tasks_tag=${tasks_tag//,/+}  # $OUT brings back no file with a comma in its name
     start=$(date +%s.%N)
     { timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" \
