@@ -76,6 +76,34 @@ def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
     return {"config": grid.config, "overrides": list(grid.overrides), "seeds": seeds, **extra}
 
 
+def training_axis(rec: dict) -> dict | None:
+    """A clfd record re-read on an x-axis of training steps only: its curriculum-evaluation steps
+    (candidate and post-update roll-outs, which bring no update) taken off each evaluation's env
+    step. None for a record that did not log them (the other methods, clfd sweeps before session 11)."""
+    if not all("curriculum_eval_steps_curve" in r for r in rec["seeds"].values()):
+        return None
+    seeds = {}
+    for seed, r in rec["seeds"].items():
+        steps = (np.asarray(r["env_steps_curve"]) - np.asarray(r["curriculum_eval_steps_curve"])).tolist()
+        seeds[seed] = {**r, "env_steps": steps[-1], "env_steps_curve": steps,
+                       "convergence_step": analysis.convergence_step(steps, r["success_curve"]),
+                       "first_step_at_0.95": first_reaching(steps, r["success_curve"], 0.95)}
+    return {**rec, "seeds": seeds}
+
+
+TRAINING_AXIS = "clfd, x: training steps"  # the label of training_axis's row and curve
+
+
+def with_training_axis(records: dict) -> dict:
+    """``records`` plus, after each clfd record that logged its evaluation steps, its ``training_axis``."""
+    out = {}
+    for (task, method), rec in records.items():
+        out[(task, method)] = rec
+        if method == "clfd" and (alt := training_axis(rec)) is not None:
+            out[(task, TRAINING_AXIS)] = alt
+    return out
+
+
 def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: list[str]) -> Grid:
     return Grid(name=f"{task}_{method}", config=str(CONFIG_DIR / task / f"{method}.yaml"),
                 overrides=(f"run.total_env_steps={budget}", *overrides), axes=(("run.seed", tuple(seeds)),))
@@ -146,6 +174,7 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
              "| median first step at 95 % | mean success at checkpoints | diverged | paper |",
              "|---|---|---|---|---|---|---|---|---|---|---|"]
     order = {t: i for i, t in enumerate(TASK_ALIASES)}, {m: i for i, m in enumerate(METHODS)}
+    order[1][TRAINING_AXIS] = order[1]["clfd"] + 0.5  # (with_training_axis's rows, after clfd's)
     for task, method in sorted([*records, *not_run], key=lambda job: (order[0][job[0]], order[1][job[1]])):
         if (task, method) not in records:
             lines.append(f"| {TASK_ALIASES[task]} | {method} | not run yet | | | | | | | | {PAPER[task][method]} |")
@@ -154,7 +183,8 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
         checkpoints = CHECKPOINTS[task]
         at = ", ".join(f"{v:.2f} ({s // 1000}k)" for v, s in zip(report.mean_success_at(rec, checkpoints), checkpoints))
         diverged = sum(r.get("diverged_at_step") is not None for r in rec["seeds"].values())
-        cells = [TASK_ALIASES[task], method, *report.summary_cells(rec), at, str(diverged), PAPER[task][method]]
+        paper = PAPER[task].get(method, "")
+        cells = [TASK_ALIASES[task], method, *report.summary_cells(rec), at, str(diverged), paper]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -238,16 +268,17 @@ def main(argv=None) -> str:
         pool.shutdown(wait=False, cancel_futures=True)
     if a.sweeps_only:
         return ""
+    shown = with_training_axis(records)
     panels = {}
     for task in tasks:
-        mine = {m: records[(task, m)] for m in methods if (task, m) in records}
+        mine = {m: rec for (t, m), rec in shown.items() if t == task}
         if not mine:  # (--report-only: none of this task's sweeps finished)
             continue
         end = max(max(r["env_steps"] for r in rec["seeds"].values()) for rec in mine.values())
         step_grid = np.linspace(0, end, 200)
         panels[TASK_ALIASES[task]] = {m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
     plots.learning_curve_panels(panels, docs / "reproduction.png")
-    table = side_by_side(records, not_run)
+    table = side_by_side(shown, not_run)
     wall = {f"{t}_{m}": {"run_s": r["wall_s"], "compile_s": r["plan"]["compile_s"], "device": r["plan"]["device"]}
             for (t, m), r in records.items()}
     (docs / "reproduction.md").write_text(

@@ -34,6 +34,22 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
                        "0.00 (10k), 0.67 (30k)", "1", reproduce.PAPER["reach_v0"]["clfd"]]
 
 
+def test_clfd_is_also_tabled_on_an_axis_of_training_steps_only():
+    grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(), axes=(("run.seed", (0,)),))
+    (point,) = _points([1.0])
+    # 8k of the first 20k env steps were curriculum evaluation, none after
+    point["curriculum_eval_steps_curve"] = [min(t, 8_000) * 0.4 if t < 20_000 else 8_000 for t in STEPS]
+    rec = reproduce.seed_record([point], grid, {})
+    shifted = reproduce.training_axis(rec)["seeds"]["0"]
+    assert shifted["first_step_at_0.95"] == 12_000 and shifted["env_steps"] == 52_000
+    assert rec["seeds"]["0"]["first_step_at_0.95"] == 20_000  # the counted axis is left as it was
+    table = reproduce.side_by_side(reproduce.with_training_axis({("reach_v0", "clfd"): rec}))
+    rows = [[c.strip() for c in line.split("|")[1:-1]] for line in table.strip().splitlines()[2:]]
+    assert [r[1] for r in rows] == ["clfd", reproduce.TRAINING_AXIS] and rows[1][7] == "12,000"
+    # a record without the evaluation steps (the other methods) gets no such row
+    assert reproduce.training_axis(reproduce.seed_record(_points([1.0]), grid, {})) is None
+
+
 def _finished_sweep(out, name, finals):
     """A sweep folder as ``sweep.run_sweep`` leaves it: points and a summary."""
     folder = out / name
