@@ -181,7 +181,8 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
             continue
         rec = records[(task, method)]
         checkpoints = CHECKPOINTS[task]
-        at = ", ".join(f"{v:.2f} ({s // 1000}k)" for v, s in zip(report.mean_success_at(rec, checkpoints), checkpoints))
+        at = ", ".join(f"{'-' if np.isnan(v) else f'{v:.2f}'} ({s // 1000}k)"  # -: past a seed's last step
+                       for v, s in zip(report.mean_success_at(rec, checkpoints), checkpoints))
         diverged = sum(r.get("diverged_at_step") is not None for r in rec["seeds"].values())
         paper = PAPER[task].get(method, "")
         cells = [TASK_ALIASES[task], method, *report.summary_cells(rec), at, str(diverged), paper]
