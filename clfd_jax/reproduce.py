@@ -58,20 +58,25 @@ PAPER = {
 }
 
 
+def _on_axis(steps: list, success: list) -> dict:
+    """A seed's curve on the x-axis ``steps`` and what the table reads from it there. From the
+    curve, not a point's stored fields: a sweep finished under an older rule is read by today's."""
+    return {"env_steps": steps[-1], "env_steps_curve": steps, "success_curve": success,
+            "convergence_step": analysis.convergence_step(steps, success),
+            "first_step_at_0.95": first_reaching(steps, success, 0.95)}
+
+
 def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
     """A sweep's points as a learning-curve record (``clfd_jax.curves.run_seeds``' format)."""
     seeds = {}
     for p in points:
         seeds[str(p["run.seed"])] = {
             "final_success": p["final_success"], "best_success": p["best_success"],
-            # from the curve, not the point's stored field: a sweep finished under an older rule is read by today's
-            "convergence_step": analysis.convergence_step(p["env_steps_curve"], p["success_curve"]),
-            "env_steps": p["env_steps"],
-            "env_steps_curve": p["env_steps_curve"], "success_curve": p["success_curve"],
-            "first_step_at_0.95": first_reaching(p["env_steps_curve"], p["success_curve"], 0.95),
+            **_on_axis(p["env_steps_curve"], p["success_curve"]),
             "diverged_at_step": p.get("diverged_at_step"),
             "last_iteration": p["last_iteration"],
-            **{k: p[k] for k in ("curriculum_eval_steps_curve",) if k in p},  # clfd's sweeps (CLfDState)
+            **({"curriculum_eval_steps_curve": p["curriculum_eval_steps_curve"]}  # clfd's sweeps (CLfDState)
+               if "curriculum_eval_steps_curve" in p else {}),
         }
     return {"config": grid.config, "overrides": list(grid.overrides), "seeds": seeds, **extra}
 
@@ -85,9 +90,7 @@ def training_axis(rec: dict) -> dict | None:
     seeds = {}
     for seed, r in rec["seeds"].items():
         steps = (np.asarray(r["env_steps_curve"]) - np.asarray(r["curriculum_eval_steps_curve"])).tolist()
-        seeds[seed] = {**r, "env_steps": steps[-1], "env_steps_curve": steps,
-                       "convergence_step": analysis.convergence_step(steps, r["success_curve"]),
-                       "first_step_at_0.95": first_reaching(steps, r["success_curve"], 0.95)}
+        seeds[seed] = {**r, **_on_axis(steps, r["success_curve"])}
     return {**rec, "seeds": seeds}
 
 

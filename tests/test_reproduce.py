@@ -38,7 +38,7 @@ def test_clfd_is_also_tabled_on_an_axis_of_training_steps_only():
     grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(), axes=(("run.seed", (0,)),))
     (point,) = _points([1.0])
     # 8k of the first 20k env steps were curriculum evaluation, none after
-    point["curriculum_eval_steps_curve"] = [min(t, 8_000) * 0.4 if t < 20_000 else 8_000 for t in STEPS]
+    point["curriculum_eval_steps_curve"] = [min(2 * t // 5, 8_000) for t in STEPS]
     rec = reproduce.seed_record([point], grid, {})
     shifted = reproduce.training_axis(rec)["seeds"]["0"]
     assert shifted["first_step_at_0.95"] == 12_000 and shifted["env_steps"] == 52_000
