@@ -23,7 +23,8 @@
 #   reproduce    python -m clfd_jax.reproduce for TASKS (env var, default reach_v0; JOBS worker processes (keep 1 on one
 #                GPU: 7 at once made each sweep 7.4x slower, PERFORMANCE session 10), AHEAD sweeps
 #                compiling ahead in threads, default 1; REPRO_ARGS: more arguments, default train.rollout_chunk=10, e.g.
-#                "--methods ddpgfd_bc train.rollout_chunk=10") within REPRO_S s (WITH_SINGLE=1: the single run first); the sweeps finished before are read;
+#                "--methods ddpgfd_bc train.rollout_chunk=10") within REPRO_S s (WITH_SINGLE=1: the single run first, cold;
+#                WITH_SINGLE=2: cold, then warm from its cache); the sweeps finished before are read;
 #                the figure, table, raw JSON and sweep logs come back as $out/reproduction.tgz; an interrupted
 #                sweep continues in the next call if that call finds the machine still warm (its checkpoint is under runs/)
 # \$OUT returns at most 8 files, so phases that write many pack them into one tarball.
@@ -168,8 +169,10 @@ case $phase in
     for d in "$FINISHED"/*/; do
       [ -f "$d/summary.json" ] && [ ! -e "runs/repro/$(basename "$d")" ] && mkdir -p runs/repro && cp -r "$d" runs/repro/
     done
-    # WITH_SINGLE=1: first the single run (cold compile cache: its own folder), within COLD_S s
+    # WITH_SINGLE=1: first the single run (cold compile cache: its own folder), within COLD_S s;
+    # WITH_SINGLE=2: then once more from the cache the first one filled, within WARM_S s
     [ -z "${WITH_SINGLE:-}" ] || one cold "${COLD_S:-160}" JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
+    [ "${WITH_SINGLE:-}" != 2 ] || one warm "${WARM_S:-120}" JAX_COMPILATION_CACHE_DIR=/tmp/cacheA
     tasks_tag=${TASKS:-reach_v0}; tasks_tag=${tasks_tag//,/+}  # $OUT brings back no file with a comma in its name
     start=$(date +%s.%N)
     { timeout "${REPRO_S:-540}" python3 -m clfd_jax.reproduce --tasks "${TASKS:-reach_v0}" --jobs "${JOBS:-1}" \

@@ -1,0 +1,85 @@
+grid:
+  name: push_v0_early
+  config: /work/main/configs/push_v0/early.yaml
+  overrides:
+  - run.total_env_steps=200000
+  - learner.policy_hidden=[256,256]
+  - learner.critic_hidden=[256,256]
+  - learner.batch_size=256
+  - learner.buffer_capacity=300000
+  - curriculum.max_candidates=8
+  - train.rollout_chunk=10
+  grid:
+    run.seed:
+    - 0
+static_config:
+  run:
+    name: null
+    seed: 0
+    out_dir: runs
+    total_env_steps: 200000
+    eval_every: 1000
+    eval_episodes: 20
+    checkpoint_every: 10000
+    log_every: 1000
+  env:
+    task: PushWithObstacleV0
+  method:
+    name: early
+  demos:
+    pool_size: 60
+    num_offline_demos: 10
+    noise: null
+    speed: null
+    pool_path: null
+  learner:
+    policy_hidden:
+    - 256
+    - 256
+    critic_hidden:
+    - 256
+    - 256
+    num_critics: 2
+    layer_norm: true
+    weighting: softmax
+    max_weight: 100.0
+    lam: 0.3
+    actor_lr: 0.0003
+    critic_lr: 0.0003
+    discount: 0.99
+    tau: 0.005
+    policy_weight_decay: 0.0001
+    batch_size: 256
+    demo_fraction: 0.5
+    utd: 1
+    buffer_capacity: 300000
+  train:
+    episodes_per_iteration: 20
+    rollout_chunk: 10
+  curriculum:
+    n_eval: 10
+    n_train: 20
+    w: 0.7
+    delta_g: 10
+    demo_budget: 10
+    query_every: 5
+    radius: null
+    max_candidates: 8
+    arc_samples: 10
+    demonstrator: pool
+    count_eval_steps: true
+  early:
+    rho: 0.3
+    pool_size: 20
+  ddpgfd_bc:
+    lambda1: 0.001
+    exploration_std: 0.1
+  human:
+    host: 127.0.0.1
+    port: 8765
+    token: null
+    rate: 25.0
+    max_attempts: 20
+settings:
+  segment_points: 21
+  max_batch: null
