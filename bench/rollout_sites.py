@@ -5,8 +5,9 @@
 XLA compiles every call site of a function separately (jit inlines, nothing is deduplicated), so
 a clfd iteration, which rolls out three times (candidate evaluation, training, post-update
 evaluation), holds three copies of the MJX step; a sweep segment adds the evaluation protocol's
-fourth. This compiles programs of S dependent roll-outs of ``--batch`` ReachV0 episodes in a row
-(each from the previous one's final positions, so none can be dropped), against one program in
+fourth. This compiles programs of S roll-outs of ``--batch`` ReachV0 episodes in a row (each one's
+starts depend on the previous one's last observations, times 0, so XLA can neither drop nor
+merge them; a policy that holds still runs every episode the whole horizon), against one program in
 which a single roll-out site runs S times inside a ``lax.fori_loop`` (the shape a shared-site
 iteration would have). Reported per program: lowering + XLA compile seconds, and one call's time.
 """
@@ -56,7 +57,7 @@ def main() -> None:
     starts = jax.vmap(env.sample_start)(jax.random.split(jax.random.PRNGKey(0), a.batch))
     key = jax.random.PRNGKey(1)
 
-    def rollout(s, k):  # next starts: the episodes' final EE positions (a data dependency between roll-outs)
+    def rollout(s, k):  # the same starts, made to depend on this roll-out's result (0 x its last observations)
         traj = run_episodes(env, still, jnp.zeros(3), s, jax.random.split(k, a.batch), a.chunk)
         return s.at[:, :3].add(0.0 * traj.obs[:, -1, :3])
 
