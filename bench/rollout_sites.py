@@ -26,6 +26,7 @@ import jax.numpy as jnp
 sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1]))
 
 import envs  # noqa: E402
+from bench.clfd_iteration import timed  # noqa: E402
 from bench.machine import machine_info  # noqa: E402
 from bench.rollout_chunk import still  # noqa: E402
 from envs.rollout import run_episodes  # noqa: E402
@@ -36,13 +37,6 @@ def compiled(fn, *args):
     t = time.perf_counter()
     program = jax.jit(fn).lower(*args).compile()
     return program, time.perf_counter() - t
-
-
-def call_s(program, *args) -> float:
-    jax.block_until_ready(program(*args))  # warm
-    t = time.perf_counter()
-    jax.block_until_ready(program(*args))
-    return time.perf_counter() - t
 
 
 def main() -> None:
@@ -78,7 +72,7 @@ def main() -> None:
                 continue
             program, compile_s = compiled(make(n), starts, key)
             row = {"roll_outs": n, "layout": layout, "compile_s": round(compile_s, 2),
-                   "call_s": round(call_s(program, starts, key), 4)}
+                   "call_s": round(timed(program, starts, key, repeats=1)["best_s"], 4)}
             print(json.dumps(row), flush=True)
             results.append(row)
     record = {"machine": machine_info(), "task": a.task, "batch": a.batch, "chunk": a.chunk, "results": results}
