@@ -1,10 +1,11 @@
 """The comparison command: every method on one task for N seeds, one figure and one table.
 
-    python -m clfd_jax.compare --task reach_v0 --seeds 3 [--methods clfd,awac] [section.key=value ...]
+    python -m clfd_jax.compare --task reach_v0 --seeds 3 [--methods clfd,awac] [--protocol shared] [section.key=value ...]
 
-Runs ``configs/<task>/<method>.yaml`` (+ the overrides, applied to every method alike) for
-seeds 0..N-1 with ``clfd_jax.curves.run_seeds`` and writes, under ``--out`` (default
-``runs/compare/<task>``): ``<method>.json`` (the learning-curve record, rewritten after every
+Runs ``configs/<task>/<method>.yaml`` under ``--protocol`` (``method.protocol``; default
+``paper``: each baseline on its own paper's learner) + the overrides, applied to every method
+alike, for seeds 0..N-1 with ``clfd_jax.curves.run_seeds`` and writes, under ``--out`` (default
+``runs/compare/<protocol>/<task>``): ``<method>.json`` (the learning-curve record, rewritten after every
 seed), ``comparison.png`` (mean success vs env steps, min-max band over seeds, one line per
 method, like the paper's Fig. 3) and ``table.md`` (final success, convergence step, first step
 at 95 %). Seeds already recorded are not rerun and an interrupted run resumes from its
@@ -17,7 +18,7 @@ import argparse
 import pathlib
 
 from clfd_jax import compile_cache, report
-from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
+from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
 from clfd_jax.curves import run_seeds
 
 
@@ -26,6 +27,8 @@ def main(argv=None) -> str:
     p.add_argument("--task", required=True, choices=list(TASK_ALIASES), help="short task name")
     p.add_argument("--seeds", type=int, default=3)
     p.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated, from {', '.join(METHODS)}")
+    p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
+                   help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
     p.add_argument("--out", default=None)
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
@@ -34,15 +37,16 @@ def main(argv=None) -> str:
     unknown = [m for m in methods if m not in METHODS]
     if unknown:
         raise SystemExit(f"error: unknown methods {unknown}; valid methods: {', '.join(METHODS)}")
-    out = pathlib.Path(a.out or f"runs/compare/{a.task}")
+    out = pathlib.Path(a.out or f"runs/compare/{a.protocol}/{a.task}")
     seeds = list(range(a.seeds))
     for method in methods:
         path = out / f"{method}.json"
         config = CONFIG_DIR / a.task / f"{method}.yaml"
-        run_seeds(str(config), seeds, [*a.overrides, f"run.out_dir={out / 'runs' / method}"], path)
-    title = f"{TASK_ALIASES[a.task]}, {a.seeds} seeds"
+        run_seeds(str(config), seeds, [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"],
+                  path)
+    title = f"{TASK_ALIASES[a.task]}, {a.seeds} seeds, protocol {a.protocol}"
     table = report.main([f"{m}={out / f'{m}.json'}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
-    (out / "table.md").write_text(table + "\n")
+    (out / "table.md").write_text(f"Protocol: {a.protocol}.\n\n{table}\n")
     return table
 
 

@@ -35,6 +35,14 @@ DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 
 # Methods that a run may name (clfd_jax.methods.REGISTRY).
 METHODS: tuple[str, ...] = ("awac", "clfd", "early", "ddpgfd_bc")
+# Which learner each baseline trains (``method.protocol``): ``paper`` gives every baseline its own
+# paper's learner and hyperparameters (``configs/protocols/paper/<method>.yaml``, merged over the
+# defaults before the task file), as the paper ran its comparison; ``shared`` runs every method on
+# clfd's stabilised learner (``configs/defaults.yaml [learner]``: LayerNorm critics, 50/50 demo /
+# roll-out batches), the ablation that separates the curriculum from the learner. clfd itself
+# runs the same learner under both.
+PROTOCOLS: tuple[str, ...] = ("paper", "shared")
+PROTOCOL_DIR = CONFIG_DIR / "protocols"
 # Who answers a curriculum query: the demo pool's partial demo from the closest pool state (the
 # paper's simulated protocol), the oracle from the exact queried start, or a person (``human``:
 # the host pauses training at each query and asks a teacher through clfd_jax.human).
@@ -84,6 +92,8 @@ class EnvConfig:
 @dataclasses.dataclass(frozen=True)
 class MethodConfig:
     name: str = _f("learning method", choices=METHODS)
+    protocol: str = _f("paper: each baseline on its own paper's learner and hyperparameters (configs/protocols/paper/); "
+                       "shared: every method on clfd's learner ([learner])", choices=PROTOCOLS)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -384,23 +394,39 @@ def _build(tree: dict, origin: dict) -> Config:
     return Config(**sections)
 
 
+def protocol_layer(method: str, protocol: str) -> pathlib.Path | None:
+    """The file ``protocol`` merges over the defaults for ``method`` (None: the defaults stand)."""
+    path = PROTOCOL_DIR / protocol / f"{method}.yaml"
+    return path if path.is_file() else None
+
+
 def load_config(
     path: str | pathlib.Path | None = None, overrides: list[str] | tuple[str, ...] = (),
     defaults: str | pathlib.Path = DEFAULTS_PATH,
 ) -> Config:
-    """``defaults`` merged with the file at ``path`` (if any; not merged twice if it *is* the
-    defaults file), then with ``section.key=value`` overrides; validated and typed."""
-    tree: dict = {}
-    origin: dict = {}
+    """``defaults``, then the protocol layer of the chosen method and protocol (``protocol_layer``),
+    then the file at ``path`` (if any; not merged twice if it *is* the defaults file), then the
+    ``section.key=value`` overrides; validated and typed. The method and protocol are read from
+    all of them together, so the file or an override may set either."""
     defaults = pathlib.Path(defaults)
-    _merge(tree, _read_yaml(defaults), origin, str(defaults))
+    layers = [(str(defaults), _read_yaml(defaults))]
     if path is not None:
         path = pathlib.Path(path)
         if not (path.is_file() and path.resolve() == defaults.resolve()):
-            _merge(tree, _read_yaml(path), origin, str(path))
+            layers.append((str(path), _read_yaml(path)))
     for text in overrides:
         section, key, value = parse_override(text)
-        _merge(tree, {section: {key: value}}, origin, f"override {text!r}")
+        layers.append((f"override {text!r}", {section: {key: value}}))
+    tree: dict = {}
+    origin: dict = {}
+    for source, doc in layers:
+        _merge(tree, doc, origin, source)
+    chosen = tree.get("method", {})
+    layer = protocol_layer(str(chosen.get("name")), str(chosen.get("protocol")))
+    if layer is not None:
+        tree, origin = {}, {}
+        for source, doc in [layers[0], (str(layer), _read_yaml(layer)), *layers[1:]]:
+            _merge(tree, doc, origin, source)
     return _build(tree, origin)
 
 
@@ -433,6 +459,7 @@ __all__ = [
     "DEFAULTS_PATH",
     "DEMONSTRATORS",
     "METHODS",
+    "PROTOCOLS",
     "TASK_ALIASES",
     "WEIGHTINGS",
     "Config",
@@ -449,6 +476,7 @@ __all__ = [
     "config_to_dict",
     "load_config",
     "parse_override",
+    "protocol_layer",
     "run_name",
     "save_config",
 ]

@@ -1,22 +1,25 @@
 """The paper's simulation comparison: 4 tasks x 4 methods x N seeds, as one sweep per (task, method).
 
-    python -m clfd_jax.reproduce                                   # everything, 10 seeds
+    python -m clfd_jax.reproduce                                   # everything, 10 seeds, protocol paper
+    python -m clfd_jax.reproduce --protocol shared                 # the shared-learner ablation
     python -m clfd_jax.reproduce --tasks reach_v0 --seeds 5 --docs docs/reproduction
-    python -m clfd_jax.reproduce --budget push_v1=300000 learner.batch_size=512
-    python -m clfd_jax.reproduce --report-only --out docs/reproduction_gpu/sweeps --docs docs/reproduction_gpu
+    python -m clfd_jax.reproduce --budget push_v1=300000 --budget-axis training learner.batch_size=512
+    python -m clfd_jax.reproduce --report-only --out runs/reproduce/paper --docs docs/reproduction/paper
 
 Each (task, method) is ``train.py sweep`` over ``run.seed`` with ``configs/<task>/<method>.yaml``
-(the paper's hyperparameters) and the task's env-step budget (``BUDGETS``, long enough for the
-paper's curves to settle), so its seeds run as one vmapped program. Rerunning the command
-continues: a finished sweep (its ``summary.json``) is kept, an interrupted one resumes from its
-checkpoint; ``--report-only`` runs nothing and tables the finished sweeps (the others as "not
-run yet"), for a comparison that spans several GPU sessions. On a GPU the next sweeps' programs compile in threads while one runs
+under ``--protocol`` (``method.protocol``: ``paper``, each baseline on its own paper's learner,
+or ``shared``, every method on clfd's) and the task's env-step budget (``BUDGETS``), so its seeds
+run as one vmapped program. ``--budget-axis training`` counts clfd's budget in training and demo
+steps only (``curriculum.count_eval_steps=false``); the baselines simulate no other steps, so
+for them both axes are one. Rerunning the command continues: a finished sweep (its
+``summary.json``) is kept, an interrupted one resumes from its checkpoint; ``--report-only``
+runs nothing and tables the finished sweeps (the others as "not run yet"), for a comparison
+run in several sittings. On a GPU the next sweeps' programs compile in threads while one runs
 (``--compile-ahead``), so most of the 16 compilations are hidden behind device work; with
 ``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
 method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On one GPU it does
-not pay: the processes take turns on the card (7 at once made each sweep 7.4x slower,
-PERFORMANCE session 10), and unfinished sweeps are lost with the machine. Outputs,
-under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
+not pay: the processes take turns on the card (7 at once made each sweep 7.4x slower on an
+H100). Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
 step, next to the paper's numbers) and ``<task>_<method>.json`` (the raw per-seed curves and
 summaries, in ``bench/learning_curve.py``'s record format, which ``clfd_jax.report`` reads).
@@ -38,16 +41,18 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from clfd_jax import analysis, compile_cache, plots, report, runner, sweep, sweep_report
-from clfd_jax.config import CONFIG_DIR, METHODS, TASK_ALIASES
+from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
 from clfd_jax.curves import first_reaching
 from clfd_jax.grid import Grid
 
-# Env-step budget per task: the paper's method converges at ~22k on ReachV0; the baselines and
-# the Push tasks need several times that.
-BUDGETS = {"reach_v0": 60_000, "reach_v1": 100_000, "push_v0": 200_000, "push_v1": 200_000}
+# Env-step budget per task. The paper gives none; EARLY converges at ~70k on ReachV0, which with
+# the 10k-step convergence window needs >= 80k; the authors' task code runs 0.7M (1M commented
+# out) env steps for push tasks.
+BUDGETS = {"reach_v0": 100_000, "reach_v1": 100_000, "push_v0": 1_000_000, "push_v1": 1_000_000}
+BUDGET_AXES = ("all", "training")  # --budget-axis: what clfd's budget counts (curriculum.count_eval_steps)
 # Env steps at which the table gives the mean success over seeds: how fast, where all methods end at 1.00.
-CHECKPOINTS = {"reach_v0": (10_000, 30_000), "reach_v1": (20_000, 50_000), "push_v0": (50_000, 100_000),
-               "push_v1": (50_000, 100_000)}
+CHECKPOINTS = {"reach_v0": (20_000, 50_000), "reach_v1": (20_000, 50_000), "push_v0": (100_000, 500_000),
+               "push_v1": (100_000, 500_000)}
 # The paper's reported results (REFERENCE.md, 10 seeds): final success and, where given, the
 # env step of convergence. Quoted for the side-by-side, never used as results.
 PAPER = {
@@ -84,7 +89,7 @@ def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
 def training_axis(rec: dict) -> dict | None:
     """A clfd record re-read on an x-axis of training steps only: its curriculum-evaluation steps
     (candidate and post-update roll-outs, which bring no update) taken off each evaluation's env
-    step. None for a record that did not log them (the other methods, clfd sweeps before session 11)."""
+    step. None for a record that did not log them (the other methods)."""
     if not all("curriculum_eval_steps_curve" in r for r in rec["seeds"].values()):
         return None
     seeds = {}
@@ -107,9 +112,14 @@ def with_training_axis(records: dict) -> dict:
     return out
 
 
-def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: list[str]) -> Grid:
+def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: list[str], protocol: str = "paper",
+              budget_axis: str = "all") -> Grid:
+    """The seed sweep of one (task, method) under ``protocol``; ``budget_axis`` ``training``
+    leaves clfd's curriculum-evaluation steps out of its budget and x-axis."""
+    axis = ["curriculum.count_eval_steps=false"] if budget_axis == "training" and method == "clfd" else []
     return Grid(name=f"{task}_{method}", config=str(CONFIG_DIR / task / f"{method}.yaml"),
-                overrides=(f"run.total_env_steps={budget}", *overrides), axes=(("run.seed", tuple(seeds)),))
+                overrides=(f"run.total_env_steps={budget}", f"method.protocol={protocol}", *axis, *overrides),
+                axes=(("run.seed", tuple(seeds)),))
 
 
 def planned(grid: Grid, log) -> sweep.Sweep:
@@ -138,7 +148,7 @@ def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pa
     logs.mkdir(parents=True, exist_ok=True)
     env = dict(os.environ)
     # Each worker allocates as it needs, up to its share: 4 workers each preallocating 0.225 of an H100
-    # ran out of memory at start (session 7). The share is also what each worker's sweep plans for.
+    # run out of memory at start. The share is also what each worker's sweep plans for.
     env.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
     env.setdefault("XLA_PYTHON_CLIENT_MEM_FRACTION", f"{0.9 / n_workers:.3f}")
     queue, running = list(jobs), {}
@@ -168,19 +178,26 @@ def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pa
             proc.wait()
 
 
-def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, str]] = ()) -> str:
+def record_protocol(rec: dict) -> str:
+    """The protocol a record's sweep ran under, read from its overrides (``task_grid`` names it)."""
+    named = [o.split("=", 1)[1] for o in rec.get("overrides", ()) if o.startswith("method.protocol=")]
+    return named[-1] if named else "shared"  # a sweep from before the key existed ran the shared learner
+
+
+def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, str]] = (),
+                 protocol: str = "paper") -> str:
     """One row per (task, method), tasks and methods in their canonical order; convergence by the
     paper's rule (``analysis.convergence_step``) and the first step at 95 % (``report.summary_cells``),
     the mean success at the task's ``CHECKPOINTS``; the sweeps in ``not_run`` (``--report-only``'s
-    unfinished) as rows that say so."""
-    lines = ["| task | method | seeds | final success (mean ± std) | converged | median convergence step | reached 95 % "
+    unfinished, under ``protocol``) as rows that say so."""
+    lines = ["| task | method | protocol | seeds | final success (mean ± std) | converged | median convergence step | reached 95 % "
              "| median first step at 95 % | mean success at checkpoints | diverged | paper |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     order = {t: i for i, t in enumerate(TASK_ALIASES)}, {m: i for i, m in enumerate(METHODS)}
     order[1][TRAINING_AXIS] = order[1]["clfd"] + 0.5  # (with_training_axis's rows, after clfd's)
     for task, method in sorted([*records, *not_run], key=lambda job: (order[0][job[0]], order[1][job[1]])):
         if (task, method) not in records:
-            lines.append(f"| {TASK_ALIASES[task]} | {method} | not run yet | | | | | | | | {PAPER[task][method]} |")
+            lines.append(f"| {TASK_ALIASES[task]} | {method} | {protocol} | not run yet | | | | | | | | {PAPER[task][method]} |")
             continue
         rec = records[(task, method)]
         checkpoints = CHECKPOINTS[task]
@@ -188,7 +205,7 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
                        for v, s in zip(report.mean_success_at(rec, checkpoints), checkpoints))
         diverged = sum(r.get("diverged_at_step") is not None for r in rec["seeds"].values())
         paper = PAPER[task].get(method, "")
-        cells = [TASK_ALIASES[task], method, *report.summary_cells(rec), at, str(diverged), paper]
+        cells = [TASK_ALIASES[task], method, record_protocol(rec), *report.summary_cells(rec), at, str(diverged), paper]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -198,9 +215,14 @@ def main(argv=None) -> str:
     p.add_argument("--tasks", default=",".join(TASK_ALIASES), help="comma-separated short task names")
     p.add_argument("--methods", default=",".join(METHODS), help="comma-separated methods")
     p.add_argument("--seeds", type=int, default=10)
-    p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS", help="env-step budget of a task")
-    p.add_argument("--out", default="runs/reproduce", help="sweep folders")
-    p.add_argument("--docs", default="docs/reproduction", help="figure, table and raw JSON")
+    p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
+                   help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
+    p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS",
+                   help=f"env-step budget of a task (defaults: {', '.join(f'{t}={b}' for t, b in BUDGETS.items())})")
+    p.add_argument("--budget-axis", choices=BUDGET_AXES, default="all",
+                   help="all: clfd's budget counts every simulated step; training: its training and demo steps only")
+    p.add_argument("--out", default=None, help="sweep folders (default runs/reproduce/<protocol>)")
+    p.add_argument("--docs", default=None, help="figure, table and raw JSON (default docs/reproduction/<protocol>)")
     p.add_argument("--compile-ahead", type=int, default=None, metavar="K",
                    help="compile the next K sweeps' programs in threads while one runs (default: 1 on a GPU, "
                         "where compiling is host work that would otherwise leave the device idle, and a sweep runs "
@@ -210,7 +232,7 @@ def main(argv=None) -> str:
                         "more only pays on CPU cores left idle, not on one GPU)")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: the figure and table from the sweeps finished under --out, the others listed "
-                        "as not run yet (e.g. after a GPU session that finished some of them)")
+                        "as not run yet (e.g. after a sitting that finished some of them)")
     p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
     p.add_argument("--no-progress", action="store_true")
     p.add_argument("overrides", nargs="*", help="section.key=value for every run")
@@ -226,7 +248,8 @@ def main(argv=None) -> str:
         if task not in budgets or not steps.isdigit():
             raise SystemExit(f"error: --budget {item!r} must look like reach_v0=60000")
         budgets[task] = int(steps)
-    out, docs = pathlib.Path(a.out), pathlib.Path(a.docs)
+    out = pathlib.Path(a.out or f"runs/reproduce/{a.protocol}")
+    docs = pathlib.Path(a.docs or f"docs/reproduction/{a.protocol}")
     docs.mkdir(parents=True, exist_ok=True)
     t0 = time.perf_counter()
     if a.compile_ahead is not None and a.compile_ahead < 0:
@@ -234,10 +257,11 @@ def main(argv=None) -> str:
     if a.jobs < 1:
         raise SystemExit(f"error: --jobs must be >= 1, got {a.jobs}")
     if a.jobs > 1:  # the workers run the sweeps; this process starts no JAX backend before them: on a GPU
-        ahead = 0  # it would preallocate 75 % of the card's memory, and the workers would not fit (session 7)
+        ahead = 0  # it would preallocate 75 % of the card's memory, and the workers would not fit
     else:
         ahead = a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
-    grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides) for t in tasks for m in methods}
+    grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides, a.protocol, a.budget_axis)
+             for t in tasks for m in methods}
     todo = [job for job, g in grids.items() if not (out / g.name / "summary.json").is_file()]
     not_run = todo if a.report_only else []
     if a.report_only:
@@ -250,6 +274,7 @@ def main(argv=None) -> str:
     if a.jobs > 1 and todo:
         def argv_of(job):
             return ["--tasks", job[0], "--methods", job[1], "--seeds", str(a.seeds), "--budget", f"{job[0]}={budgets[job[0]]}",
+                    "--protocol", a.protocol, "--budget-axis", a.budget_axis,
                     "--out", str(out), "--docs", str(docs), "--compile-ahead", "0", "--sweeps-only", "--no-progress",
                     *a.overrides]
 
@@ -280,13 +305,14 @@ def main(argv=None) -> str:
             continue
         end = max(max(r["env_steps"] for r in rec["seeds"].values()) for rec in mine.values())
         step_grid = np.linspace(0, end, 200)
-        panels[TASK_ALIASES[task]] = {m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
+        panels[f"{TASK_ALIASES[task]} (protocol {a.protocol})"] = {
+            m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
     plots.learning_curve_panels(panels, docs / "reproduction.png")
-    table = side_by_side(shown, not_run)
+    table = side_by_side(shown, not_run, a.protocol)
     wall = {f"{t}_{m}": {"run_s": r["wall_s"], "compile_s": r["plan"]["compile_s"], "device": r["plan"]["device"]}
             for (t, m), r in records.items()}
     (docs / "reproduction.md").write_text(
-        f"{table}\nWall-clock per sweep (s, as each sweep recorded it): {json.dumps(wall)}; in all "
+        f"Protocol: {a.protocol}; budget axis: {a.budget_axis}.\n\n{table}\nWall-clock per sweep (s, as each sweep recorded it): {json.dumps(wall)}; in all "
         f"{sum(w['compile_s'] for w in wall.values()):.0f} s compiling and {sum(w['run_s'] for w in wall.values()):.0f} s "
         f"running. This invocation ran {len(ran)} of the {len(records)} sweeps (the others were finished) in "
         f"{time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")

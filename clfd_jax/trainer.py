@@ -191,8 +191,8 @@ class Trainer:
         when there was no update)."""
         n, n_ok = tally["updates"], tally["finite"]
         metrics = {k: v / jnp.maximum(n_ok, 1) for k, v in tally.items() if k not in ("updates", "first_nonfinite_update")}
-        # Exactly 1 when every update was finite (also with none): on a GPU XLA divides approximately,
-        # and 300 / 300 came out 0.99999994 (H100, session 7). Divergence itself is read from the exact
+        # Exactly 1 when every update was finite (also with none): on a GPU XLA divides approximately
+        # (on an H100, 300 / 300 comes out 0.99999994). Divergence itself is read from the exact
         # integer ``first_nonfinite_update`` (``runner.diverged``), never from this fraction.
         metrics["finite"] = jnp.where(n_ok >= n, 1.0, n_ok / jnp.maximum(n, 1))
         return {**metrics, "updates": n, "first_nonfinite_update": tally["first_nonfinite_update"]}

@@ -17,6 +17,7 @@ env:
 
 method:
   name: awac               # one of clfd_jax.config.METHODS
+  protocol: paper          # paper: baselines on their own papers' learners (configs/protocols/paper/) | shared: all on [learner]
 
 demos:
   pool_size: 60
@@ -25,7 +26,8 @@ demos:
   speed: null              # null: the task's human-like default
   pool_path: null          # null: build the pool with the oracle
 
-learner:
+learner:                   # clfd's learner (AWAC + LayerNorm critics + balanced batches); under protocol
+                           # paper the baselines' own settings are merged over it (configs/protocols/paper/)
   policy_hidden: [256, 256, 256, 256]
   critic_hidden: [256, 256]
   num_critics: 2

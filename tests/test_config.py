@@ -15,8 +15,8 @@ SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "s
 
 
 def test_defaults_load_with_the_documented_values():
-    cfg = load_config()
-    assert cfg.env.task == "ReachWithObstacleV0" and cfg.method.name == "awac"
+    cfg = load_config(overrides=["method.protocol=shared"])  # [learner] as written (no protocol layer)
+    assert cfg.env.task == "ReachWithObstacleV0" and cfg.method == C.MethodConfig("awac", "shared")
     L = cfg.learner
     assert L.policy_hidden == (256, 256, 256, 256) and L.critic_hidden == (256, 256)
     assert (L.num_critics, L.layer_norm, L.weighting) == (2, True, "softmax")
@@ -29,7 +29,7 @@ def test_defaults_load_with_the_documented_values():
     r = cfg.run
     assert (r.out_dir, r.eval_every, r.eval_episodes) == ("runs", 1000, 20)
     assert cfg.train.episodes_per_iteration == 20
-    assert load_config(C.DEFAULTS_PATH) == cfg
+    assert load_config(C.DEFAULTS_PATH, ["method.protocol=shared"]) == cfg
     hash(cfg)  # frozen, tuples: usable as a static jit argument
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.learner.utd = 3
@@ -47,8 +47,8 @@ def test_every_shipped_config_loads(path):
     if path.parent.name in C.TASK_ALIASES:
         assert cfg.env.task == C.TASK_ALIASES[path.parent.name]
         assert cfg.method.name == path.stem
-    # A task file overrides only what differs: everything else is the default.
-    assert cfg.learner == load_config().learner
+    # A task file overrides only what differs: everything else is the default (and its protocol layer).
+    assert cfg.learner == load_config(overrides=[f"method.name={cfg.method.name}"]).learner
 
 
 def test_overrides_are_typed():
@@ -177,3 +177,39 @@ def test_demo_fraction_null_means_uniform_over_both_buffers():
     assert cfg.learner.demo_fraction is None
     with pytest.raises(ConfigError, match="demo_fraction"):
         load_config(None, ["learner.demo_fraction=1.5"])
+
+
+def test_paper_protocol_gives_each_baseline_its_own_learner():
+    shared = {m: load_config(C.CONFIG_DIR / "reach_v1" / f"{m}.yaml", ["method.protocol=shared"]) for m in C.METHODS}
+    paper = {m: load_config(C.CONFIG_DIR / "reach_v1" / f"{m}.yaml") for m in C.METHODS}
+    assert all(c.method.protocol == "paper" for c in paper.values())  # the default
+    # clfd: its stabilised learner under both; under shared every method has it.
+    assert paper["clfd"] == dataclasses.replace(shared["clfd"], method=C.MethodConfig("clfd", "paper"))
+    assert all(c.learner == shared["clfd"].learner for c in shared.values())
+    assert (shared["clfd"].learner.layer_norm, shared["clfd"].learner.demo_fraction) == (True, 0.5)
+    # AWAC (Nair et al. 2020): no LayerNorm, uniform over D and R together, otherwise the defaults.
+    assert paper["awac"].learner == dataclasses.replace(shared["awac"].learner, layer_norm=False, demo_fraction=None)
+    # DDPGfD-BC (Nair et al. 2018): one 3x256 critic, 3x256 actor, lr 1e-3, 128 demo rows of 1024.
+    L, D = paper["ddpgfd_bc"].learner, paper["ddpgfd_bc"].ddpgfd_bc
+    assert (L.policy_hidden, L.critic_hidden, L.num_critics, L.layer_norm) == ((256,) * 3, (256,) * 3, 1, False)
+    assert (L.actor_lr, L.critic_lr, L.batch_size, L.batch_size * L.demo_fraction) == (1e-3, 1e-3, 1024, 128)
+    assert (L.discount, L.tau, D.lambda1, D.exploration_std, D.random_eps, D.action_l2) == (0.98, 0.05, 1e-3, 0.2, 0.3, 1.0)
+    # EARLY (Hou et al. 2024): SAC-v1, 2x256, lr 3e-4, tau 0.01, batch 128 = 64 + 64.
+    L, E = paper["early"].learner, paper["early"]
+    assert (E.early.learner, E.sac.alpha) == ("sac", 1.0) and shared["early"].early.learner == "awac"
+    assert (L.policy_hidden, L.critic_hidden, L.layer_norm, L.tau, L.batch_size, L.demo_fraction) == (
+        (256, 256), (256, 256), False, 0.01, 128, 0.5)
+
+
+def test_overrides_and_the_task_file_win_over_the_protocol_layer(tmp_path):
+    assert load_config(C.CONFIG_DIR / "reach_v0" / "awac.yaml", ["learner.layer_norm=true"]).learner.layer_norm
+    f = tmp_path / "mine.yaml"
+    f.write_text("method:\n  name: awac\nlearner:\n  demo_fraction: 0.25\n")
+    cfg = load_config(f)
+    assert (cfg.learner.demo_fraction, cfg.learner.layer_norm) == (0.25, False)  # the file, then the layer's
+    assert C.protocol_layer("clfd", "paper") is None and C.protocol_layer("awac", "shared") is None
+
+
+def test_unknown_protocol_lists_the_protocols():
+    with pytest.raises(ConfigError, match="method.protocol must be one of 'paper', 'shared'"):
+        load_config(overrides=["method.protocol=papr"])
