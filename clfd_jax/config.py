@@ -43,6 +43,8 @@ METHODS: tuple[str, ...] = ("awac", "clfd", "early", "ddpgfd_bc")
 # runs the same learner under both.
 PROTOCOLS: tuple[str, ...] = ("paper", "shared")
 PROTOCOL_DIR = CONFIG_DIR / "protocols"
+# Learners EARLY may train (``early.learner``): the Trainer's AWAC, or EARLY's own SAC-v1 (clfd_jax.agents.sac).
+EARLY_LEARNERS: tuple[str, ...] = ("awac", "sac")
 # Who answers a curriculum query: the demo pool's partial demo from the closest pool state (the
 # paper's simulated protocol), the oracle from the exact queried start, or a person (``human``:
 # the host pauses training at each query and asks a teacher through clfd_jax.human).
@@ -162,12 +164,25 @@ class CurriculumConfig:
 class EarlyConfig:
     rho: float = _f("EARLY: query when the episode's TD error is in the top rho of the pool", check="unit_open")
     pool_size: int = _f("EARLY: FIFO pool of the last (TD error, start) pairs", check="positive")
+    learner: str = _f("EARLY: which learner it trains; sac = EARLY's own SAC-v1 ([sac]; networks and rates: "
+                      "[learner])", choices=EARLY_LEARNERS)
+
+
+@dataclasses.dataclass(frozen=True)
+class SACSectionConfig:
+    alpha: float = _f("SAC (early.learner=sac): fixed entropy weight alpha (EARLY: 1.0)", check="nonnegative")
+    policy_reg: float = _f("SAC: weight of the policy's mean^2 and log_std^2 penalties (SAC-v1: 1e-3)",
+                           check="nonnegative")
 
 
 @dataclasses.dataclass(frozen=True)
 class DDPGfDBCConfig:
     lambda1: float = _f("DDPGfD-BC: weight of the Q term of the actor loss", check="nonnegative")
     exploration_std: float = _f("DDPGfD-BC: std of the Gaussian action noise in training roll-outs", check="nonnegative")
+    random_eps: float = _f("DDPGfD-BC: probability that a training roll-out action is uniform random in [-1, 1]^3 "
+                           "(HER baselines, which Nair et al. built on: 0.3)", check="unit")
+    action_l2: float = _f("DDPGfD-BC: weight of the action penalty mean(pi(s)^2) in the actor loss, times lambda1 "
+                          "(HER baselines: 1.0)", check="nonnegative")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -189,6 +204,7 @@ class Config:
     train: TrainConfig
     curriculum: CurriculumConfig
     early: EarlyConfig
+    sac: SACSectionConfig
     ddpgfd_bc: DDPGfDBCConfig
     human: HumanConfig
 
@@ -458,6 +474,7 @@ __all__ = [
     "CONFIG_DIR",
     "DEFAULTS_PATH",
     "DEMONSTRATORS",
+    "EARLY_LEARNERS",
     "METHODS",
     "PROTOCOLS",
     "TASK_ALIASES",
@@ -472,6 +489,7 @@ __all__ = [
     "LearnerConfig",
     "MethodConfig",
     "RunConfig",
+    "SACSectionConfig",
     "TrainConfig",
     "config_to_dict",
     "load_config",

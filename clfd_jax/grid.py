@@ -35,7 +35,8 @@ TRACED_KEYS: tuple[str, ...] = (
     "early.rho",
     "learner.lam", "learner.actor_lr", "learner.critic_lr", "learner.discount", "learner.tau",
     "learner.policy_weight_decay",
-    "ddpgfd_bc.lambda1",
+    "ddpgfd_bc.lambda1", "ddpgfd_bc.action_l2",
+    "sac.alpha",
 )
 # Traced at run time but also a static capacity: the program is built for the grid's largest value.
 CAPACITY_KEYS: tuple[str, ...] = ("curriculum.demo_budget",)

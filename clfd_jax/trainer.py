@@ -12,7 +12,8 @@ buffer*; everything else is here and identical for all methods, so comparisons a
   task's start line, deterministic policy.
 
 The learner is a seam too (``clfd_jax.agents.Learner``): AWAC (``awac_learner``) unless the
-method brings its own through an optional ``learner()`` (DDPGfD-BC does).
+method brings its own through an optional ``learner()`` (DDPGfD-BC does; EARLY with
+``early.learner=sac`` brings ``sac_learner``).
 
 Env-step accounting: ``TrainState.env_steps`` counts every step a method simulates (training
 roll-outs, curriculum-evaluation roll-outs, steps of demos queried online), the x-axis of every
@@ -34,7 +35,7 @@ from flax import struct
 
 import envs
 from clfd_jax import buffers
-from clfd_jax.agents import Learner, awac
+from clfd_jax.agents import Learner, awac, sac
 from clfd_jax.config import Config
 from envs.rollout import run_episodes
 from envs.trajectory import Trajectory
@@ -86,14 +87,36 @@ def awac_learner(cfg: Config) -> Learner:
         init=lambda key, obs_size, action_size: awac.init(key, obs_size, action_size, static),
         update=lambda state, batch, is_demo, key, hp: awac.update(state, batch, key, hp, static),
         act=lambda state, obs, key, deterministic: awac.act(state, obs, key, static, deterministic),
-        hparams=hparams, metrics=awac.AWACMetrics,
+        td_error=static.td_error, hparams=hparams, metrics=awac.AWACMetrics,
+    )
+
+
+def sac_learner(cfg: Config) -> Learner:
+    """SAC-v1 (EARLY's learner, ``early.learner=sac``): the run's shared ``learner`` settings (Q and V
+    networks = ``critic_hidden``, both at ``critic_lr``; the AWAC-only keys lam, weighting,
+    max_weight, policy_weight_decay do not apply) and ``sac.alpha`` / ``policy_reg``."""
+    L, S = cfg.learner, cfg.sac
+    static = sac.SACConfig(
+        policy_hidden=L.policy_hidden, critic_hidden=L.critic_hidden, num_critics=L.num_critics,
+        critic_layer_norm=L.layer_norm, policy_reg=S.policy_reg,
+    )
+    hparams = sac.SACHparams.create(
+        actor_lr=L.actor_lr, critic_lr=L.critic_lr, discount=L.discount, tau=L.tau, alpha=S.alpha
+    )
+    return Learner(
+        init=lambda key, obs_size, action_size: sac.init(key, obs_size, action_size, static),
+        update=lambda state, batch, is_demo, key, hp: sac.update(state, batch, is_demo, key, hp, static),
+        act=lambda state, obs, key, deterministic: sac.act(state, obs, key, static, deterministic),
+        td_error=static.td_error, hparams=hparams, metrics=sac.SACMetrics,
     )
 
 
 def learner_of(method, cfg: Config) -> Learner:
-    """The method's own learner (``method.learner()``, e.g. DDPGfD-BC), else AWAC."""
+    """The method's own learner (``method.learner()``, e.g. DDPGfD-BC), else AWAC (also when
+    ``learner()`` returns None)."""
     own_learner = getattr(method, "learner", None)
-    return own_learner() if own_learner else awac_learner(cfg)
+    learner = own_learner() if own_learner else None
+    return awac_learner(cfg) if learner is None else learner
 
 
 class Trainer:

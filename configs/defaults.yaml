@@ -65,10 +65,17 @@ curriculum:                # method clfd (the paper's Algorithm 1); early reads 
 early:                     # method early (EARLY, Hou et al. 2024)
   rho: 0.3                 # 0.30-0.55 on EARLY's navigation tasks
   pool_size: 20
+  learner: awac            # awac | sac (EARLY's own SAC-v1: [sac], networks and rates from [learner])
+
+sac:                       # early.learner=sac (SAC-v1, Haarnoja et al. 2018a, as in EARLY's code)
+  alpha: 1.0               # fixed entropy weight
+  policy_reg: 1.0e-3       # weight of the policy's mean^2 and log_std^2 penalties
 
 ddpgfd_bc:                 # method ddpgfd_bc (DDPGfD-BC, Nair et al. 2018); networks and rates: [learner]
   lambda1: 1.0e-3          # lambda2 = 1 / (demo rows per batch), not a key
   exploration_std: 0.1
+  random_eps: 0.0          # probability of a uniform random training action (HER baselines: 0.3)
+  action_l2: 0.0           # actor loss + lambda1 * action_l2 * mean(pi^2) (HER baselines: 1.0)
 
 human:                     # demonstrator=human: the teleoperation interface (clfd_jax/human, docs/HUMAN_STUDY.md)
   host: 127.0.0.1          # localhost only; reach it from a laptop with `ssh -L 8765:localhost:8765 server`

@@ -79,6 +79,10 @@ class AWACConfig:
         object.__setattr__(self, "policy_hidden", tuple(int(h) for h in self.policy_hidden))
         object.__setattr__(self, "critic_hidden", tuple(int(h) for h in self.critic_hidden))
 
+    def td_error(self, state, batch, key, hp):
+        """``td_error`` with this config: the form ``Learner.td_error`` and EARLY take."""
+        return td_error(state, batch, key, hp, self)
+
 
 @struct.dataclass
 class AWACHparams:
@@ -357,6 +361,16 @@ def critic_loss(
     loss = jnp.sum(jnp.mean((q - target) ** 2, axis=-1))
     q_min = jax.lax.stop_gradient(jnp.min(q, axis=0))
     return loss, CriticAux(q_mean=jnp.mean(q), q_target_mean=jnp.mean(target), q_min=q_min)
+
+
+def td_error(
+    state: LearnerState, batch: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
+) -> jax.Array:
+    """|td_target - min_i Q_i(s, a)| [B] (``key`` draws a' as in ``td_target``): EARLY's uncertainty."""
+    batch = as_batch(batch)
+    target = td_target(state.target_critic_params, state.policy_params, batch, key, hp, cfg)
+    q = jnp.min(q_values(state.critic_params, batch.obs, batch.action, cfg), axis=0)
+    return jnp.abs(target - q)
 
 
 def advantage_weights(advantage: jax.Array, lam: jax.Array, cfg: AWACConfig) -> jax.Array:

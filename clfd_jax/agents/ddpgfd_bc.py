@@ -10,11 +10,14 @@ Pure functions, like ``awac`` (whose networks, Adam step and Polyak update it re
   * actor: deterministic ``tanh(MLP(s))``; twin critics (``awac.CriticEnsemble``, LayerNorm),
     a target actor and target critics, both Polyak-averaged;
   * critic: y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s'));
-  * actor loss = -lambda1 * mean_B Q(s, pi(s)) + lambda2 * sum_{demo rows} m_i ||pi(s_i) - a_i||^2,
-    lambda2 = 1 / N_D (N_D demo rows in the batch), Q-filter m_i = 1[Q(s_i, a_i) > Q(s_i, pi(s_i))];
+  * actor loss = -lambda1 * mean_B Q(s, pi(s)) + lambda1 * action_l2 * mean_{B, A} pi(s)^2
+    + lambda2 * sum_{demo rows} m_i ||pi(s_i) - a_i||^2, lambda2 = 1 / N_D (N_D demo rows in the batch),
+    Q-filter m_i = 1[Q(s_i, a_i) > Q(s_i, pi(s_i))]; the action penalty is the one of Nair et al.'s code
+    (HER baselines' ``action_l2``, scaled by the Q term's weight there too);
   * Q = min over the critics everywhere (as the AWAC learner; Nair et al. had one critic);
   * as in ``awac.update``, both losses come from the pre-update parameters.
-Acting: pi(s) + N(0, exploration_std^2) clipped to [-1, 1] for training, pi(s) for evaluation.
+Acting: pi(s) for evaluation; for training pi(s) + N(0, exploration_std^2) clipped to [-1, 1], each
+action replaced with probability ``random_eps`` by a uniform one in [-1, 1]^A (HER baselines' random_eps).
 """
 
 from __future__ import annotations
@@ -39,6 +42,7 @@ class DDPGfDBCConfig:
     num_critics: int = 2
     critic_layer_norm: bool = True
     exploration_std: float = 0.1  # Gaussian action noise of training roll-outs
+    random_eps: float = 0.0  # probability that a training roll-out action is uniform in [-1, 1]^A
     out_init_scale: float = 3e-3
 
     def __post_init__(self):
@@ -46,9 +50,15 @@ class DDPGfDBCConfig:
             raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
         if self.exploration_std < 0:
             raise ValueError(f"exploration_std must be >= 0, got {self.exploration_std}")
+        if not 0 <= self.random_eps <= 1:
+            raise ValueError(f"random_eps must be in [0, 1], got {self.random_eps}")
         # lists (e.g. from YAML) would make the config unhashable, hence unusable as a jit static.
         object.__setattr__(self, "actor_hidden", tuple(int(h) for h in self.actor_hidden))
         object.__setattr__(self, "critic_hidden", tuple(int(h) for h in self.critic_hidden))
+
+    def td_error(self, state, batch, key, hp):
+        """``td_error`` with this config: the form ``Learner.td_error`` and EARLY take."""
+        return td_error(state, batch, key, hp, self)
 
 
 @struct.dataclass
@@ -60,13 +70,15 @@ class DDPGfDBCHparams:
     discount: jax.Array
     tau: jax.Array  # Polyak rate of both targets
     lambda1: jax.Array  # weight of the Q term of the actor loss
+    action_l2: jax.Array  # weight of the action penalty, relative to lambda1
 
     @classmethod
     def create(
         cls, actor_lr: float = 1e-3, critic_lr: float = 1e-3, discount: float = 0.99, tau: float = 0.005,
-        lambda1: float = 1e-3,
+        lambda1: float = 1e-3, action_l2: float = 0.0,
     ) -> DDPGfDBCHparams:
-        values = dict(actor_lr=actor_lr, critic_lr=critic_lr, discount=discount, tau=tau, lambda1=lambda1)
+        values = dict(actor_lr=actor_lr, critic_lr=critic_lr, discount=discount, tau=tau, lambda1=lambda1,
+                      action_l2=action_l2)
         return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
 
 
@@ -129,12 +141,25 @@ def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCConfig) -
     )
 
 
-def critic_loss(critic_params, target_actor_params, target_critic_params, batch, hp, cfg):
-    """Sum over critics of the batch-mean squared TD error; the target is a constant."""
+def td_target(target_actor_params, target_critic_params, batch, hp, cfg):
+    """y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s')), a constant [B]."""
     next_q = min_q(target_critic_params, batch.next_obs, policy(target_actor_params, batch.next_obs, cfg), cfg)
-    target = jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - batch.done.astype(next_q.dtype)) * next_q)
+    return jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - batch.done.astype(next_q.dtype)) * next_q)
+
+
+def critic_loss(critic_params, target_actor_params, target_critic_params, batch, hp, cfg):
+    """Sum over critics of the batch-mean squared TD error against ``td_target``."""
+    target = td_target(target_actor_params, target_critic_params, batch, hp, cfg)
     q = _critic(cfg).apply(critic_params, batch.obs, batch.action)  # [n, B]
     return jnp.sum(jnp.mean((q - target) ** 2, axis=-1)), (jnp.mean(q), jnp.mean(target))
+
+
+def td_error(state: LearnerState, batch, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCConfig) -> jax.Array:
+    """|td_target - min_i Q_i(s, a)| [B]; ``key`` is unused (the target is deterministic)."""
+    del key
+    batch = awac.as_batch(batch)
+    target = td_target(state.target_actor_params, state.target_critic_params, batch, hp, cfg)
+    return jnp.abs(target - min_q(state.critic_params, batch.obs, batch.action, cfg))
 
 
 def q_filter(q_data: jax.Array, q_pi: jax.Array, is_demo: jax.Array) -> jax.Array:
@@ -149,15 +174,16 @@ def bc_loss(pi: jax.Array, action: jax.Array, mask: jax.Array, is_demo: jax.Arra
 
 
 def actor_loss(actor_params, critic_params, batch, is_demo, hp, cfg):
-    """-lambda1 * mean_B Q(s, pi(s)) + the Q-filtered BC term (filter and Q's are constants
-    except through pi)."""
+    """-lambda1 * mean_B Q(s, pi(s)) + lambda1 * action_l2 * mean_{B, A} pi(s)^2 + the Q-filtered
+    BC term (filter and Q's are constants except through pi)."""
     pi = policy(actor_params, batch.obs, cfg)
     q_pi = min_q(critic_params, batch.obs, pi, cfg)
     q_data = min_q(critic_params, batch.obs, batch.action, cfg)
     mask = jax.lax.stop_gradient(q_filter(q_data, q_pi, is_demo))
     bc = bc_loss(pi, batch.action, mask, is_demo)
     keep_rate = jnp.sum(mask) / jnp.maximum(jnp.sum(is_demo), 1)
-    return -hp.lambda1 * jnp.mean(q_pi) + bc, (jnp.mean(q_pi), bc, keep_rate)
+    loss = -hp.lambda1 * jnp.mean(q_pi) + hp.lambda1 * hp.action_l2 * jnp.mean(pi**2) + bc
+    return loss, (jnp.mean(q_pi), bc, keep_rate)
 
 
 def update(
@@ -190,10 +216,23 @@ def update(
     return new, metrics
 
 
+def _gaussian_noise(pi: jax.Array, key: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
+    """pi + N(0, exploration_std^2) clipped to [-1, 1]."""
+    return jnp.clip(pi + cfg.exploration_std * jax.random.normal(key, pi.shape, pi.dtype), -1.0, 1.0)
+
+
 def act(
     state: LearnerState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCConfig, deterministic: bool | jax.Array = False
 ) -> jax.Array:
-    """pi(obs) if ``deterministic`` (may be traced), else pi(obs) + N(0, exploration_std^2) clipped."""
+    """pi(obs) if ``deterministic`` (may be traced), else pi(obs) + N(0, exploration_std^2) clipped, each
+    action [..., A] uniform in [-1, 1]^A instead with probability ``random_eps``. ``random_eps`` is static:
+    at 0 the key draws the Gaussian noise alone, otherwise it is split three ways."""
     pi = policy(state.actor_params, obs, cfg)
-    noisy = jnp.clip(pi + cfg.exploration_std * jax.random.normal(key, pi.shape, pi.dtype), -1.0, 1.0)
-    return jnp.where(deterministic, pi, noisy)
+    if cfg.random_eps > 0:
+        k_noise, k_pick, k_uniform = jax.random.split(key, 3)
+        pick = jax.random.bernoulli(k_pick, cfg.random_eps, pi.shape[:-1])[..., None]
+        uniform = jax.random.uniform(k_uniform, pi.shape, pi.dtype, -1.0, 1.0)
+        explore = jnp.where(pick, uniform, _gaussian_noise(pi, k_noise, cfg))
+    else:
+        explore = _gaussian_noise(pi, key, cfg)
+    return jnp.where(deterministic, pi, explore)

@@ -2,10 +2,11 @@
 
 One call of ``iteration``, entirely in-graph (fixed shapes, vmappable over runs):
 
-1. ``train.episodes_per_iteration`` training episodes from rho_0 with their AWAC updates
-   (``Trainer.train_episodes``);
+1. ``train.episodes_per_iteration`` training episodes from rho_0 with their learner updates
+   (``Trainer.train_episodes``; the learner is AWAC, or EARLY's own SAC-v1 with ``early.learner=sac``);
 2. for each of them in turn, with the critics after those updates: its uncertainty U (the mean
-   absolute TD error over its real steps, ``episode_uncertainty``) and its start s_0 enter a
+   absolute TD error over its real steps against the learner's own critic target,
+   ``episode_uncertainty``) and its start s_0 enter a
    FIFO pool of the last ``early.pool_size`` pairs; once the pool is full the episode queries if
    U >= the rho-quantile from the top of the pool (``threshold``) and fewer than
    ``curriculum.demo_budget`` demos were queried; the query is the s_0 of the highest U in
@@ -30,10 +31,10 @@ import jax.numpy as jnp
 from flax import struct
 
 from clfd_jax import buffers
-from clfd_jax.agents import awac
+from clfd_jax.agents import Learner
 from clfd_jax.config import Config
 from clfd_jax.methods import queries
-from clfd_jax.trainer import awac_settings
+from clfd_jax.trainer import sac_learner
 from envs import demo_pool
 from envs.trajectory import Trajectory
 
@@ -91,20 +92,24 @@ def query_start(pool: UncertaintyPool) -> jax.Array:
     return pool.start[jnp.argmax(pool.u)]
 
 
+def valid_mean(x: jax.Array, valid: jax.Array) -> jax.Array:
+    """Mean of x over the real steps (``valid``) of an episode [T]."""
+    valid = valid.astype(x.dtype)
+    return jnp.sum(x * valid) / jnp.maximum(jnp.sum(valid), 1.0)
+
+
 def mean_abs_td(q: jax.Array, target: jax.Array, valid: jax.Array) -> jax.Array:
     """Mean of |target - q| over the real steps (``valid``) of an episode [T]."""
-    valid = valid.astype(q.dtype)
-    return jnp.sum(jnp.abs(target - q) * valid) / jnp.maximum(jnp.sum(valid), 1.0)
+    return valid_mean(jnp.abs(target - q), valid)
 
 
-def episode_uncertainty(
-    learner: awac.LearnerState, traj: Trajectory, key: jax.Array, hp: awac.AWACHparams, cfg: awac.AWACConfig
-) -> jax.Array:
-    """U = mean_t |r_t + gamma (1 - d_t) V'(s_{t+1}) - min_i Q_i(s_t, a_t)| of one episode [T],
-    V'(s') = min_i Q_target_i(s', a'), a' ~ pi(s') (the AWAC critic target)."""
-    target = awac.td_target(learner.target_critic_params, learner.policy_params, awac.as_batch(traj), key, hp, cfg)
-    q = jnp.min(awac.q_values(learner.critic_params, traj.obs, traj.action, cfg), axis=0)
-    return mean_abs_td(q, target, traj.valid)
+def episode_uncertainty(learner_state, traj: Trajectory, key: jax.Array, hp, learner: Learner) -> jax.Array:
+    """U = mean_t |y_t - min_i Q_i(s_t, a_t)| over the real steps of one episode [T], y_t the
+    learner's own critic target (``learner.td_error``): r_t + gamma (1 - d_t) V'(s_{t+1}) with
+    V'(s') = V_target(s') for SAC-v1 (EARLY's definition), min_i Q_target_i(s', a'), a' ~ pi(s') for
+    AWAC, min_i Q_target_i(s', pi_target(s')) for DDPGfD-BC. ``learner``: the Trainer's ``Learner``
+    or an agent's static config (``awac.AWACConfig`` ...), both have ``td_error(state, batch, key, hp)``."""
+    return valid_mean(learner.td_error(learner_state, traj, key, hp), traj.valid)
 
 
 # --------------------------------------------------------------------------- the method
@@ -128,7 +133,10 @@ class EarlyState:
 class Early:
     def __init__(self, cfg: Config, env):
         self.cfg, self.env = cfg, env
-        self.awac_cfg = awac_settings(cfg)[0]
+
+    def learner(self) -> Learner | None:
+        """EARLY's own SAC-v1 with ``early.learner=sac``; None (the Trainer's AWAC) otherwise."""
+        return sac_learner(self.cfg) if self.cfg.early.learner == "sac" else None
 
     def hparams(self) -> EarlyHparams:
         return EarlyHparams(rho=jnp.asarray(self.cfg.early.rho, jnp.float32),
@@ -165,7 +173,7 @@ class Early:
         key, k_starts, k_u, k_demo = jax.random.split(state.key, 4)
         starts = jax.vmap(self.env.sample_start)(jax.random.split(k_starts, n_eps))
         state, metrics, traj = trainer.train_episodes(state.replace(key=key), starts, hp)
-        u = jax.vmap(lambda t, k: episode_uncertainty(state.learner, t, k, hp.learner, self.awac_cfg))(
+        u = jax.vmap(lambda t, k: episode_uncertainty(state.learner, t, k, hp.learner, trainer.learner))(
             traj, jax.random.split(k_u, n_eps))
         s: EarlyState = state.strategy
 

@@ -41,18 +41,19 @@ class DDPGfDBC(OfflineDemos):
     def learner(self) -> Learner:
         """DDPGfD-BC with the run's shared ``learner`` settings (actor = ``policy_hidden``; the
         AWAC-only keys lam, weighting, max_weight, policy_weight_decay do not apply) and
-        ``ddpgfd_bc.lambda1`` / ``exploration_std``."""
+        ``ddpgfd_bc.lambda1`` / ``action_l2`` (traced) / ``exploration_std`` / ``random_eps`` (static)."""
         L, D = self.cfg.learner, self.cfg.ddpgfd_bc
         static = ddpgfd_bc.DDPGfDBCConfig(
             actor_hidden=L.policy_hidden, critic_hidden=L.critic_hidden, num_critics=L.num_critics,
-            critic_layer_norm=L.layer_norm, exploration_std=D.exploration_std,
+            critic_layer_norm=L.layer_norm, exploration_std=D.exploration_std, random_eps=D.random_eps,
         )
         hparams = ddpgfd_bc.DDPGfDBCHparams.create(
-            actor_lr=L.actor_lr, critic_lr=L.critic_lr, discount=L.discount, tau=L.tau, lambda1=D.lambda1
+            actor_lr=L.actor_lr, critic_lr=L.critic_lr, discount=L.discount, tau=L.tau, lambda1=D.lambda1,
+            action_l2=D.action_l2,
         )
         return Learner(
             init=lambda key, obs_size, action_size: ddpgfd_bc.init(key, obs_size, action_size, static),
             update=lambda state, batch, is_demo, key, hp: ddpgfd_bc.update(state, batch, is_demo, key, hp, static),
             act=lambda state, obs, key, deterministic: ddpgfd_bc.act(state, obs, key, static, deterministic),
-            hparams=hparams, metrics=ddpgfd_bc.DDPGfDBCMetrics,
+            td_error=static.td_error, hparams=hparams, metrics=ddpgfd_bc.DDPGfDBCMetrics,
         )
