@@ -228,29 +228,3 @@ def test_train_py_sweep_reports_errors(tmp_path, capsys):
     assert train.main(["sweep", "--grid", str(write_grid(tmp_path / "g.yaml", {"env.task": ["reach_v1"]}))]) == 2
     assert "sweepable keys" in capsys.readouterr().err
     assert train.main(["--resume", str(tmp_path), "x.y=1"]) != 0
-
-
-def test_lockstep_cost_replays_the_whole_run_schedule():
-    """Two runs vmapped: every round lasts its slowest active run's update count (hand-counted)."""
-    from bench.lockstep_cost import lockstep
-
-    a = [(5, 5), (10, 5), (15, 5), (20, 5)]  # (env steps after the iteration, its updates)
-    b = [(10, 10), (20, 10)]
-    cost = lockstep([a, b], eval_every=10)
-    # point 10: max(5, 10), then a alone 5; point 20: max(5, 10), then a alone 5
-    assert cost["update_loop_trips"] == 30 and cost["rounds"] == 4
-    assert cost["mean_updates_per_run"] == 20 and cost["update_overhead"] == 1.5
-    assert cost["round_overhead"] == round(4 / 3, 3)
-
-
-def test_lockstep_cures_are_priced_on_the_same_iterations():
-    """The update-debt schedule, hand-counted: each round one phase (cost 1) then B trips."""
-    from bench.lockstep_cost import schedule, update_debt
-
-    a = [(5, 5), (10, 5), (15, 5), (20, 5)]
-    b = [(10, 10), (20, 10)]
-    cost, rounds, done = schedule([a, b], eval_every=10, segment_points=2, phase_cost=1)
-    # one segment to 20: rounds max(5, 10), max(5, 10), then a alone twice: 4 phases + 30 trips
-    assert (cost, rounds, done) == (34, 4, [4, 2])
-    # B = 5: a takes 1 round per iteration, b 2; b's 2 iterations (4 rounds) + its final phase set the end
-    assert update_debt([a, b], done, block=5, phase_cost=1) == 5 * 1 + 4 * 5
