@@ -159,11 +159,11 @@ def bench_task(name: str, batch_sizes: list[int], steps: int, seed: int = 0, job
             args = args_for(m, b)
             if (m, b) in compiled:
                 fn, compile_s = compiled[(m, b)]
-                t, out = common.timed(fn, *args, repeats=REPEATS)
+                timing, out = common.timed(fn, *args, repeats=REPEATS)
             else:
-                t, out = common.timed(rollouts[m], *args, repeats=REPEATS)
-                compile_s = t["compile_s"]
-            best = t["best_s"]
+                timing, out = common.timed(rollouts[m], *args, repeats=REPEATS)
+                compile_s = timing["compile_s"]
+            best = timing["best_s"]
             row[m] = {"steps_per_s": b * steps / best, "best_s": best, "compile_s": compile_s}
             final_qpos[m] = out[0]
             del args, out
