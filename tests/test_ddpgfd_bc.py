@@ -1,8 +1,10 @@
 """DDPGfD-BC learner (clfd_jax/agents/ddpgfd_bc.py): the Q-filter and the BC term on hand-computed
 NumPy cases, the loss composition, targets and Polyak, acting, no recompiles; then the method
-on the Trainer's learner seam."""
+on the Trainer's learner seam; the HER baselines' random_eps and action_l2."""
 
 from __future__ import annotations
+
+import dataclasses
 
 import jax
 import jax.numpy as jnp
@@ -151,3 +153,40 @@ def test_method_learns_with_ddpgfd_bc_from_offline_demos(ddpgfd):
         assert float(m["finite"]) == 1.0 and int(m["updates"]) == int(m["train_steps"]) > 0
         assert 0.0 <= float(m["q_filter_rate"]) <= 1.0 and float(m["bc_loss"]) > 0.0  # demo rows reached the update
     assert trainer.iteration._cache_size() == 1
+
+
+# --------------------------------------------------------------------------- HER baselines' knobs
+
+
+def test_random_eps_replaces_that_share_of_training_actions_by_uniform_ones():
+    s = G.init(jax.random.key(0), OBS, ACT, CFG)
+    obs, key = jax.random.normal(jax.random.key(1), (4000, OBS)), jax.random.key(2)
+    pi = G.policy(s.actor_params, obs, CFG)
+    gaussian = jnp.clip(pi + CFG.exploration_std * jax.random.normal(key, pi.shape), -1.0, 1.0)
+    np.testing.assert_array_equal(G.act(s, obs, key, CFG, jnp.array(False)), gaussian)  # random_eps 0: as before
+    for eps in (0.3, 1.0):
+        cfg = dataclasses.replace(CFG, random_eps=eps)
+        a = np.asarray(G.act(s, obs, key, cfg, jnp.array(False)))
+        noisy = np.asarray(G._gaussian_noise(pi, jax.random.split(key, 3)[0], cfg))
+        replaced = np.any(a != noisy, axis=-1)  # whole actions, not single components
+        assert np.all(np.any(a == noisy, axis=-1) == ~replaced)
+        assert replaced.mean() == pytest.approx(eps, abs=0.03)
+        u = a[replaced]  # uniform in [-1, 1]^A: mean 0, std 1 / sqrt(3)
+        assert np.abs(u).max() <= 1.0 and np.abs(u.mean()) < 0.03 and u.std() == pytest.approx(3**-0.5, rel=0.03)
+        np.testing.assert_array_equal(G.act(s, obs, key, cfg, deterministic=True), pi)  # evaluation: never
+
+
+def test_action_l2_adds_lambda1_times_its_weight_times_the_mean_square_action():
+    s, batch = _state(), _batch(jax.random.key(4))
+    loss = {}
+    for w in (0.0, 1.0, 2.5):
+        hp = G.DDPGfDBCHparams.create(lambda1=0.3, action_l2=w)
+        loss[w] = float(G.actor_loss(s.actor_params, s.critic_params, batch, IS_DEMO, hp, CFG)[0])
+    pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
+    for w in (1.0, 2.5):  # HER baselines: lambda1 * action_l2 * reduce_mean(square(pi / max_u)), max_u = 1
+        assert loss[w] - loss[0.0] == pytest.approx(0.3 * w * np.mean(pi**2), rel=1e-4)
+    grad = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, G.DDPGfDBCHparams.create(
+        lambda1=0.0, action_l2=1.0), CFG)[0])(s.actor_params)  # lambda1 = 0 switches the penalty off too
+    grad_bc = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, G.DDPGfDBCHparams.create(
+        lambda1=0.0), CFG)[0])(s.actor_params)
+    jax.tree.map(np.testing.assert_array_equal, grad, grad_bc)

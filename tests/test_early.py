@@ -8,10 +8,10 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clfd_jax.agents import awac
+from clfd_jax.agents import awac, sac
 from clfd_jax.config import load_config
 from clfd_jax.methods import early as E
-from clfd_jax.trainer import Trainer
+from clfd_jax.trainer import Trainer, learner_of
 from envs import demo_pool
 from envs.trajectory import Trajectory
 from test_methods import TINY
@@ -169,3 +169,47 @@ def test_a_speculative_iteration_simulates_and_updates_nothing(early):
     trainer, state, _ = early
     _, m = trainer.iteration(state.replace(live=jnp.zeros((), jnp.bool_)), _with(trainer, rho=1.0, demo_budget=1))
     assert int(m["train_steps"]) == 0 and int(m["updates"]) == 0
+
+
+# --------------------------------------------------------------------------- EARLY on its own SAC-v1
+
+
+def test_episode_uncertainty_with_sac_uses_the_value_target():
+    """SAC-v1's critic target is V'(s'): constant Q's (2, 3) -> min 2, constant V' = 1."""
+    cfg = sac.SACConfig(policy_hidden=(4,), critic_hidden=(4,))
+    state = sac.init(jax.random.key(0), 5, 3, cfg)
+    q_out = state.critic_params["params"]["ensemble"]["mlp"]["out"]
+    critic = {"params": {"ensemble": {"mlp": {**state.critic_params["params"]["ensemble"]["mlp"], "out": {
+        "kernel": jnp.zeros_like(q_out["kernel"]), "bias": jnp.array([[2.0], [3.0]])}}}}}
+    v_out = state.target_value_params["params"]["out"]
+    target_v = {"params": {**state.target_value_params["params"], "out": {
+        "kernel": jnp.zeros_like(v_out["kernel"]), "bias": jnp.array([1.0])}}}
+    state = state.replace(critic_params=critic, target_value_params=target_v)
+    T, rng = 4, np.random.default_rng(0)
+    obs, action, next_obs = (jnp.asarray(rng.normal(size=(T, n)), jnp.float32) for n in (5, 3, 5))
+    traj = Trajectory(obs=obs, action=jnp.tanh(action), reward=jnp.array([-1.0, -1.0, 1000.0, 0.0]), next_obs=next_obs,
+                      done=jnp.array([0.0, 0.0, 1.0, 0.0]), valid=jnp.arange(T) < 3, states=jnp.zeros((T + 1, 3)),
+                      length=jnp.int32(3), success=jnp.array(True))
+    u = E.episode_uncertainty(state, traj, jax.random.key(1), sac.SACHparams.create(discount=0.99), cfg)
+    assert float(u) == pytest.approx(np.mean([abs(-1 + 0.99 - 2), abs(-1 + 0.99 - 2), abs(1000 - 2)]), rel=1e-6)
+
+
+def test_early_learner_picks_the_learner(early):
+    trainer, _, _ = early
+    picked = {}
+    for name in ("awac", "sac"):
+        cfg = load_config("configs/reach_v0/early.yaml", [*TINY, f"early.learner={name}"])
+        picked[name] = learner_of(E.Early(cfg, trainer.env), cfg).metrics
+    assert picked == {"awac": awac.AWACMetrics, "sac": sac.SACMetrics}
+
+
+def test_an_iteration_trains_sac(early):
+    trainer, _, pool = early
+    cfg = load_config("configs/reach_v0/early.yaml", [*TINY, "early.pool_size=2", "early.learner=sac"])
+    trainer = trainer.for_config(cfg)  # the fixture's compiled program when it already trains SAC
+    state = trainer.init(jax.random.PRNGKey(1), pool)
+    assert isinstance(state.learner, sac.LearnerState) and isinstance(trainer.hp.learner, sac.SACHparams)
+    new, m = trainer.iteration(state, _with(trainer, rho=1.0, demo_budget=1))
+    assert float(m["finite"]) == 1.0 and int(m["queried"]) == 1  # the 2nd episode filled the pool and queried
+    assert int(m["updates"]) == int(m["train_steps"]) + int(m["demo_steps"]) == int(new.learner.step)
+    assert np.isfinite(float(m["value_loss"])) and np.all(np.asarray(new.strategy.uncertainty.u) >= 0)
