@@ -163,7 +163,7 @@ def test_random_eps_replaces_that_share_of_training_actions_by_uniform_ones():
     obs, key = jax.random.normal(jax.random.key(1), (4000, OBS)), jax.random.key(2)
     pi = G.policy(s.actor_params, obs, CFG)
     gaussian = jnp.clip(pi + CFG.exploration_std * jax.random.normal(key, pi.shape), -1.0, 1.0)
-    np.testing.assert_array_equal(G.act(s, obs, key, CFG, jnp.array(False)), gaussian)  # random_eps 0: as before
+    np.testing.assert_array_equal(G.act(s, obs, key, CFG, jnp.array(False)), gaussian)  # random_eps 0: the key draws the noise alone
     for eps in (0.3, 1.0):
         cfg = dataclasses.replace(CFG, random_eps=eps)
         a = np.asarray(G.act(s, obs, key, cfg, jnp.array(False)))
