@@ -151,10 +151,21 @@ class CurriculumConfig:
     w: float = _f("success-rate threshold of the reachability score and of removal", check="unit_open")
     delta_g: int = _f("stage update size of the base-demo and query-demo stages (steps)", check="positive")
     demo_budget: int = _f("N_d: online demos the method may query", check="nonnegative")
-    query_every: int = _f("query every this many iterations (N_q = query_every * n_train episodes)", check="positive")
+    query_every: int = _f("iterations between queries: n of the text's N_q = n N_train episodes (N_train = 20 episodes "
+                          "per iteration; the prototype's n = 5 is a query every 100 episodes); Algorithm 1's line "
+                          "k % N_train == 0 over iterations reads as query_every = 20", check="positive")
     radius: Optional[float] = _f("curriculum disk radius (m); null: 0.10 for Reach (EE), 0.05 for Push (cube)", check="positive")
     max_candidates: int = _f("capacity of the candidate curricula list (fixed shapes)", check="positive")
-    arc_samples: int = _f("query starts drawn on the arc; the one farthest from the base state is kept", check="positive")
+    arc_samples: Optional[int] = _f("proposals on the arc per query (query_rule); null: 64 for uniform, 10 for farthest "
+                                    "(curriculum.ARC_SAMPLES)", check="positive")
+    query_rule: str = _f("query start on the arc: uniform over its valid part (the paper) | farthest: of arc_samples "
+                         "proposals within +-90 degrees, the valid one farthest from the base state (the prototype)",
+                         choices=("uniform", "farthest"))
+    push_hand: str = _f("Push curriculum disks: behind: the hand behind each sampled cube, away from the goal, just clear "
+                        "of it | offset: the centre's hand-cube offset (invalid around a pushing-contact centre)",
+                        choices=("behind", "offset"))
+    base_start: str = _f("base demo start: random: from rho_0 (the paper) | centre: the centre of the start line (the "
+                         "prototype)", choices=("random", "centre"))
     demonstrator: str = _f("who answers queries", choices=DEMONSTRATORS)
     count_eval_steps: bool = _f("clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
                                 "env-step axis (the paper does not say; false counts training and demo steps only)")

@@ -2,9 +2,11 @@
 
 A curriculum is a start distribution around a centre state: the key position (EE for Reach,
 cube for Push: the first three entries of a start vector) uniform in a disk of ``radius``
-around the centre's, everything else as in the centre. The candidate list is a fixed-capacity
-table (``Candidates``) with an ``active`` mask, so that every rule here is jittable and
-vmappable over runs. ``clfd_jax.methods.clfd`` strings these rules into one training iteration.
+around the centre's, everything else as in the centre except, for Push, the hand and the cube's
+height (``sample_disk``). A query start lies on the goal-centred arc through a base-demo state
+(``sample_arc``). The candidate list is a fixed-capacity table (``Candidates``) with an
+``active`` mask, so that every rule here is jittable and vmappable over runs.
+``clfd_jax.methods.clfd`` strings these rules into one training iteration.
 """
 
 from __future__ import annotations
@@ -20,7 +22,15 @@ ORIGIN_BASE, ORIGIN_QUERY = 0, 1
 SCORE_INACTIVE = -1
 DEFAULT_RADIUS = {"reach": 0.10, "push": 0.05}  # the prototype's disk radii (EE / cube)
 WORKSPACE_HALF = 0.25  # curriculum and query samples outside [-0.25, 0.25]^2 are rejected
-ARC_HALF_ANGLE = jnp.pi / 2  # query starts within +-90 degrees of the goal-to-state direction
+ARC_HALF_ANGLE = jnp.pi / 2  # "farthest" query rule: proposals within +-90 degrees of the goal-to-state direction
+# Proposals on the arc per query when curriculum.arc_samples is null. "uniform": with 64, an arc
+# of which a fraction f is valid yields no start with probability (1 - f)^64 (3e-6 for f = 0.18,
+# the smallest valid fraction of a non-empty arc measured over oracle base demos of ReachV0 and
+# PushV0); "farthest": the prototype's 10.
+ARC_SAMPLES = {"uniform": 64, "farthest": 10}
+# Push "behind" hand: this much farther from the cube than the clearance is_valid_start needs
+# (the hand then stands about where the oracle's pre-push pose puts it).
+BEHIND_GAP = 0.005
 
 
 @struct.dataclass
@@ -103,36 +113,63 @@ def _with_position(env: ObstacleEnv, centre: jax.Array, xy: jax.Array, angle: ja
     return start
 
 
-def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax.Array | float, n: int) -> jax.Array:
-    """``n`` valid starts of rho_0(s_0 | centre); where too few proposals are valid, the
-    centre itself (itself a reached state) fills in."""
+def _hand_behind(env: ObstacleEnv, start: jax.Array) -> jax.Array:
+    """Push ``start`` made a pre-push pose: the cube resting on the table, the hand behind it on
+    the side away from the goal (along the goal-to-cube direction) at ``env.hand_clear_distance``
+    + BEHIND_GAP from the cube's centre, at its own height clipped into the hand's box (a demo
+    state's pushed cube can be tilted up by a few mm, and a pushing hand sag below ``ee_low``)."""
+    rel = start[:2] - env.goal[:2]
+    away = rel / jnp.maximum(jnp.linalg.norm(rel), 1e-6)
+    hand = start[:2] + (env.hand_clear_distance(away) + BEHIND_GAP) * away
+    z = jnp.clip(start[5], env.ee_low[2], env.ee_high[2])
+    return start.at[2].set(env.spec.cube_half).at[3:6].set(jnp.append(hand, z))
+
+
+def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax.Array | float, n: int,
+                push_hand: str = "behind") -> jax.Array:
+    """``n`` valid starts of rho_0(s_0 | centre): the key position uniform over the disk's valid
+    part. Push: ``push_hand="behind"`` puts the hand behind each sampled cube (``_hand_behind``),
+    ``"offset"`` moves it with the cube by the centre's hand-cube offset (invalid for every cube
+    position when the centre's hand touches the cube). Where fewer than ``n`` of the ``8 n``
+    proposals are valid, valid ones repeat; where none is, every row is the centre (a reached
+    state, though possibly not a valid start)."""
+    behind = {"behind": True, "offset": False}[push_hand] and env.spec.kind == "push"
 
     def propose(k):
         k_r, k_a = jax.random.split(k)
         r = radius * jnp.sqrt(jax.random.uniform(k_r))  # uniform over the disk's area
         a = jax.random.uniform(k_a, minval=-jnp.pi, maxval=jnp.pi)
-        return _with_position(env, centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)]))
+        start = _with_position(env, centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)]))
+        return _hand_behind(env, start) if behind else start
 
     starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), n)
-    return jnp.where(ok[:, None], starts, centre[None])
+    return jnp.where(jnp.any(ok), starts, centre[None])
 
 
-def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples: int) -> tuple[jax.Array, jax.Array]:
+def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples: int,
+               rule: str = "uniform") -> tuple[jax.Array, jax.Array]:
     """A query start of the same difficulty as ``reference``: on the goal-centred arc through
-    it (radius = xy distance to the goal), within +-90 degrees of the goal-to-reference
-    direction; of ``n_samples`` valid proposals, the one farthest from ``reference``.
+    it (radius = xy distance to the goal; Push: the hand-cube offset turns with the cube about
+    the goal). ``rule="uniform"``: uniform over the arc's valid part, the first valid of
+    ``n_samples`` proposals uniform over the whole circle (the paper's distribution).
+    ``"farthest"``: of ``n_samples`` proposals within +-90 degrees of the goal-to-reference
+    direction, the valid one farthest from ``reference`` (the prototype's rule).
 
     Returns (start, ok); ok is False if no proposal was valid (then start = reference)."""
     goal = jnp.asarray(env.spec.goal[:2], jnp.float32)
     rel = reference[:2] - goal
     radius = jnp.linalg.norm(rel)
     heading = jnp.arctan2(rel[1], rel[0])
+    half_angle = {"uniform": jnp.pi, "farthest": ARC_HALF_ANGLE}[rule]
 
     def propose(k):
-        turn = jax.random.uniform(k, minval=-ARC_HALF_ANGLE, maxval=ARC_HALF_ANGLE)
+        turn = jax.random.uniform(k, minval=-half_angle, maxval=half_angle)
         xy = goal + radius * jnp.array([jnp.cos(heading + turn), jnp.sin(heading + turn)])
         return _with_position(env, reference, xy, turn)
 
+    if rule == "uniform":
+        starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), 1, oversample=n_samples)
+        return jnp.where(ok[0], starts[0], reference), ok[0]
     proposals = jax.vmap(propose)(jax.random.split(key, n_samples))
     valid = jax.vmap(lambda s: _valid(env, s))(proposals)
     dist = jnp.where(valid, jnp.linalg.norm(proposals[:, :2] - reference[:2], axis=-1), -1.0)

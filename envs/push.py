@@ -65,6 +65,15 @@ class PushWithObstacle(ObstacleEnv):
         )
         return cube_ok & cube_on_table & ee_in_box & hand_clear_of_cube
 
+    def hand_clear_distance(self, direction):
+        """The xy distance from the cube's centre, along the unit xy ``direction``, from which on
+        the hand keeps ``is_valid_start``'s clearance from the cube (every hand box counted as
+        level with the cube, as at the lowest EE height: the distance holds at any height)."""
+        grown = self.hand_halves[:, :2] + self.spec.cube_half + self.spec.start_margin
+        # per hand box and axis: where the box leaves the grown cube's slab for good
+        leave = (grown - jnp.sign(direction) * self.hand_offsets[:, :2]) / jnp.maximum(jnp.abs(direction), 1e-6)
+        return jnp.maximum(jnp.max(jnp.min(leave, axis=1)), 0.0)
+
     def start_line(self, y):
         s = self.spec
         cube = jnp.stack([jnp.asarray(s.start_x), y, jnp.asarray(s.cube_half)])

@@ -6,9 +6,13 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from scipy import stats
 
 import envs
 from clfd_jax import curriculum as C
+from clfd_jax.config import load_config
+from clfd_jax.methods.clfd import CLfD
+from envs.trajectory import Trajectory
 
 
 @pytest.mark.parametrize(
@@ -73,17 +77,82 @@ def test_disk_samples_are_valid_and_inside_the_radius(reach):
     np.testing.assert_allclose(np.asarray(starts[:, 2]), 0.02)
 
 
-def test_push_disk_moves_the_hand_with_the_cube(push):
+def test_push_disk_offset_moves_the_hand_with_the_cube(push):
     centre = jnp.array([0.0, 0.0, 0.02, -0.05, 0.0, 0.05])
-    starts = C.sample_disk(push, jax.random.PRNGKey(2), centre, 0.05, 32)
+    starts = C.sample_disk(push, jax.random.PRNGKey(2), centre, 0.05, 32, push_hand="offset")
     np.testing.assert_allclose(np.asarray(starts[:, 3:5] - starts[:, :2]), [[-0.05, 0.0]] * 32, atol=1e-6)
     assert bool(jnp.all(jax.vmap(push.is_valid_start)(starts)))
 
 
-def test_arc_radius_equals_the_stage_difficulty_and_samples_are_valid(reach):
+def test_push_disk_behind_around_a_pushing_contact_centre(push):
+    """A pushing-contact centre (hand touching the cube behind it, cube tilted up by 1.5 mm, hand
+    sagging below ee_low, as in oracle push demos) is no valid start, nor is any disk start that
+    keeps its hand offset; with the hand behind each sampled cube, the starts are valid and spread
+    like a uniform disk sample."""
+    goal, radius, n = np.asarray(push.spec.goal[:2]), 0.05, 400
+    cube = np.array([-0.02, 0.12])
+    away = (cube - goal) / np.linalg.norm(cube - goal)
+    centre = jnp.array([*cube, 0.0215, *(cube + 0.028 * away), 0.0148], jnp.float32)
+
+    @jax.jit
+    def sample(key):
+        valid = jax.vmap(push.is_valid_start)
+        behind = C.sample_disk(push, key, centre, radius, n)
+        out = behind[:, :2] - goal
+        out /= jnp.linalg.norm(out, axis=1, keepdims=True)
+        closer = behind.at[:, 3:5].add(-(C.BEHIND_GAP + 1e-3) * out)  # the hand 1 mm inside the clearance
+        offset = C.sample_disk(push, key, centre, radius, n, push_hand="offset")
+        return push.is_valid_start(centre), behind, valid(behind), valid(closer), offset, valid(offset)
+
+    centre_ok, behind, behind_ok, closer_ok, offset, offset_ok = map(np.asarray, sample(jax.random.PRNGKey(5)))
+    assert not centre_ok and not offset_ok.any()
+    np.testing.assert_array_equal(offset, np.broadcast_to(centre, offset.shape))  # a wholly invalid disk: the centre
+    assert behind_ok.mean() >= 0.95
+    rel = behind[:, :2] - np.asarray(centre[:2])
+    r2, angle = (rel**2).sum(1) / radius**2, np.arctan2(rel[:, 1], rel[:, 0])
+    assert abs(r2.mean() - 0.5) < 0.05  # E|x - c|^2 = R^2 / 2 for a uniform disk
+    assert stats.kstest(r2, "uniform").pvalue > 0.01
+    assert stats.kstest(angle, "uniform", args=(-np.pi, 2 * np.pi)).pvalue > 0.01
+    # the cube on the table, the hand just clear of it behind it (away from the goal, on the goal-cube
+    # line), at the centre's height
+    np.testing.assert_allclose(behind[:, 2], push.spec.cube_half)
+    hand, out = behind[:, 3:5] - behind[:, :2], behind[:, :2] - goal
+    out /= np.linalg.norm(out, axis=1, keepdims=True)
+    along, lateral = (hand * out).sum(1), hand[:, 0] * out[:, 1] - hand[:, 1] * out[:, 0]
+    assert along.min() > 0.04 and along.max() < 0.08 and np.abs(lateral).max() < 1e-6
+    assert not closer_ok.any()
+    np.testing.assert_allclose(behind[:, 5], push.spec.ee_low[2])  # 0.0148 clipped into the hand's box
+
+
+def test_uniform_arc_is_uniform_over_its_valid_part(reach):
+    """The default rule: query starts uniform over the valid part of the whole goal-centred arc
+    (here the workspace cuts it), against the valid set computed on a fine grid of angles."""
     goal = np.asarray(reach.spec.goal[:2])
     reference = jnp.array([0.15, 0.0, 0.02])
-    starts, ok = jax.jit(jax.vmap(lambda k: C.sample_arc(reach, k, reference, 10)))(jax.random.split(jax.random.PRNGKey(3), 50))
+    radius = float(np.linalg.norm(np.asarray(reference[:2]) - goal))
+    grid = jnp.linspace(-jnp.pi, jnp.pi, 7200, endpoint=False)
+
+    @jax.jit
+    def sample(keys):
+        starts, ok = jax.vmap(lambda k: C.sample_arc(reach, k, reference, C.ARC_SAMPLES["uniform"]))(keys)
+        on_grid = jax.vmap(lambda a: C._valid(reach, jnp.concatenate([goal + radius * jnp.array([jnp.cos(a), jnp.sin(a)]), reference[2:]])))(grid)
+        return starts, ok, jax.vmap(lambda s: C._valid(reach, s))(starts), on_grid
+
+    starts, ok, valid, on_grid = map(np.asarray, sample(jax.random.split(jax.random.PRNGKey(6), 400)))
+    assert ok.all() and valid.all()
+    rel = starts[:, :2] - goal
+    np.testing.assert_allclose(np.linalg.norm(rel, axis=1), radius, atol=1e-5)
+    angle = np.arctan2(rel[:, 1], rel[:, 0])
+    assert 0.2 < on_grid.mean() < 0.5  # the workspace leaves about a third of the circle
+    valid_cdf = np.cumsum(on_grid) / on_grid.sum()
+    assert stats.kstest(angle, lambda a: np.interp(a, np.asarray(grid), valid_cdf)).pvalue > 0.01
+
+
+def test_farthest_arc_radius_equals_the_stage_difficulty_and_samples_are_valid(reach):
+    goal = np.asarray(reach.spec.goal[:2])
+    reference = jnp.array([0.15, 0.0, 0.02])
+    starts, ok = jax.jit(jax.vmap(lambda k: C.sample_arc(reach, k, reference, 10, rule="farthest")))(
+        jax.random.split(jax.random.PRNGKey(3), 50))
     assert bool(jnp.all(ok))
     radius = np.linalg.norm(np.asarray(reference[:2]) - goal)
     np.testing.assert_allclose(np.linalg.norm(np.asarray(starts[:, :2]) - goal, axis=1), radius, atol=1e-5)
@@ -92,6 +161,10 @@ def test_arc_radius_equals_the_stage_difficulty_and_samples_are_valid(reach):
     assert np.all(np.asarray(starts[:, 0]) >= goal[0] - 1e-6)
     # the farthest of 10 proposals: typically far from the reference
     assert np.median(np.linalg.norm(np.asarray(starts[:, :2] - reference[:2]), axis=1)) > 0.2
+    # the prototype's rule, value for value
+    np.testing.assert_array_equal(np.asarray(starts[:3, :2]), np.array(
+        [[0.040684767067432404, 0.23160165548324585], [0.05370279774069786, -0.22023889422416687],
+         [0.06690114736557007, 0.20725323259830475]], np.float32))
 
 
 def test_arc_rotates_the_push_hand_offset(push):
@@ -102,3 +175,27 @@ def test_arc_rotates_the_push_hand_offset(push):
     cube, hand = np.asarray(start[:2]), np.asarray(start[3:5])
     away = (cube - goal) / np.linalg.norm(cube - goal)
     np.testing.assert_allclose(hand - cube, 0.05 * away, atol=1e-5)  # still behind the cube
+
+
+@pytest.mark.parametrize("base_start", ["random", "centre"])
+def test_base_demo_starts_from_rho0_or_the_start_line_centre(reach, base_start):
+    """The base demo from a pool (demonstrator=pool) of straight demos from 61 evenly spaced
+    start-line points: ``random`` starts it at the pool state closest to a rho_0 start,
+    ``centre`` at the start line's centre for every key."""
+    spec, horizon, length = reach.spec, reach.spec.horizon, 10
+    y0 = np.linspace(-spec.start_half_width, spec.start_half_width, 61, dtype=np.float32)
+    first = np.stack([np.full(61, spec.start_x), y0, np.full(61, spec.start_z)], 1).astype(np.float32)
+    along = np.minimum(np.arange(horizon + 1) / length, 1.0)[None, :, None]
+    states = first[:, None] + along * (np.asarray(spec.goal, np.float32) - first)[:, None]
+    zeros = lambda *shape: jnp.zeros((61, *shape), jnp.float32)
+    pool = Trajectory(obs=zeros(horizon, reach.observation_size), action=zeros(horizon, 3), reward=zeros(horizon),
+                      next_obs=zeros(horizon, reach.observation_size), done=zeros(horizon),
+                      valid=jnp.asarray(np.arange(horizon) < length)[None].repeat(61, 0), states=jnp.asarray(states),
+                      length=jnp.full((61,), length, jnp.int32), success=jnp.ones((61,), bool))
+    clfd = CLfD(load_config("configs/reach_v0/clfd.yaml", [f"curriculum.base_start={base_start}"]), reach)
+    y = np.array([float(clfd.init(jax.random.PRNGKey(seed), pool)[0].base_states[0, 1]) for seed in range(30)])
+    if base_start == "centre":
+        np.testing.assert_array_equal(y, 0.0)
+    else:  # uniform over the start line, up to the pool's 5 mm spacing
+        assert len(np.unique(y)) > 15
+        assert stats.kstest(y, "uniform", args=(-spec.start_half_width, 2 * spec.start_half_width)).pvalue > 0.01

@@ -10,8 +10,10 @@ One call of ``iteration`` is one iteration k of Algorithm 1, entirely in-graph:
 4. post-update evaluation of c*: removed if its success rate >= w; if c* came from the base
    demo and g < T_b, g <- min(g + delta_g, T_b) and a candidate at s_base[T_b - g] is added;
 5. every ``query_every`` iterations while fewer than ``demo_budget`` demos were queried: a
-   start on the goal-centred arc through s_base[T_b - g~], answered by the demonstrator; the
-   demo goes to D, a candidate centred on the queried start is added, g~ <- min(g~ + delta_g, T_b).
+   start on the goal-centred arc through s_base[T_b - g~] (``curriculum.query_rule``: uniform
+   over the arc's valid part, the paper's distribution, or the prototype's farthest-of-10),
+   answered by the demonstrator; the demo goes to D, a candidate centred on the queried start
+   is added, g~ <- min(g~ + delta_g, T_b).
 
 The demonstrator seam: ``answer_query`` takes any demo for a queried start, so a demonstrator
 outside the graph (a person) answers between iterations with the same function that the
@@ -21,10 +23,18 @@ protocol; ``oracle``: the scripted expert from the exact start) use inside it. W
 ``human_query_start``) and ``clfd_jax.human.live`` answers it between iterations; the base demo
 then comes from the pool, as in ``pool`` mode (the paper counts the 10 queried demos only).
 
-Choices where the paper is silent (see docs/ARCHITECTURE.md): the base demo starts at the
-centre of the start line; g~ starts at 1 like g; queries come every ``query_every`` iterations
-(5 x N_train = 100 episodes, the prototype); queried demo steps count as env steps; the
-candidate-evaluation roll-outs use the stochastic policy, as training roll-outs do.
+The base demo starts from a rho_0 start (``curriculum.base_start=random``, the paper) or at the
+centre of the start line (``centre``, the prototype). The query interval N_q has two readings in
+the paper: Algorithm 1's line ``k % N_train == 0`` over iterations (a query every N_train = 20
+iterations) and the text's N_q = n N_train episodes (with N_train = 20 episodes per iteration, a
+query every n iterations). ``query_every`` is the text's n, in iterations; its default 5 is the
+prototype's (every 100 episodes); ``query_every=20`` is the algorithm line's reading. Push disks
+put the hand behind each sampled cube, just clear of it (``curriculum.push_hand=behind``), so
+that a curriculum around a pushing-contact state still has valid starts.
+
+Choices where the paper is silent (see docs/ARCHITECTURE.md): g~ starts at 1 like g; queried
+demo steps count as env steps; the candidate-evaluation roll-outs use the stochastic policy, as
+training roll-outs do.
 """
 
 from __future__ import annotations
@@ -97,11 +107,17 @@ class CLfD:
         return queries.oracle_answer(self.env, self.cfg, start, key)
 
     def init(self, key: jax.Array, pool: Trajectory) -> tuple[CLfDState, Trajectory]:
-        """The base demo from the centre of the start line (retried with new keys if the
-        demonstrator fails), its first candidate at s_base[T_b - 1], an empty query trace."""
-        start = self.env.start_line(jnp.zeros(()))
+        """The base demo (from a rho_0 start, or the centre of the start line: ``base_start``;
+        retried with new keys, and for ``random`` a new start, if the demonstrator fails), its
+        first candidate at s_base[T_b - 1], an empty query trace."""
         for attempt in range(10):
-            base = self.demonstrate(pool, start, jax.random.fold_in(key, attempt))
+            k = jax.random.fold_in(key, attempt)
+            if self.cur.base_start == "random":
+                k_start, k = jax.random.split(k)
+                start = self.env.sample_start(k_start)
+            else:
+                start = self.env.start_line(jnp.zeros(()))
+            base = self.demonstrate(pool, start, k)
             if bool(base.success):
                 break
         else:
@@ -131,8 +147,10 @@ class CLfD:
     # ------------------------------------------------------------------ queries
     def query_start(self, s: CLfDState, key: jax.Array) -> tuple[jax.Array, jax.Array]:
         """(start, ok): a start on the arc of the same difficulty as s_base[T_b - g~]."""
+        cur = self.cur
         reference = C.base_state(s.base_states, s.base_length, s.query_stage)
-        return C.sample_arc(self.env, key, reference, self.cur.arc_samples)
+        n = cur.arc_samples if cur.arc_samples is not None else C.ARC_SAMPLES[cur.query_rule]
+        return C.sample_arc(self.env, key, reference, n, cur.query_rule)
 
     def answer_query(self, state, start: jax.Array, demo: Trajectory, accept: jax.Array, hp):
         """Adds ``demo`` (answering a query at ``start``) if ``accept``: to D, as a new
@@ -172,7 +190,7 @@ class CLfD:
 
         # 1. evaluate every active candidate (inactive slots keep the shapes fixed; their episodes
         # are not simulated, so they add nothing to R or the step count, and are masked out of the scores).
-        disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval))
+        disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval, cur.push_hand))
         eval_starts = disk(cands.centre, jax.random.split(k_disk, K))
         q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval, cands.active & state.live)
         rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj)  # inactive slots' episodes hold no step
@@ -183,7 +201,7 @@ class CLfD:
 
         # 2-3. train from c* (or rho_0 when the list is empty).
         k_c, k_rho = jax.random.split(k_train)
-        from_curriculum = C.sample_disk(env, k_c, cands.centre[i], h.radius, cur.n_train)
+        from_curriculum = C.sample_disk(env, k_c, cands.centre[i], h.radius, cur.n_train, cur.push_hand)
         from_rho0 = jax.vmap(env.sample_start)(jax.random.split(k_rho, cur.n_train))
         train_starts = jnp.where(any_active, from_curriculum, from_rho0)
         def counted(steps):  # evaluation steps toward the budget and the x-axis (curriculum.count_eval_steps)
@@ -193,7 +211,7 @@ class CLfD:
         state, metrics = trainer.train_on(state, train_starts, hp)
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
-        post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval)
+        post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval, cur.push_hand)
         post_active = (any_active & state.live)[None]
         q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, post_active)
         q_post = q_post[0]
