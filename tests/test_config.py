@@ -196,7 +196,7 @@ def test_paper_protocol_gives_each_baseline_its_own_learner():
     assert (L.discount, L.tau, D.lambda1, D.exploration_std, D.random_eps, D.action_l2) == (0.98, 0.05, 1e-3, 0.2, 0.3, 1.0)
     # EARLY (Hou et al. 2024): SAC-v1, 2x256, lr 3e-4, tau 0.01, batch 128 = 64 + 64.
     L, E = paper["early"].learner, paper["early"]
-    assert (E.early.learner, E.sac.alpha) == ("sac", 1.0) and shared["early"].early.learner == "awac"
+    assert (E.early.learner, E.sac.alpha, E.sac.policy_reg) == ("sac", 1.0, 0.0) and shared["early"].early.learner == "awac"
     assert (L.policy_hidden, L.critic_hidden, L.layer_norm, L.tau, L.batch_size, L.demo_fraction) == (
         (256, 256), (256, 256), False, 0.01, 128, 0.5)
 

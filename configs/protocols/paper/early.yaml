@@ -1,7 +1,8 @@
 # EARLY as in Hou et al. 2024 and its public code: SAC-v1 (a state-value network with a Polyak
-# target, twin soft Q networks, tanh-Gaussian policy, fixed entropy weight 1), 2x256 MLPs without
-# LayerNorm, Adam lr 3e-4 for all networks, gamma 0.99, target tau 0.01, batch 128 of which 64 demo
-# rows; one update per env step, demo steps included. docs/RESULTS.md lists what differs.
+# target, twin soft Q networks, tanh-Gaussian policy, fixed entropy weight 1, no policy
+# regulariser), 2x256 MLPs without LayerNorm, Adam lr 3e-4 for all networks, gamma 0.99, target
+# tau 0.01, batch 128 of which 64 demo rows; one update per env step, demo steps included.
+# docs/RESULTS.md lists what differs.
 # Merged over configs/defaults.yaml before configs/<task>/early.yaml (clfd_jax.config.load_config).
 early:
   learner: sac
@@ -18,3 +19,4 @@ learner:
   demo_fraction: 0.5
 sac:
   alpha: 1.0
+  policy_reg: 0.0
