@@ -9,7 +9,8 @@ minus best):
   * ``train_rollouts``: the N_train training episodes in one vmapped roll-out;
   * ``updates``: ``--updates`` AWAC updates on balanced batches (the count a typical
     iteration does), and per-update time;
-  * ``iteration``: one whole ``Trainer.iteration`` (incl. post-update evaluation and query).
+  * ``iteration``: one whole ``Trainer.iteration`` (incl. post-update evaluation and query), with
+    what it did (env steps, training / candidate-evaluation / post-update steps, updates).
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from clfd_jax.config import load_config
 from clfd_jax.runner import load_pool
 from clfd_jax.trainer import Trainer
 
+ITERATION_METRICS = ("env_steps", "train_steps", "eval_steps", "post_steps", "updates", "candidates")
 QUICK = ("learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=16",
          "learner.buffer_capacity=2000", "curriculum.max_candidates=2", "curriculum.n_eval=2", "curriculum.n_train=2",
          "train.episodes_per_iteration=2")
@@ -55,7 +57,7 @@ def main(argv: list[str]) -> dict:
     # D stands in for R too: at init R is empty, and sampling cost does not depend on content.
     updates = jax.jit(lambda st, k: tr._updates(st.learner, st.demo_buffer, st.demo_buffer, a.updates, k, tr.hp,
                                                 tr._new_tally())[1]["critic_loss"])
-    iteration = jax.jit(lambda st: tr.iteration(st, tr.hp)[1]["env_steps"])
+    iteration = jax.jit(lambda st: {k: tr.iteration(st, tr.hp)[1][k] for k in ITERATION_METRICS})
     pieces = {
         "candidate_eval": (candidate_eval, state.learner, eval_starts, key),
         "train_rollouts": (rollouts_only, state.learner, train_starts, key),
@@ -64,8 +66,9 @@ def main(argv: list[str]) -> dict:
     }
     results = {}
     for name, (fn, *args) in pieces.items():
-        results[name], _ = common.timed(fn, *args, repeats=a.repeats)
+        results[name], out = common.timed(fn, *args, repeats=a.repeats)
         print(name, {k: round(v, 3) for k, v in results[name].items() if k != "calls_s"}, flush=True)
         rec.save(results)
     results["updates"]["per_update_ms"] = 1e3 * results["updates"]["best_s"] / a.updates
+    results["iteration"]["metrics"] = {k: float(v) for k, v in out.items()}  # what the timed iteration did
     return rec.save(results)
