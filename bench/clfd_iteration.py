@@ -25,8 +25,7 @@ from clfd_jax.runner import load_pool
 from clfd_jax.trainer import Trainer
 
 ITERATION_METRICS = ("env_steps", "train_steps", "eval_steps", "post_steps", "updates", "candidates")
-QUICK = ("learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=16",
-         "learner.buffer_capacity=2000", "curriculum.max_candidates=2", "curriculum.n_eval=2", "curriculum.n_train=2",
+QUICK = (*common.TINY_LEARNER, "curriculum.max_candidates=2", "curriculum.n_eval=2", "curriculum.n_train=2",
          "train.episodes_per_iteration=2")
 
 

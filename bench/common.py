@@ -29,6 +29,9 @@ from typing import Any, Callable
 SCHEMA = "clfd-jax-bench/1"
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 PACKAGES = ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "orbax-checkpoint", "numpy")
+# A learner small enough that a --quick run compiles and runs in seconds to minutes on a CPU
+TINY_LEARNER = ("learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=16",
+                "learner.buffer_capacity=2000")
 
 
 def name_of(module: str) -> str:

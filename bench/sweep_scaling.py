@@ -32,8 +32,6 @@ from bench import common
 from clfd_jax.grid import Grid
 from clfd_jax.sweep import Sweep
 
-QUICK = ("learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=16",
-         "learner.buffer_capacity=5000")
 
 
 def busy_seconds(intervals: list[tuple[float, float]]) -> float:
@@ -141,7 +139,7 @@ def main(argv: list[str]) -> dict:
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
     if a.quick:
-        a.runs, a.segments, a.overrides = "1,2", 1, [*QUICK, *a.overrides]
+        a.runs, a.segments, a.overrides = "1,2", 1, [*common.TINY_LEARNER, *a.overrides]
     overrides = (f"run.total_env_steps={1000 * (a.warmup_points + a.segments + 2)}", "run.eval_every=1000",
                  *a.overrides)
     rec = common.Record(__name__, argv, {"config": a.config, "overrides": list(overrides), "runs": a.runs,

@@ -22,8 +22,7 @@ from bench import common
 from clfd_jax.grid import Grid
 from clfd_jax.sweep import Sweep
 
-QUICK = ("learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=16",
-         "learner.buffer_capacity=2000", "curriculum.max_candidates=2", "run.total_env_steps=200", "run.eval_every=100")
+QUICK = (*common.TINY_LEARNER, "curriculum.max_candidates=2", "run.total_env_steps=200", "run.eval_every=100")
 
 
 def main(argv: list[str]) -> dict:

@@ -28,8 +28,7 @@ from pathlib import Path
 
 from bench import common
 
-QUICK = ("learner.policy_hidden=[16]", "learner.critic_hidden=[16]", "learner.batch_size=16",
-         "learner.buffer_capacity=2000", "run.eval_every=100")
+QUICK = (*common.TINY_LEARNER, "run.eval_every=100")
 # JAX's compile log lines (jax._src.dispatch.log_elapsed_time)
 PHASES = {"xla_compile": re.compile(r"Finished XLA compilation of (.+?) in ([\d.]+) sec"),
           "lowering": re.compile(r"Finished jaxpr to MLIR module conversion (.+?) in ([\d.]+) sec"),
