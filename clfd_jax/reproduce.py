@@ -38,6 +38,7 @@ from concurrent.futures import ThreadPoolExecutor
 
 import jax
 import numpy as np
+import yaml
 from tqdm.auto import tqdm
 
 from clfd_jax import analysis, compile_cache, plots, report, runner, sweep, sweep_report
@@ -130,14 +131,20 @@ def planned(grid: Grid, log) -> sweep.Sweep:
 
 
 def run_one(grid: Grid, out: pathlib.Path, progress: bool, prepared: sweep.Sweep | None = None) -> dict:
-    """Runs (or continues, or just reads) one (task, method) sweep; returns its record."""
+    """Runs (or continues, or just reads) one (task, method) sweep; returns its record, made from
+    the grid the sweep ran (its ``sweep.yaml``), so a finished sweep is tabled as what it was."""
     folder = out / grid.name
     if (folder / "summary.json").is_file():
         summary = json.loads((folder / "summary.json").read_text())
     else:
         summary = sweep.run_sweep(grid, out, progress=progress, resume=runner.has_checkpoint(folder), prepared=prepared)
-    return seed_record(sweep_report.read_points(folder), grid,
-                       {"wall_s": summary["wall_s"], "plan": summary["plan"], "backend": summary.get("backend")})
+    extra = {"wall_s": summary["wall_s"], "plan": summary["plan"], "backend": summary.get("backend")}
+    if (folder / "sweep.yaml").is_file():
+        saved = yaml.safe_load((folder / "sweep.yaml").read_text())
+        grid = Grid.from_dict(saved["grid"])
+        # a sweep from before the key existed ran every method on the shared learner
+        extra["protocol"] = saved["static_config"]["method"].get("protocol", "shared")
+    return seed_record(sweep_report.read_points(folder), grid, extra)
 
 
 def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pathlib.Path, log) -> None:
@@ -179,9 +186,10 @@ def run_in_workers(jobs: list[tuple[str, str]], n_workers: int, argv_of, out: pa
 
 
 def record_protocol(rec: dict) -> str:
-    """The protocol a record's sweep ran under, read from its overrides (``task_grid`` names it)."""
+    """The protocol a record's sweep ran under: as its sweep recorded it, else as its overrides
+    name it (``task_grid`` does), else ``shared`` (the learner of sweeps from before the key)."""
     named = [o.split("=", 1)[1] for o in rec.get("overrides", ()) if o.startswith("method.protocol=")]
-    return named[-1] if named else "shared"  # a sweep from before the key existed ran the shared learner
+    return rec.get("protocol") or (named[-1] if named else "shared")
 
 
 def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, str]] = (),
@@ -291,6 +299,10 @@ def main(argv=None) -> str:
                         futures[nxt] = pool.submit(planned, grids[nxt], log)
             prepared = futures.pop(job).result() if job in futures else None
             rec = run_one(grid, out, not a.no_progress, prepared)
+            if rec.get("protocol", a.protocol) != a.protocol:  # one table, one protocol: never mixed silently
+                raise SystemExit(f"error: the finished sweep {out / grid.name} ran under protocol "
+                                 f"{record_protocol(rec)!r}, not {a.protocol!r}; pass --protocol "
+                                 f"{record_protocol(rec)} or another --out")
             records[job] = rec
             (docs / f"{job[0]}_{job[1]}.json").write_text(json.dumps(rec, indent=1))
     finally:  # an interrupted run does not wait for compilations it will not use

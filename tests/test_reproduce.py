@@ -29,9 +29,10 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
     table = reproduce.side_by_side({("reach_v0", "clfd"): rec}, not_run=[("reach_v0", "awac")])
     rows = [[c.strip() for c in line.split("|")[1:-1]] for line in table.strip().splitlines()[2:]]
     # the unfinished sweep first (awac precedes clfd in METHODS), saying so
-    assert rows[0][:3] == ["ReachWithObstacleV0", "awac", "not run yet"]
-    assert rows[1] == ["ReachWithObstacleV0", "clfd", "3", "0.67 ± 0.47", "2/3", "20,000", "2/3", "20,000",
-                       "0.00 (10k), 0.67 (30k)", "1", reproduce.PAPER["reach_v0"]["clfd"]]
+    assert rows[0][:4] == ["ReachWithObstacleV0", "awac", "paper", "not run yet"]
+    # a record whose overrides name no protocol ran before the key existed: the shared learner
+    assert rows[1] == ["ReachWithObstacleV0", "clfd", "shared", "3", "0.67 ± 0.47", "2/3", "20,000", "2/3", "20,000",
+                       "0.67 (20k), 0.67 (50k)", "1", reproduce.PAPER["reach_v0"]["clfd"]]
 
 
 def test_clfd_is_also_tabled_on_an_axis_of_training_steps_only():
@@ -45,7 +46,7 @@ def test_clfd_is_also_tabled_on_an_axis_of_training_steps_only():
     assert rec["seeds"]["0"]["first_step_at_0.95"] == 20_000  # the counted axis is left as it was
     table = reproduce.side_by_side(reproduce.with_training_axis({("reach_v0", "clfd"): rec}))
     rows = [[c.strip() for c in line.split("|")[1:-1]] for line in table.strip().splitlines()[2:]]
-    assert [r[1] for r in rows] == ["clfd", reproduce.TRAINING_AXIS] and rows[1][7] == "12,000"
+    assert [r[1] for r in rows] == ["clfd", reproduce.TRAINING_AXIS] and rows[1][8] == "12,000"
     # a record without the evaluation steps (the other methods) gets no such row
     assert reproduce.training_axis(reproduce.seed_record(_points([1.0]), grid, {})) is None
 
@@ -63,9 +64,10 @@ def test_report_only_tables_the_finished_sweeps_and_runs_nothing(tmp_path):
     _finished_sweep(out, "reach_v0_awac", [1.0, 0.5])
     table = reproduce.main(["--report-only", "--tasks", "reach_v0,reach_v1", "--seeds", "2", "--no-progress",
                             "--out", str(out), "--docs", str(docs)])
-    rows = {tuple(c.strip() for c in line.split("|")[1:4]) for line in table.strip().splitlines()[2:]}
-    assert ("ReachWithObstacleV0", "awac", "2") in rows
-    assert ("ReachWithObstacleV1", "clfd", "not run yet") in rows and len(rows) == 8
+    rows = {tuple(c.strip() for c in line.split("|")[1:5]) for line in table.strip().splitlines()[2:]}
+    assert ("ReachWithObstacleV0", "awac", "paper", "2") in rows
+    assert ("ReachWithObstacleV1", "clfd", "paper", "not run yet") in rows and len(rows) == 8
+    assert (docs / "reproduction.md").read_text().startswith("Protocol: paper; budget axis: all.")
     assert (docs / "reproduction.png").is_file()
     assert sorted(p.name for p in out.iterdir()) == ["reach_v0_awac"]  # no sweep was started
 
@@ -135,11 +137,39 @@ def test_a_run_flat_at_zero_success_does_not_count_as_converged():
 
 
 def test_compiling_ahead_compiles_each_sweep_once(tmp_path, monkeypatch):
-    """Session 10's GPU log showed every sweep after the first compiled twice (the second copy thrown
-    away), slowing the sweep running beside it."""
+    """Each sweep's program is compiled once: a second copy, thrown away, would slow the sweep
+    running beside it."""
     compiled = []
     monkeypatch.setattr(reproduce, "planned", lambda grid, log: compiled.append(grid.name) or grid.name)
     monkeypatch.setattr(reproduce, "run_one", lambda grid, out, progress, prepared=None: {"prepared": prepared})
     reproduce.main(["--tasks", "reach_v0", "--methods", "awac,early,clfd", "--compile-ahead", "1", "--sweeps-only",
                     "--no-progress", "--out", str(tmp_path / "r"), "--docs", str(tmp_path / "d")])
     assert compiled == ["reach_v0_awac", "reach_v0_early", "reach_v0_clfd"]
+
+
+def test_grids_name_their_protocol_and_budget_axis():
+    g = reproduce.task_grid("push_v0", "clfd", [0, 1], reproduce.BUDGETS["push_v0"], ["train.rollout_chunk=10"],
+                            protocol="shared", budget_axis="training")
+    assert g.overrides == ("run.total_env_steps=1000000", "method.protocol=shared", "curriculum.count_eval_steps=false",
+                           "train.rollout_chunk=10")
+    # a baseline simulates no curriculum evaluations: both axes are one, and a sweep refuses keys a method ignores
+    assert "curriculum.count_eval_steps=false" not in reproduce.task_grid("push_v0", "awac", [0], 10, [], "paper",
+                                                                          "training").overrides
+    assert min(reproduce.BUDGETS[t] for t in ("reach_v0", "reach_v1")) >= 100_000
+    assert min(reproduce.BUDGETS[t] for t in ("push_v0", "push_v1")) >= 1_000_000
+    cfg = g.static_config()
+    assert (cfg.method.protocol, cfg.curriculum.count_eval_steps, cfg.run.total_env_steps) == ("shared", False, 1_000_000)
+
+
+def test_a_finished_sweep_of_another_protocol_is_refused_not_mixed(tmp_path):
+    out = tmp_path / "r"
+    _finished_sweep(out, "reach_v0_awac", [1.0])
+    grid = reproduce.task_grid("reach_v0", "awac", [0], 60_000, [], protocol="shared")
+    static = {"method": {"name": "awac", "protocol": "shared"}}
+    (out / "reach_v0_awac" / "sweep.yaml").write_text(json.dumps({"grid": grid.to_dict(), "static_config": static}))
+    with pytest.raises(SystemExit, match="ran under protocol 'shared', not 'paper'"):
+        reproduce.main(["--report-only", "--tasks", "reach_v0", "--methods", "awac", "--seeds", "1", "--no-progress",
+                        "--out", str(out), "--docs", str(tmp_path / "d")])
+    table = reproduce.main(["--report-only", "--protocol", "shared", "--tasks", "reach_v0", "--methods", "awac",
+                            "--seeds", "1", "--no-progress", "--out", str(out), "--docs", str(tmp_path / "d")])
+    assert "| ReachWithObstacleV0 | awac | shared | 1 |" in table
