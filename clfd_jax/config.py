@@ -161,7 +161,7 @@ class CurriculumConfig:
     query_rule: str = _f("query start on the arc: uniform over its valid part (the paper) | farthest: of arc_samples "
                          "proposals within +-90 degrees, the valid one farthest from the base state (the prototype)",
                          choices=("uniform", "farthest"))
-    push_hand: str = _f("Push curriculum disks: behind: the hand behind each sampled cube, away from the goal, just clear "
+    push_hand: str = _f("Push curriculum disks and arc queries: behind: the hand behind each sampled cube, away from the goal, just clear "
                         "of it | offset: the centre's hand-cube offset (invalid around a pushing-contact centre)",
                         choices=("behind", "offset"))
     base_start: str = _f("base demo start: random: from rho_0 (the paper) | centre: the centre of the start line (the "

@@ -147,10 +147,12 @@ def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax
 
 
 def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples: int,
-               rule: str = "uniform") -> tuple[jax.Array, jax.Array]:
+               rule: str = "uniform", push_hand: str = "behind") -> tuple[jax.Array, jax.Array]:
     """A query start of the same difficulty as ``reference``: on the goal-centred arc through
-    it (radius = xy distance to the goal; Push: the hand-cube offset turns with the cube about
-    the goal). ``rule="uniform"``: uniform over the arc's valid part, the first valid of
+    it (radius = xy distance to the goal). Push: ``push_hand="behind"`` puts the hand behind the
+    cube as ``sample_disk`` does (a reference from a pushing-contact state would otherwise give
+    no valid start), ``"offset"`` turns the reference's hand-cube offset with the cube about the
+    goal. ``rule="uniform"``: uniform over the arc's valid part, the first valid of
     ``n_samples`` proposals uniform over the whole circle (the paper's distribution).
     ``"farthest"``: of ``n_samples`` proposals within +-90 degrees of the goal-to-reference
     direction, the valid one farthest from ``reference`` (the prototype's rule).
@@ -161,11 +163,13 @@ def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples
     radius = jnp.linalg.norm(rel)
     heading = jnp.arctan2(rel[1], rel[0])
     half_angle = {"uniform": jnp.pi, "farthest": ARC_HALF_ANGLE}[rule]
+    behind = {"behind": True, "offset": False}[push_hand] and env.spec.kind == "push"
 
     def propose(k):
         turn = jax.random.uniform(k, minval=-half_angle, maxval=half_angle)
         xy = goal + radius * jnp.array([jnp.cos(heading + turn), jnp.sin(heading + turn)])
-        return _with_position(env, reference, xy, turn)
+        start = _with_position(env, reference, xy, turn)
+        return _hand_behind(env, start) if behind else start
 
     if rule == "uniform":
         starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), 1, oversample=n_samples)

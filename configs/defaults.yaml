@@ -60,7 +60,7 @@ curriculum:                # method clfd (the paper's Algorithm 1); early reads 
   max_candidates: 16
   arc_samples: null        # null: 64 proposals (query_rule uniform) / 10 (farthest)
   query_rule: uniform      # uniform: uniform over the arc's valid part (the paper) | farthest: the prototype's rule
-  push_hand: behind        # Push disks: behind: hand behind the sampled cube, just clear of it | offset: centre's offset
+  push_hand: behind        # Push disks and queries: behind: hand behind the sampled cube, just clear of it | offset: centre's offset
   base_start: random       # random: base demo from a rho_0 start (the paper) | centre: the start line's centre
   demonstrator: pool       # pool | oracle | human (a person through clfd_jax.human; bare override demonstrator=human)
   count_eval_steps: true   # clfd: candidate and post-update evaluation roll-outs count as env steps (all simulated steps do)

@@ -170,11 +170,31 @@ def test_farthest_arc_radius_equals_the_stage_difficulty_and_samples_are_valid(r
 def test_arc_rotates_the_push_hand_offset(push):
     goal = np.asarray(push.spec.goal[:2])
     reference = jnp.array([-0.15, 0.0, 0.02, -0.2, 0.0, 0.05])  # hand 5 cm behind the cube, away from the goal
-    start, ok = C.sample_arc(push, jax.random.PRNGKey(4), reference, 10)
+    start, ok = C.sample_arc(push, jax.random.PRNGKey(4), reference, 10, push_hand="offset")
     assert bool(ok)
     cube, hand = np.asarray(start[:2]), np.asarray(start[3:5])
     away = (cube - goal) / np.linalg.norm(cube - goal)
     np.testing.assert_allclose(hand - cube, 0.05 * away, atol=1e-5)  # still behind the cube
+
+
+def test_arc_query_from_a_pushing_contact_state_finds_a_valid_start_behind_the_cube(push):
+    """A reference whose hand touches the cube (a pushing state of a demo) has no valid start on
+    its arc with the offset turned along; with the hand placed behind, every key finds one."""
+    goal = np.asarray(push.spec.goal[:2])
+    reference = jnp.array([-0.15, 0.0, 0.02, -0.172, 0.0, 0.02])  # fingers on the cube's far face
+    assert not bool(push.is_valid_start(reference))
+    keys = jax.random.split(jax.random.PRNGKey(5), 32)
+    arc = jax.jit(jax.vmap(lambda k, rule: C.sample_arc(push, k, reference, C.ARC_SAMPLES["uniform"], push_hand=rule),
+                           in_axes=(0, None)), static_argnums=1)
+    _, ok_offset = arc(keys, "offset")
+    starts, ok = arc(keys, "behind")
+    assert not np.any(np.asarray(ok_offset)) and np.all(np.asarray(ok))
+    assert np.all(np.asarray(jax.vmap(push.is_valid_start)(starts)))
+    cube, hand = np.asarray(starts[:, :2]), np.asarray(starts[:, 3:5])
+    away = (cube - goal) / np.linalg.norm(cube - goal, axis=1, keepdims=True)
+    assert np.all(np.sum((hand - cube) * away, axis=1) > 0.03)  # behind the cube, away from the goal
+    radius = np.linalg.norm(np.asarray(reference[:2]) - goal)
+    np.testing.assert_allclose(np.linalg.norm(cube - goal, axis=1), radius, atol=1e-5)  # same difficulty
 
 
 @pytest.mark.parametrize("base_start", ["random", "centre"])

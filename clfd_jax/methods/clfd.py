@@ -150,7 +150,7 @@ class CLfD:
         cur = self.cur
         reference = C.base_state(s.base_states, s.base_length, s.query_stage)
         n = cur.arc_samples if cur.arc_samples is not None else C.ARC_SAMPLES[cur.query_rule]
-        return C.sample_arc(self.env, key, reference, n, cur.query_rule)
+        return C.sample_arc(self.env, key, reference, n, cur.query_rule, cur.push_hand)
 
     def answer_query(self, state, start: jax.Array, demo: Trajectory, accept: jax.Array, hp):
         """Adds ``demo`` (answering a query at ``start``) if ``accept``: to D, as a new
