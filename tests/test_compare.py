@@ -15,7 +15,7 @@ def test_compare_writes_figure_and_table_and_continues(tmp_path, capsys):
     table = compare.main(["--task", "reach_v0", "--seeds", "1", "--methods", "awac", "--out", str(tmp_path), *TINY])
     assert "| awac | 1 |" in table
     assert (tmp_path / "comparison.png").stat().st_size > 0
-    assert (tmp_path / "table.md").read_text().startswith("| method |")
+    assert (tmp_path / "table.md").read_text().startswith("Protocol: paper.\n\n| method |")
     record = json.loads((tmp_path / "awac.json").read_text())
     assert list(record["seeds"]) == ["0"] and record["seeds"]["0"]["env_steps"] >= 60
     capsys.readouterr()
