@@ -6,12 +6,23 @@
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
+import io
+import warnings
 
-from envs.base import ObstacleEnv
-from envs.push import PushWithObstacle
-from envs.reach import ReachWithObstacle
-from envs.tasks import TASKS, Box, TaskSpec
+# Two messages no user of these tasks can act on: mujoco.mjx prints "Failed to import warp" when
+# the optional warp-lang package (its Warp backend, which these tasks do not use) is absent, and
+# Brax warns on every model load that its own pipelines are unmaintained (these tasks step MJX).
+with contextlib.redirect_stdout(io.StringIO()):
+    import mujoco.mjx  # noqa: F401
+warnings.filterwarnings("ignore", message="Brax System, piplines and environments are not actively",
+                        category=UserWarning)
+
+from envs.base import ObstacleEnv  # noqa: E402
+from envs.push import PushWithObstacle  # noqa: E402
+from envs.reach import ReachWithObstacle  # noqa: E402
+from envs.tasks import TASKS, Box, TaskSpec  # noqa: E402
 
 _CLASSES = {"reach": ReachWithObstacle, "push": PushWithObstacle}
 
