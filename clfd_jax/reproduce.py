@@ -21,7 +21,8 @@ method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On o
 not pay: the processes take turns on the card (7 at once made each sweep 7.4x slower on an
 H100). Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
-step, next to the paper's numbers) and ``<task>_<method>.json`` (the raw per-seed curves and
+step, next to the paper's numbers; the paper's claims, each with its verdict, and each sweep's time
+and cost: ``clfd_jax.claims``) and ``<task>_<method>.json`` (the raw per-seed curves and
 summaries, in ``bench/learning_curve.py``'s record format, which ``clfd_jax.report`` reads).
 """
 
@@ -41,7 +42,7 @@ import numpy as np
 import yaml
 from tqdm.auto import tqdm
 
-from clfd_jax import analysis, compile_cache, plots, report, runner, sweep, sweep_report
+from clfd_jax import analysis, claims, compile_cache, plots, report, runner, sweep, sweep_report
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
 from clfd_jax.curves import first_reaching
 from clfd_jax.grid import Grid
@@ -321,13 +322,10 @@ def main(argv=None) -> str:
             m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
     plots.learning_curve_panels(panels, docs / "reproduction.png")
     table = side_by_side(shown, not_run, a.protocol)
-    wall = {f"{t}_{m}": {"run_s": r["wall_s"], "compile_s": r["plan"]["compile_s"], "device": r["plan"]["device"]}
-            for (t, m), r in records.items()}
     (docs / "reproduction.md").write_text(
-        f"Protocol: {a.protocol}; budget axis: {a.budget_axis}.\n\n{table}\nWall-clock per sweep (s, as each sweep recorded it): {json.dumps(wall)}; in all "
-        f"{sum(w['compile_s'] for w in wall.values()):.0f} s compiling and {sum(w['run_s'] for w in wall.values()):.0f} s "
-        f"running. This invocation ran {len(ran)} of the {len(records)} sweeps (the others were finished) in "
-        f"{time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
+        f"Protocol: {a.protocol}; budget axis: {a.budget_axis}.\n\n{table}\n{claims.claims_table(shown, a.budget_axis)}\n"
+        f"{claims.cost_table(records)}\nThis invocation ran {len(ran)} of the {len(records)} sweeps (the others were "
+        f"finished) in {time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
     print(table)
     return table
 
