@@ -90,7 +90,7 @@ def test_reset_to_places_what_it_is_given_and_64_mixed_starts_step_in_one_call(f
 
 @pytest.mark.parametrize("name", ["ReachWithObstacleV1", "PushWithObstacleV1"])
 def test_bang_bang_actions_from_anywhere_in_the_start_area_keep_observations_finite(fns, name):
-    """No NaN/inf from the physics at the extremes (a suspect of the GPU divergence, PERFORMANCE)."""
+    """No NaN/inf from the physics at the extremes: any start of the start area, any actions."""
     f = fns(name)
     from envs import sampling
 

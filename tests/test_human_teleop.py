@@ -136,7 +136,7 @@ def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page
     np.testing.assert_allclose(demo.states[0, 0], start, atol=2e-3)
     assert bool(demo.success[0]) and float(np.linalg.norm(demo.states[0, row["demo_length"]] - env.goal)) < 0.05
     # Near real time: at least half the set 25/s, computed and shown. (The rate itself is a
-    # measurement, printed here and recorded in PERFORMANCE; on 2 cores shared with the other tests'
+    # measurement, printed here and recorded in docs/HUMAN_STUDY.md; on 2 cores shared with the other tests'
     # worker it dipped to 19.7/s shown, so a bound near 25 would fail on load, not on a bug.)
     print(f"control steps/s: host {row['steps_per_s']}, shown in the page {shown:.1f}")
     assert row["steps_per_s"] >= 12.5 and shown >= 12.5
