@@ -8,6 +8,9 @@ import numpy as np
 
 CONVERGENCE_WINDOW = 10_000  # env steps (the paper: "over 10 x 10^3 consecutive steps")
 CONVERGENCE_TOLERANCE = 0.05  # success-rate spread allowed inside the window
+# The label of clfd's curves re-read on an x-axis of training and demo steps only (its curriculum
+# evaluations taken off; ``reproduce.with_training_axis``), a method key beside the methods' own.
+TRAINING_AXIS = "clfd, x: training steps"
 
 
 def convergence_step(

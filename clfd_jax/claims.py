@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats
 
-from clfd_jax import reproduce
+from clfd_jax.analysis import TRAINING_AXIS
 from clfd_jax.config import METHODS
 
 # "100 %": the paper reads it off its figure's curves; a mean over seeds of >= 0.95 allows one
@@ -139,7 +139,7 @@ class Faster:
         comparison has none, e.g. all env steps when the budget counted training steps only), and EARLY's."""
         if self.steps == axis:
             return "clfd", "early"
-        return (reproduce.TRAINING_AXIS if self.steps == "training" else None), "early"
+        return (TRAINING_AXIS if self.steps == "training" else None), "early"
 
     def rule(self) -> str:
         return (f"median convergence step clfd < EARLY and one-sided MWU clfd < EARLY, p < {ALPHA} "

@@ -44,6 +44,7 @@ from tqdm.auto import tqdm
 
 from clfd_jax import analysis, claims, compile_cache, plots, report, runner, sweep, sweep_report
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
+from clfd_jax.analysis import TRAINING_AXIS
 from clfd_jax.curves import first_reaching
 from clfd_jax.grid import Grid
 
@@ -91,7 +92,10 @@ def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
 def training_axis(rec: dict) -> dict | None:
     """A clfd record re-read on an x-axis of training steps only: its curriculum-evaluation steps
     (candidate and post-update roll-outs, which bring no update) taken off each evaluation's env
-    step. None for a record that did not log them (the other methods)."""
+    step. None for a record that did not log them (the other methods), and for one whose sweep
+    counted none of them already (``curriculum.count_eval_steps=false``: its own axis is this one)."""
+    if "curriculum.count_eval_steps=false" in rec.get("overrides", ()):
+        return None
     if not all("curriculum_eval_steps_curve" in r for r in rec["seeds"].values()):
         return None
     seeds = {}
@@ -101,7 +105,6 @@ def training_axis(rec: dict) -> dict | None:
     return {**rec, "seeds": seeds}
 
 
-TRAINING_AXIS = "clfd, x: training steps"  # the label of training_axis's row and curve
 
 
 def with_training_axis(records: dict) -> dict:

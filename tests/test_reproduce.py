@@ -173,3 +173,10 @@ def test_a_finished_sweep_of_another_protocol_is_refused_not_mixed(tmp_path):
     table = reproduce.main(["--report-only", "--protocol", "shared", "--tasks", "reach_v0", "--methods", "awac",
                             "--seeds", "1", "--no-progress", "--out", str(out), "--docs", str(tmp_path / "d")])
     assert "| ReachWithObstacleV0 | awac | shared | 1 |" in table
+
+
+def test_a_sweep_that_counted_no_evaluation_steps_gets_no_second_axis():
+    grid = reproduce.task_grid("reach_v0", "clfd", [0], 60_000, [], budget_axis="training")
+    (point,) = _points([1.0])
+    point["curriculum_eval_steps_curve"] = [min(2 * t // 5, 8_000) for t in STEPS]  # simulated, not counted
+    assert reproduce.training_axis(reproduce.seed_record([point], grid, {})) is None
