@@ -1,7 +1,7 @@
-"""Learning-curve figures and tables from ``bench/learning_curve.py`` JSON files.
+"""Learning-curve figures and tables from learning-curve records (``clfd_jax.curves``' JSON format).
 
-    python -m clfd_jax.report --title "ReachWithObstacleV0" --out docs/figures/reach_v0.png \\
-        clfd=bench/results/clfd_reach_v0_cpu.json awac=bench/results/awac_reach_v0_cpu.json
+    python -m clfd_jax.report --title "ReachWithObstacleV0, AWAC" --out runs/awac.png \\
+        shared=docs/data/awac-vanilla-reach_v0-cpu/awac.json paper=docs/data/awac-vanilla-reach_v0-cpu/awac_vanilla.json
 
 Plots the mean success rate vs env steps (min-max band over seeds) per label and prints a
 Markdown table: final success (mean +- std over seeds), seeds converged and the median

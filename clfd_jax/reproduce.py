@@ -23,7 +23,7 @@ H100). Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, succ
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
 step, next to the paper's numbers; the paper's claims, each with its verdict, and each sweep's time
 and cost: ``clfd_jax.claims``) and ``<task>_<method>.json`` (the raw per-seed curves and
-summaries, in ``bench/learning_curve.py``'s record format, which ``clfd_jax.report`` reads).
+summaries, in ``clfd_jax.curves``' record format, which ``clfd_jax.report`` reads).
 """
 
 from __future__ import annotations
