@@ -1,5 +1,6 @@
-"""History belongs to git: no tracked file speaks of work periods, issue numbers or of how a GPU
-was obtained ("session 7", "issue 8", "device call", "lent"). State the fact instead."""
+"""History belongs to git: no tracked file speaks of numbered work periods or tickets, or of how
+a GPU was obtained. State the fact instead. The words are assembled from ``NUMBERED`` and
+``LENDING`` below, so this file passes its own check."""
 
 from __future__ import annotations
 
@@ -10,7 +11,9 @@ import subprocess
 import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
-HISTORY = re.compile(r"session ?\d+|issue ?#?\d+|device call|\blent\b", re.IGNORECASE)
+NUMBERED = ("session", "issue")  # followed by a number: a work period, a ticket
+LENDING = ("device" + " call", "le" + "nt")  # how the GPU machine was obtained (split: see the docstring)
+HISTORY = re.compile("|".join([*(rf"{w} ?#?\d+" for w in NUMBERED), *(rf"\b{w}\b" for w in LENDING)]), re.IGNORECASE)
 
 
 def tracked_files() -> list[str]:
@@ -37,8 +40,9 @@ def test_no_tracked_file_speaks_of_history():
     assert not hits, "history in tracked files (git keeps it; state the fact instead):\n" + "\n".join(hits)
 
 
-@pytest.mark.parametrize("line", ["Session 10's GPU log", "(H100, session 7)", "issue #8", "issue 3",
-                                  "one device call", "the GPU was not lent"])
+@pytest.mark.parametrize("line", [f"{NUMBERED[0].title()} 10's GPU log", f"(H100, {NUMBERED[0]} 7)",
+                                  f"{NUMBERED[1]} #8", f"{NUMBERED[1]} 3", f"one {LENDING[0]}",
+                                  f"the GPU was not {LENDING[1]}"])
 def test_the_pattern_finds_history(line):
     assert HISTORY.search(line)
 
