@@ -79,7 +79,7 @@ def test_mean_abs_td_counts_real_steps_only():
     q = jnp.array([1.0, 2.0, -1.0, 50.0])
     target = jnp.array([0.5, 4.0, 1.0, 0.0])
     valid = jnp.array([True, True, True, False])
-    assert float(E.mean_abs_td(q, target, valid)) == pytest.approx((0.5 + 2.0 + 2.0) / 3)
+    assert float(E.valid_mean(jnp.abs(target - q), valid)) == pytest.approx((0.5 + 2.0 + 2.0) / 3)
 
 
 def test_episode_uncertainty_on_constant_critics():

@@ -98,11 +98,6 @@ def valid_mean(x: jax.Array, valid: jax.Array) -> jax.Array:
     return jnp.sum(x * valid) / jnp.maximum(jnp.sum(valid), 1.0)
 
 
-def mean_abs_td(q: jax.Array, target: jax.Array, valid: jax.Array) -> jax.Array:
-    """Mean of |target - q| over the real steps (``valid``) of an episode [T]."""
-    return valid_mean(jnp.abs(target - q), valid)
-
-
 def episode_uncertainty(learner_state, traj: Trajectory, key: jax.Array, hp, learner: Learner) -> jax.Array:
     """U = mean_t |y_t - min_i Q_i(s_t, a_t)| over the real steps of one episode [T], y_t the
     learner's own critic target (``learner.td_error``): r_t + gamma (1 - d_t) V'(s_{t+1}) with
