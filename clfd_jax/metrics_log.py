@@ -16,7 +16,7 @@ def to_python(value: Any) -> Any:
 
 
 class MetricsLog:
-    """Appends rows ``{"kind": ..., **row}``; scalar entries also go to TensorBoard
+    """Appends rows ``{"kind": ..., **row}``; finite scalar entries also go to TensorBoard
     (tensorboardX) as ``<kind>/<name>`` against ``row["env_steps"]``."""
 
     def __init__(self, out_dir: pathlib.Path):
@@ -33,7 +33,9 @@ class MetricsLog:
         self.file.flush()
         self.rows += 1
         for k, v in row.items():
-            if k != "env_steps" and isinstance(v, (int, float)):
+            # NaN marks "not measured here" (e.g. clfd's selected_success when no candidate is left):
+            # it stays in metrics.jsonl, and TensorBoard gets no point rather than a warning per NaN.
+            if k != "env_steps" and isinstance(v, (int, float)) and np.isfinite(v):
                 self.tb.add_scalar(f"{kind}/{k}", v, row["env_steps"])
         return row
 
