@@ -1,23 +1,36 @@
-"""Run metrics: one JSON line per event in ``metrics.jsonl``, mirrored to TensorBoard."""
+"""Run metrics: one JSON line per event in ``metrics.jsonl``, mirrored to TensorBoard.
+
+A value that is not defined for a row (NaN: e.g. clfd's ``selected_success`` when no candidate
+is left; or an infinity) is written as ``null``, so every line is strict JSON, and TensorBoard
+gets no point for it (tensorboardX would warn once per NaN)."""
 
 from __future__ import annotations
 
 import json
+import math
 import pathlib
 from typing import Any
 
 import numpy as np
 
 
+def _finite_or_none(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, list):
+        return [_finite_or_none(v) for v in value]
+    return value
+
+
 def to_python(value: Any) -> Any:
-    """JSON-ready: numpy/JAX scalars become numbers, arrays become lists."""
+    """JSON-ready: numpy/JAX scalars become numbers, arrays become lists, NaN and +-inf None."""
     value = np.asarray(value)
-    return value.item() if value.ndim == 0 else value.tolist()
+    return _finite_or_none(value.item() if value.ndim == 0 else value.tolist())
 
 
 class MetricsLog:
-    """Appends rows ``{"kind": ..., **row}``; finite scalar entries also go to TensorBoard
-    (tensorboardX) as ``<kind>/<name>`` against ``row["env_steps"]``."""
+    """Appends rows ``{"kind": ..., **row}`` (undefined values as null); the scalar entries also go
+    to TensorBoard (tensorboardX) as ``<kind>/<name>`` against ``row["env_steps"]``."""
 
     def __init__(self, out_dir: pathlib.Path):
         from tensorboardX import SummaryWriter
@@ -29,13 +42,11 @@ class MetricsLog:
 
     def write(self, kind: str, row: dict[str, Any]) -> dict[str, Any]:
         row = {k: to_python(v) for k, v in row.items()}
-        self.file.write(json.dumps({"kind": kind, **row}) + "\n")
+        self.file.write(json.dumps({"kind": kind, **row}, allow_nan=False) + "\n")
         self.file.flush()
         self.rows += 1
         for k, v in row.items():
-            # NaN marks "not measured here" (e.g. clfd's selected_success when no candidate is left):
-            # it stays in metrics.jsonl, and TensorBoard gets no point rather than a warning per NaN.
-            if k != "env_steps" and isinstance(v, (int, float)) and np.isfinite(v):
+            if k != "env_steps" and isinstance(v, (int, float)):
                 self.tb.add_scalar(f"{kind}/{k}", v, row["env_steps"])
         return row
 
