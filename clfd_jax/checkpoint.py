@@ -2,13 +2,19 @@
 
 Orbax writes each checkpoint to a temporary folder and renames it when complete, so a run
 killed at any moment (also mid-save) leaves its last complete checkpoint readable; ``latest``
-only ever sees complete ones. The resolved config is stored beside the checkpoints
-(``config.yaml`` in the run folder) and a resume with a different one is refused.
+only ever sees complete ones. A complete checkpoint that was damaged afterwards (a truncated
+array file, an emptied metadata file: a full disk, a copy cut short) is moved aside to
+``<run>/checkpoints_damaged/`` with a message naming it, and ``latest`` restores the next older
+one (the run then redoes the steps in between, with the same results). The resolved config is
+stored beside the checkpoints (``config.yaml`` in the run folder) and a resume with a different
+one is refused.
 """
 
 from __future__ import annotations
 
 import pathlib
+import sys
+from collections.abc import Callable
 from typing import Any
 
 import orbax.checkpoint as ocp
@@ -19,14 +25,33 @@ class ResumeError(RuntimeError):
 
 
 KEEP = 2  # the newest two: one can be mid-write while the other is complete
+DAMAGED = "checkpoints_damaged"  # beside ``checkpoints``: where a checkpoint that does not restore is kept
+
+
+def _stderr(message: str) -> None:
+    print(message, file=sys.stderr, flush=True)
+
+
+def _reason(error: BaseException) -> str:
+    """The first line of the innermost error (orbax wraps tensorstore's, which names the file)."""
+    for _ in range(10):
+        inner = error.__cause__
+        if inner is None:
+            break
+        error = inner
+    text = " ".join(str(error).split("\n", 1)[0].split()) or type(error).__name__
+    return text if len(text) <= 200 else text[:200] + "..."
 
 
 class RunCheckpoints:
     """``save(step, state, meta)`` / ``latest(template) -> (state, meta) | None`` under ``<run>/checkpoints``."""
 
-    def __init__(self, run_dir: pathlib.Path):
+    def __init__(self, run_dir: pathlib.Path, log: Callable[[str], None] = _stderr):
         options = ocp.CheckpointManagerOptions(max_to_keep=KEEP, create=True)
-        self.manager = ocp.CheckpointManager((run_dir / "checkpoints").absolute(), options=options)
+        self.run_dir = pathlib.Path(run_dir)
+        self.manager = ocp.CheckpointManager((self.run_dir / "checkpoints").absolute(), options=options)
+        self.log = log
+        self.damaged: list[pathlib.Path] = []  # checkpoints ``latest`` moved aside
 
     def save(self, step: int, state: Any, meta: dict) -> None:
         """Saves ``state`` as the checkpoint of env step ``step``; a step already saved holds the
@@ -37,23 +62,49 @@ class RunCheckpoints:
         self.manager.wait_until_finished()
 
     def latest(self, template: Any) -> tuple[Any, dict] | None:
-        """The newest complete checkpoint restored into the structure/dtypes of ``template``."""
-        step = self.manager.latest_step()
-        if step is None:
+        """The newest checkpoint that restores, into the structure/dtypes of ``template``; None
+        when there is none. A damaged one is moved aside (``DAMAGED``) and the next older tried;
+        ``ResumeError`` when none restores, or when one holds another state structure."""
+        steps = sorted(self.manager.all_steps(), reverse=True)
+        if not steps:
             return None
-        try:
-            restored = self.manager.restore(
-                step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore())
-            )
-        except ValueError as e:
-            if "structures do not match" not in str(e):
-                raise
-            # orbax's tree diff, without its hint to restore partially (a partial state cannot continue a run)
-            diff = " ".join(str(e).split("If this mismatch")[0].split("\n", 1)[-1].split())
-            raise ResumeError(f"the checkpoint of env step {step} in {self.manager.directory} holds another state "
-                              f"structure than this version of clfd-jax ({diff}); resume it with the "
-                              "version that wrote it, or start the run anew in an empty folder") from None
-        return restored.state, restored.meta
+        for step in steps:
+            try:
+                restored = self.manager.restore(
+                    step, args=ocp.args.Composite(state=ocp.args.StandardRestore(template), meta=ocp.args.JsonRestore())
+                )
+            except ValueError as e:
+                if "structures do not match" not in str(e):
+                    self._set_aside(step, e)
+                    continue
+                # orbax's tree diff, without its hint to restore partially (a partial state cannot continue a run)
+                diff = " ".join(str(e).split("If this mismatch")[0].split("\n", 1)[-1].split())
+                raise ResumeError(f"the checkpoint of env step {step} in {self.manager.directory} holds another state "
+                                  f"structure than this version of clfd-jax ({diff}); resume it with the "
+                                  "version that wrote it, or start the run anew in an empty folder") from None
+            except Exception as e:  # noqa: BLE001  (tensorstore raises plain Exceptions for unreadable data)
+                self._set_aside(step, e)
+                continue
+            if self.damaged:
+                self.log(f"resuming from the checkpoint of env step {step} instead")
+            return restored.state, restored.meta
+        raise ResumeError(f"no checkpoint in {self.manager.directory} restores (all damaged, kept in "
+                          f"{self.run_dir / DAMAGED}); start the run anew in an empty folder")
+
+    def _set_aside(self, step: int, error: BaseException) -> None:
+        """Moves the checkpoint of ``step`` out of the manager's folder, so the run can write that
+        step again, and says so."""
+        src = pathlib.Path(str(self.manager.directory)) / str(step)
+        dest_root = self.run_dir / DAMAGED
+        dest_root.mkdir(parents=True, exist_ok=True)
+        dest, n = dest_root / str(step), 1
+        while dest.exists():
+            dest, n = dest_root / f"{step}.{n}", n + 1
+        src.rename(dest)
+        self.manager.reload()
+        self.damaged.append(dest)
+        self.log(f"warning: the checkpoint of env step {step} does not restore ({_reason(error)}); "
+                 f"moved it to {dest}")
 
     def close(self) -> None:
         self.manager.close()

@@ -137,7 +137,11 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
     ckpts = RunCheckpoints(out_dir)
     next_eval, evals, wall0 = 0, [], 0.0
     if resume:
-        state, meta = ckpts.latest(state)
+        restored = ckpts.latest(state)  # the newest that restores (a damaged one is moved aside)
+        if restored is None:
+            raise ResumeError(f"no complete checkpoint in {out_dir / 'checkpoints'} (the run was stopped during its "
+                              f"first save); start it anew in an empty folder")
+        state, meta = restored
         next_eval, evals, wall0 = meta["next_eval"], meta["evals"], meta["wall_s"]
         _truncate_lines(out_dir / "metrics.jsonl", meta["metric_rows"])
     human = None

@@ -1,10 +1,13 @@
 """A training run killed with SIGKILL at any moment, also in the middle of writing a checkpoint,
 resumes from its last complete checkpoint and ends with the metrics of an uninterrupted run
-(bitwise, CPU); a resume with another config is refused with the reason."""
+(bitwise, CPU); a checkpoint damaged afterwards (a truncated array file, an emptied metadata file)
+is moved aside and the next older one restored; a resume with another config is refused with the
+reason."""
 
 from __future__ import annotations
 
 import os
+import shutil
 import signal
 import subprocess
 import sys
@@ -50,10 +53,15 @@ def _steps(ckpts):
 
 
 @pytest.fixture(scope="module")
-def uninterrupted(tmp_path_factory):
+def whole_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("whole")
     assert train.main([*ARGS, f"run.out_dir={out}"]) == 0
-    return _curve(out / "reach_v0_awac_s0")
+    return out / "reach_v0_awac_s0"
+
+
+@pytest.fixture(scope="module")
+def uninterrupted(whole_run):
+    return _curve(whole_run)
 
 
 def _resume_and_compare(run_dir, uninterrupted, capsys):
@@ -98,3 +106,53 @@ def test_a_checkpoint_of_another_state_structure_is_refused_with_what_to_do(tmp_
     diff = r"live: - Item: True - Metadata: MISSING"
     with pytest.raises(ResumeError, match=rf"another state structure .*{diff}.*start the run anew"):
         RunCheckpoints(tmp_path).latest({"env_steps": jnp.zeros(()), "live": jnp.ones((), bool)})
+
+
+def _truncate_largest_array_file(step_dir):
+    data = max((step_dir / "state").rglob("d/*"), key=lambda p: p.stat().st_size)
+    data.write_bytes(data.read_bytes()[: data.stat().st_size // 2])
+
+
+def _empty_metadata(step_dir):
+    (step_dir / "state" / "_METADATA").write_text("")
+
+
+@pytest.mark.parametrize("damage", [_truncate_largest_array_file, _empty_metadata], ids=["truncated", "emptied"])
+def test_a_damaged_checkpoint_is_set_aside_and_the_older_one_restored(damage, tmp_path):
+    ckpts = RunCheckpoints(tmp_path)
+    for step in (100, 200):
+        ckpts.save(step, {"x": jnp.arange(1000.0) + step}, {"step": step})
+    ckpts.close()
+    damage(tmp_path / "checkpoints" / "200")
+    messages = []
+    ckpts = RunCheckpoints(tmp_path, log=messages.append)
+    state, meta = ckpts.latest({"x": jnp.zeros(1000)})
+    assert meta == {"step": 100} and float(state["x"][0]) == 100.0
+    assert ckpts.damaged == [tmp_path / "checkpoints_damaged" / "200"] and ckpts.damaged[0].is_dir()
+    assert "checkpoint of env step 200 does not restore" in messages[0] and "checkpoints_damaged" in messages[0]
+    assert messages[1] == "resuming from the checkpoint of env step 100 instead"
+    ckpts.save(200, {"x": jnp.arange(1000.0) + 200}, {"step": 200})  # the step can be written again
+    assert ckpts.latest({"x": jnp.zeros(1000)})[1] == {"step": 200}
+    ckpts.close()
+
+
+def test_no_checkpoint_that_restores_is_a_resume_error(tmp_path):
+    ckpts = RunCheckpoints(tmp_path)
+    ckpts.save(100, {"x": jnp.arange(1000.0)}, {"step": 100})
+    ckpts.close()
+    _empty_metadata(tmp_path / "checkpoints" / "100")
+    with pytest.raises(ResumeError, match="no checkpoint .* restores .*checkpoints_damaged.*start the run anew"):
+        RunCheckpoints(tmp_path, log=lambda m: None).latest({"x": jnp.zeros(1000)})
+
+
+def test_a_resume_past_a_damaged_newest_checkpoint_gives_the_uninterrupted_metrics(whole_run, uninterrupted, tmp_path,
+                                                                                    capsys):
+    run_dir = tmp_path / whole_run.name
+    shutil.copytree(whole_run, run_dir)
+    newest = max(_steps(run_dir / "checkpoints"))
+    _truncate_largest_array_file(run_dir / "checkpoints" / str(newest))
+    assert train.main(["--resume", str(run_dir), "--no-progress"]) == 0
+    err = capsys.readouterr().err
+    assert f"checkpoint of env step {newest} does not restore (OUT_OF_RANGE" in err and "resuming from" in err
+    assert "Traceback" not in err
+    assert _curve(run_dir) == uninterrupted
