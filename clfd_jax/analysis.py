@@ -35,6 +35,33 @@ def convergence_step(
     return None
 
 
+def convergence_note(
+    env_steps: Sequence[float], success: Sequence[float], window: int = CONVERGENCE_WINDOW,
+    tolerance: float = CONVERGENCE_TOLERANCE,
+) -> str | None:
+    """Why ``convergence_step`` is None for this curve, in words (None when it converged)."""
+    if convergence_step(env_steps, success, window, tolerance) is not None:
+        return None
+    steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
+    if not len(steps):
+        return "no evaluation"
+    if not np.any(succ > 0):
+        return "the success rate stayed at 0"
+    # the longest settled end of the curve: its last evaluations within the tolerance
+    i = len(steps) - 1
+    while i > 0 and np.ptp(succ[i - 1:]) <= tolerance:
+        i -= 1
+    settled = int(steps[-1] - steps[i])
+    if settled < window:
+        level = f"at success {succ[i:].mean():.2f} " if succ[-1] > 0 else "at 0 "
+        return (f"settled {level}for the last {settled} env steps only, less than the {window}-step window "
+                f"(a longer run, run.total_env_steps, can show it converged)" if settled > 0 else
+                f"the last evaluation differs from the one before by more than {tolerance:g}: not settled")
+    if succ[-1] == 0:
+        return "settled at 0 success: nothing learned"
+    return f"the success rate never stayed within {tolerance:g} over {window} env steps up to the end"
+
+
 def success_at(env_steps: Sequence[float], success: Sequence[float], grid: Sequence[float]) -> np.ndarray:
     """The success rate of the last evaluation at or before each grid step (NaN before the
     first and after the last evaluation, so a shorter run is not extended)."""

@@ -53,11 +53,15 @@ class RunCheckpoints:
         self.log = log
         self.damaged: list[pathlib.Path] = []  # checkpoints ``latest`` moved aside
 
-    def save(self, step: int, state: Any, meta: dict) -> None:
+    def save(self, step: int, state: Any, meta: dict, replace: bool = False) -> None:
         """Saves ``state`` as the checkpoint of env step ``step``; a step already saved holds the
-        same state (a run's state is a function of its env step), so it is kept, not rewritten."""
+        same state (a run's state is a function of its env step), so it is kept, not rewritten,
+        unless ``replace`` (its ``meta`` is newer: e.g. a run's final checkpoint with the final
+        evaluation, after an in-loop one of the same step)."""
         if step in self.manager.all_steps():
-            return
+            if not replace:
+                return
+            self.manager.delete(step)
         self.manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
         self.manager.wait_until_finished()
 

@@ -30,3 +30,15 @@ def enable() -> str | None:
     if "JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS" not in os.environ:
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 1.0)
     return path
+
+
+def compiling_note(what: str) -> str:
+    """The line a command prints before a long compile: what it compiles, and that the next run
+    loads it from the cache (or that the cache is off)."""
+    import jax
+
+    path = jax.config.jax_compilation_cache_dir
+    if not path:
+        return f"compiling {what} (a few minutes on a CPU; the compile cache is off, so every run compiles)"
+    return (f"compiling {what} (first run on this machine: a few minutes on a CPU; later runs load it from "
+            f"the compile cache, {path})")

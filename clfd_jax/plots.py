@@ -18,9 +18,9 @@ def _table(ax, spec) -> None:
     """Top view of a task: workspace, obstacles, goal disk, start line."""
     half = spec.start_area_half
     ax.add_patch(Rectangle((-half, -half), 2 * half, 2 * half, fill=False, ls=":", color="0.5"))
-    for box in spec.obstacles:
+    for j, box in enumerate(spec.obstacles):
         (cx, cy, _), (hx, hy, _) = box.center, box.half
-        ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.3"))
+        ax.add_patch(Rectangle((cx - hx, cy - hy), 2 * hx, 2 * hy, color="0.3", label=None if j else "obstacle"))
     ax.add_patch(Circle(spec.goal[:2], spec.success_radius, color="tab:green", alpha=0.4, label="goal"))
     w = spec.start_half_width
     ax.plot([spec.start_x, spec.start_x], [-w, w], color="tab:blue", lw=3, alpha=0.4, label="start line (rho_0)")
@@ -45,7 +45,8 @@ def query_trace(spec, base_states: np.ndarray, base_length: int, query_starts: n
         sc = ax.scatter(q[:, 0], q[:, 1], c=order, cmap="viridis", s=60, edgecolors="k", zorder=3, label="queried starts")
         for i, (x, y) in zip(order, q[:, :2]):
             ax.annotate(str(i), (x, y), textcoords="offset points", xytext=(5, 5), fontsize=8)
-        fig.colorbar(sc, ax=ax, shrink=0.7, label="query order")
+        if len(q) > 1:  # the numbers say the order too; the colour scale adds it at a glance
+            fig.colorbar(sc, ax=ax, shrink=0.7, label="query order")
     ax.legend(loc="lower left", fontsize=7)
     ax.set_title(title or f"{spec.name}: query trace")
     fig.tight_layout()
@@ -53,13 +54,47 @@ def query_trace(spec, base_states: np.ndarray, base_length: int, query_starts: n
     plt.close(fig)
 
 
+def run_curve(env_steps: Sequence[float], success: Sequence[float], path: str | pathlib.Path, title: str,
+              convergence_step: int | None = None, budget: int | None = None) -> None:
+    """One run's learning curve: the evaluation success rate vs env steps, a marker per
+    evaluation, the convergence step and the env-step budget as vertical lines when given."""
+    fig, ax = plt.subplots(figsize=(6, 4))
+    ax.plot(env_steps, success, marker="o", ms=3, label="evaluation success rate")
+    if convergence_step is not None:
+        ax.axvline(convergence_step, color="tab:green", ls="--", lw=1, label=f"converged at {convergence_step}")
+    if budget is not None and len(env_steps) and env_steps[-1] > budget:
+        ax.axvline(budget, color="0.5", ls=":", lw=1, label=f"budget {budget} (run.total_env_steps)")
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("success rate")
+    ax.set_ylim(-0.02, 1.02)
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="lower right")
+    ax.set_title(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+LINE_STYLES = ("-", "--", "-.", ":")
+
+
 def _draw_curves(ax, curves: Mapping[str, tuple[Sequence[float], np.ndarray]]) -> None:
-    for label, (grid, per_seed) in curves.items():
+    """Mean and min-max band per label. A curve identical to an earlier one (drawn exactly on top
+    of it) is dashed or dotted and says so in its label."""
+    drawn: list[tuple[str, np.ndarray, np.ndarray]] = []
+    for j, (label, (grid, per_seed)) in enumerate(curves.items()):
         per_seed = np.asarray(per_seed, float)
         with warnings.catch_warnings():  # grid points past every seed's end are all-NaN: drawn as gaps
             warnings.simplefilter("ignore", RuntimeWarning)
             mean, lo, hi = np.nanmean(per_seed, axis=0), np.nanmin(per_seed, axis=0), np.nanmax(per_seed, axis=0)
-        line, = ax.plot(grid, mean, label=f"{label} ({per_seed.shape[0]} seeds)")
+        n = per_seed.shape[0]
+        text = f"{label} ({n} seed{'' if n == 1 else 's'})"
+        same = [other for other, g, m in drawn
+                if g.shape == np.shape(grid) and np.array_equal(g, grid) and np.array_equal(m, mean, equal_nan=True)]
+        if same:
+            text += f", same curve as {same[0]}"
+        drawn.append((label, np.asarray(grid), mean))
+        line, = ax.plot(grid, mean, ls=LINE_STYLES[len(same) and 1 + j % 3], label=text)  # a copy: dashed/dotted
         ax.fill_between(grid, lo, hi, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("env steps")
     ax.set_ylabel("success rate")

@@ -10,16 +10,17 @@ from __future__ import annotations
 import json
 import math
 import pathlib
+import sys
 import time
 from typing import Any
 
 import jax
 import numpy as np
 
-from clfd_jax import analysis
+from clfd_jax import analysis, compile_cache
 from clfd_jax.checkpoint import ResumeError, RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
-from clfd_jax.metrics_log import MetricsLog
+from clfd_jax.metrics_log import MetricsLog, read as read_metrics
 from clfd_jax.trainer import Trainer, TrainState
 from envs import demo_pool
 from envs.trajectory import Trajectory
@@ -71,6 +72,11 @@ def initial_state(trainer: Trainer, cfg: Config):
     ``run.seed`` (a sweep builds its runs' states with this too, so they are the same runs)."""
     k_pool, k_init = jax.random.split(jax.random.PRNGKey(cfg.run.seed))
     return trainer.init(k_init, load_pool(cfg, trainer.env, k_pool))
+
+
+def say(message: str) -> None:
+    """A line for the person at the terminal (stderr, beside the progress bar)."""
+    print(message, file=sys.stderr, flush=True)
 
 
 def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
@@ -133,6 +139,9 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
     out_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out_dir / "config.yaml")
     trainer = Trainer(cfg) if trainer is None else trainer.for_config(cfg)
+    if not trainer.iteration._cache_size():  # a trainer reused from an earlier run has compiled already
+        say(compile_cache.compiling_note(f"{cfg.env.task} / {cfg.method.name}: the demo pool, the training "
+                                         "iteration and the evaluation"))
     state = initial_state(trainer, cfg)
     ckpts = RunCheckpoints(out_dir)
     next_eval, evals, wall0 = 0, [], 0.0
@@ -152,9 +161,13 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         human.resume(state)
     log = MetricsLog(out_dir)
     total, every, ckpt_every = cfg.run.total_env_steps, cfg.run.eval_every, cfg.run.checkpoint_every
-    bar = tqdm(total=total, initial=min(int(state.env_steps), total), unit="step", disable=not progress, dynamic_ncols=True)
+    # The bar counts the real env steps: the iteration that crosses the budget runs whole, so a run
+    # ends a little past ``total``, and the bar's total grows to what it ran.
+    bar = tqdm(total=max(total, int(state.env_steps)), initial=int(state.env_steps), unit="step", disable=not progress,
+               dynamic_ncols=True)
     t0 = time.perf_counter() - wall0
     next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
+    fix: dict[str, str] = {}  # the bar's postfix
 
     def evaluate():
         nonlocal state
@@ -162,9 +175,9 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         row = {"env_steps": state.env_steps, **m, "wall_s": time.perf_counter() - t0}
         evals.append(log.write("eval", row))
 
-    def checkpoint():
+    def checkpoint(final: bool = False):
         meta = {"next_eval": next_eval, "evals": evals, "wall_s": time.perf_counter() - t0, "metric_rows": log.rows}
-        ckpts.save(int(state.env_steps), state, meta)
+        ckpts.save(int(state.env_steps), state, meta, replace=final)  # the final one holds the final evaluation
 
     try:
         while int(state.env_steps) < total:
@@ -190,17 +203,21 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
                 new_state, m, asked = human.answer(new_state, m)
             state = new_state
             log.write("train", m)
-            bar.update(min(int(m["env_steps"]), total) - bar.n)
-            bar.set_postfix(_postfix(m, evals[-1]["success_rate"] if evals else math.nan), refresh=False)
-            if int(state.env_steps) >= next_ckpt or asked:  # a person's demos are never redone
+            bar.total = max(bar.total, int(m["env_steps"]))
+            bar.update(int(m["env_steps"]) - bar.n)
+            fix = _postfix(m, evals[-1]["success_rate"] if evals else math.nan)
+            bar.set_postfix(fix, refresh=False)
+            # (a person's demos are never redone; at the end of the budget the final checkpoint follows)
+            if (next_ckpt <= int(state.env_steps) < total) or asked:
                 checkpoint()
                 next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
             if human is not None and human.stop:
                 break
         if not evals or evals[-1]["env_steps"] != int(state.env_steps):  # (a resumed finished run has it)
             evaluate()
+        bar.set_postfix({**fix, "success": f"{evals[-1]['success_rate']:.2f}"})  # the final evaluation's
         next_eval = (int(state.env_steps) // every + 1) * every  # a resume that goes on does not redo it
-        checkpoint()
+        checkpoint(final=True)
     except KeyboardInterrupt:
         checkpoint()  # ``state`` is always the last complete iteration's
         raise
@@ -210,13 +227,41 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         ckpts.close()
         if human is not None:
             human.close()
+    steps, success = [e["env_steps"] for e in evals], [e["success_rate"] for e in evals]
+    converged = analysis.convergence_step(steps, success)
+    ran = int(state.env_steps)
+    if ran > total:
+        say(f"ran {ran} env steps for run.total_env_steps={total}: the iteration that crosses the budget runs whole")
+    from clfd_jax import plots
+
+    plots.run_curve(steps, success, out_dir / "learning_curve.png", f"{cfg.env.task} / {cfg.method.name}, seed {cfg.run.seed}",
+                    converged, total)
     summary = {
         "run": run_name(cfg), "task": cfg.env.task, "method": cfg.method.name, "seed": cfg.run.seed,
-        "env_steps": int(state.env_steps), "final_success": evals[-1]["success_rate"],
-        "best_success": max(e["success_rate"] for e in evals),
-        "convergence_step": analysis.convergence_step([e["env_steps"] for e in evals], [e["success_rate"] for e in evals]),
+        "env_steps": ran, "budget_env_steps": total, "final_success": success[-1], "best_success": max(success),
+        "convergence_step": converged,
+        **({"convergence_note": analysis.convergence_note(steps, success)} if converged is None else {}),
         "wall_s": round(time.perf_counter() - t0, 1),
-        "out_dir": str(out_dir), **trainer.method.artifacts(state, out_dir),
+        "out_dir": str(out_dir), "learning_curve": str(out_dir / "learning_curve.png"),
+        **trainer.method.artifacts(state, out_dir),
     }
+    if cfg.method.name == "clfd" and summary.get("queries"):
+        summary["queries"] = query_records(summary["queries"], read_metrics(out_dir / "metrics.jsonl", "train"))
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
+
+
+def query_records(queries: list[dict], train_rows: list[dict]) -> list[dict]:
+    """clfd's answered queries (``env_steps``: when asked, ``start``) with the base-demo stage g~
+    each was asked at (``query_stage``) and its demo's length (``demo_length``), read from the
+    iteration rows: a query is answered at the end of its iteration, after everything else that
+    iteration counted, so its demo's steps are the row's ``env_steps`` minus the query's; g~ is
+    what the row before said (it changes only when a query is answered or has no valid start)."""
+    stage_before, asked = 1, []
+    for row in train_rows:
+        if row.get("queried"):
+            asked.append((stage_before, row["env_steps"]))
+        stage_before = row.get("query_stage", stage_before)
+    if len(asked) != len(queries):  # (rows of another run in the file: leave the records as they are)
+        return queries
+    return [{**q, "query_stage": stage, "demo_length": after - q["env_steps"]} for q, (stage, after) in zip(queries, asked)]

@@ -175,6 +175,40 @@ def test_train_py_short_run(method, tmp_path, capsys):
         assert (run_dir / "query_trace.png").stat().st_size > 0 and summary["base_length"] > 0
 
 
+def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys):
+    """The bar and summary show the real env steps (the last iteration runs whole) and the final
+    evaluation; a learning curve, a reason for a missing convergence step, clfd's query stage and
+    demo length per query; strict JSON metrics; a final checkpoint that holds the final evaluation."""
+    import orbax.checkpoint as ocp
+
+    from clfd_jax import runner
+
+    trainer, _ = clfd
+    compiled_before = trainer.iteration._cache_size() > 0
+    cfg = load_config("configs/reach_v0/clfd.yaml", [
+        *TINY, "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150", "run.eval_every=50",
+        "run.eval_episodes=4", "run.checkpoint_every=50", f"run.out_dir={tmp_path}"])
+    summary = runner.run(cfg, progress=True, trainer=trainer)
+    err = capsys.readouterr().err
+    ran, run_dir = summary["env_steps"], tmp_path / runner.run_name(cfg)
+    assert summary["budget_env_steps"] == 150 and ran >= 150
+    assert (f"ran {ran} env steps for run.total_env_steps=150" in err) == (ran > 150)
+    assert ("compiling ReachWithObstacleV0 / clfd" in err) != compiled_before
+    last_bar = [line for line in err.replace("\r", "\n").splitlines() if "step/s" in line][-1]
+    assert f"{ran}/{ran}" in last_bar and f"success={summary['final_success']:.2f}" in last_bar
+    assert "warning" not in err.lower()
+    assert (run_dir / "learning_curve.png").stat().st_size > 0 and summary["learning_curve"].endswith("learning_curve.png")
+    assert summary["convergence_step"] is None and summary["convergence_note"]
+    assert summary["queries"] and all(q["demo_length"] > 0 for q in summary["queries"])
+    assert summary["queries"][0]["query_stage"] == 1
+    for line in (run_dir / "metrics.jsonl").read_text().splitlines():
+        json.loads(line, parse_constant=lambda token: pytest.fail(f"non-JSON token {token} in metrics.jsonl"))
+    manager = ocp.CheckpointManager((run_dir / "checkpoints").absolute())
+    meta = manager.restore(manager.latest_step(), args=ocp.args.Composite(meta=ocp.args.JsonRestore())).meta
+    assert manager.latest_step() == ran and meta["evals"][-1]["env_steps"] == ran
+    manager.close()
+
+
 def test_train_py_reports_bad_configs(capsys):
     assert train.main(["learner.batch_size=0"]) == 2
     assert "learner.batch_size must be > 0" in capsys.readouterr().err
