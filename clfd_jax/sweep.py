@@ -41,10 +41,11 @@ import yaml
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from clfd_jax import analysis, runner, sweep_report
+from clfd_jax import analysis, compile_cache, runner, sweep_report
 from clfd_jax.checkpoint import RunCheckpoints
-from clfd_jax.config import config_to_dict, load_config
-from clfd_jax.grid import Grid, GridError, load_grid
+from clfd_jax.config import BARE_ALIASES, config_to_dict, load_config
+from clfd_jax import grid as grid_file
+from clfd_jax.grid import Grid, GridError
 from clfd_jax.trainer import Trainer
 from clfd_jax.whole_run import WholeRun, dedupe_evaluations, eval_points
 
@@ -67,6 +68,24 @@ def device_memory(device) -> int:
         return int(stats["bytes_limit"])
     ram = os.sysconf("SC_PAGE_SIZE") * os.sysconf("SC_PHYS_PAGES")
     return ram // max(len(jax.local_devices(backend=device.platform)), 1)
+
+
+def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tuple[str, ...] = ()) -> Grid:
+    """``grid.load_grid`` (the grid file, ``--config``, the command line's ``overrides``), refusing
+    an override of a key the grid sweeps: the grid's values would silently replace it."""
+    grid = grid_file.load_grid(path, config, overrides)
+    swept = dict(grid.axes)
+    n_file = len(grid.overrides) - len(overrides)
+    for i, override in enumerate(grid.overrides):
+        key = override.split("=", 1)[0].strip()
+        key = BARE_ALIASES.get(key, key)
+        if key in swept:
+            where = "the command line" if i >= n_file else f"the grid file's overrides ({path})"
+            raise GridError(
+                f"{override!r} on {where} sets {key}, which the grid sweeps over {list(swept[key])}: every point "
+                f"would run the grid's values instead; drop it, or sweep other values with a grid file of your own"
+            )
+    return grid
 
 
 class Sweep:
@@ -147,6 +166,8 @@ class Sweep:
         sweep planned ahead (e.g. in a thread while another runs) is not compiled again."""
         if self._plan is not None:
             return self._plan
+        log(compile_cache.compiling_note(f"sweep {self.grid.name}: the demo pools and one program for its "
+                                         f"{len(self.points)} runs"))
         n_dev = len(self.devices)
         per_run_state = tree_bytes(self.initial_state(self.point_cfgs[0]))
         limit = int(device_memory(self.devices[0]) * MEMORY_FRACTION)  # per device, as XLA reports use

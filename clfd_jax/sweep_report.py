@@ -101,9 +101,18 @@ def write_knob_plots(out: pathlib.Path, grid, points: list[dict]) -> list[pathli
         ax_s.set_ylabel("final success rate (mean ± std over seeds)")
         ax_s.set_ylim(-0.02, 1.02)
         ax_c.set_ylabel("convergence step (median over converged seeds)")
+        if not any(p["convergence_step"] is not None for g in groups.values() for p in g):
+            ax_c.text(0.5, 0.5, f"no run converged\n(success within {analysis.CONVERGENCE_TOLERANCE:g} over "
+                      f"{analysis.CONVERGENCE_WINDOW} env steps\nup to the end of the run)",
+                      transform=ax_c.transAxes, ha="center", va="center", color="0.4")
+            ax_c.set_ylim(0, max([p["env_steps"] for p in points if p.get("env_steps")] or [1]))
         for ax in (ax_s, ax_c):
             ax.set_xlabel(knob)
             ax.grid(alpha=0.3)
+        if all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in xs):  # the knob's range, data or not
+            lo, hi = min(xs), max(xs)
+            pad = 0.05 * (hi - lo) if hi > lo else 0.5 * (abs(lo) or 1)
+            ax_c.set_xlim(lo - pad, hi + pad)
         ax_s.legend(fontsize=7)
         fig.suptitle(f"sweep {grid.name}")
         fig.tight_layout()

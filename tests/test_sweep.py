@@ -222,6 +222,15 @@ def test_a_human_demonstrator_cannot_be_swept(tmp_path):
         sweep.Sweep(grid)
 
 
+def test_an_override_of_a_swept_key_is_refused(tmp_path, capsys):
+    path = write_grid(tmp_path / "g.yaml", {"curriculum.w": [0.5, 0.7]})
+    assert train.main(["sweep", "--grid", str(path), "curriculum.w=0.6"]) == 2
+    err = capsys.readouterr().err
+    assert "'curriculum.w=0.6' on the command line sets curriculum.w, which the grid sweeps over [0.5, 0.7]" in err
+    with pytest.raises(GridError, match="the grid file's overrides"):
+        sweep.load_grid(write_grid(tmp_path / "h.yaml", {"curriculum.w": [0.5, 0.7]}, overrides=["curriculum.w=0.6"]))
+
+
 def test_train_py_sweep_reports_errors(tmp_path, capsys):
     assert train.main(["sweep", "--grid", str(tmp_path / "missing.yaml")]) == 2
     assert "not found" in capsys.readouterr().err
