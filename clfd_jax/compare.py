@@ -18,19 +18,24 @@ import argparse
 import pathlib
 
 from clfd_jax import compile_cache, report
+from clfd_jax.cli import HelpFormatter
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
 from clfd_jax.curves import run_seeds
 
 
 def main(argv=None) -> str:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m clfd_jax.compare", description=__doc__.split("\n\n", 2)[0] + "\n\n"
+                                + __doc__.split("\n\n", 2)[1], formatter_class=HelpFormatter)
     p.add_argument("--task", required=True, choices=list(TASK_ALIASES), help="short task name")
-    p.add_argument("--seeds", type=int, default=3)
-    p.add_argument("--methods", default=",".join(METHODS), help=f"comma-separated, from {', '.join(METHODS)}")
+    p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 for every method")
+    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated methods")
     p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
                    help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
-    p.add_argument("--out", default=None)
-    p.add_argument("overrides", nargs="*")
+    p.add_argument("--out", default=None,
+                   help="folder for the records, runs, figure and table (default: runs/compare/<protocol>/<task>)")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars (e.g. for logs)")
+    p.add_argument("overrides", nargs="*", metavar="section.key=value",
+                   help="config overrides for every method and seed, e.g. run.total_env_steps=40000")
     a = p.parse_args(argv)
     compile_cache.enable()
     methods = [m for m in a.methods.split(",") if m]
@@ -43,7 +48,7 @@ def main(argv=None) -> str:
         path = out / f"{method}.json"
         config = CONFIG_DIR / a.task / f"{method}.yaml"
         run_seeds(str(config), seeds, [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"],
-                  path)
+                  path, progress=not a.no_progress)
     title = f"{TASK_ALIASES[a.task]}, {a.seeds} seeds, protocol {a.protocol}"
     table = report.main([f"{m}={out / f'{m}.json'}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
     (out / "table.md").write_text(f"Protocol: {a.protocol}.\n\n{table}\n")

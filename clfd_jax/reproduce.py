@@ -43,6 +43,7 @@ import yaml
 from tqdm.auto import tqdm
 
 from clfd_jax import analysis, claims, compile_cache, plots, report, runner, sweep, sweep_report
+from clfd_jax.cli import HelpFormatter
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
 from clfd_jax.analysis import TRAINING_AXIS
 from clfd_jax.curves import first_reaching
@@ -223,31 +224,34 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
 
 
 def main(argv=None) -> str:
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p = argparse.ArgumentParser(prog="python -m clfd_jax.reproduce", formatter_class=HelpFormatter,
+                                description="\n\n".join(__doc__.split("\n\n")[:2]))
     p.add_argument("--tasks", default=",".join(TASK_ALIASES), help="comma-separated short task names")
     p.add_argument("--methods", default=",".join(METHODS), help="comma-separated methods")
-    p.add_argument("--seeds", type=int, default=10)
+    p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of every (task, method), one sweep each")
     p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
                    help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
     p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS",
-                   help=f"env-step budget of a task (defaults: {', '.join(f'{t}={b}' for t, b in BUDGETS.items())})")
+                   help=f"env-step budget of a task, repeatable (defaults: {', '.join(f'{t}={b}' for t, b in BUDGETS.items())})")
     p.add_argument("--budget-axis", choices=BUDGET_AXES, default="all",
                    help="all: clfd's budget counts every simulated step; training: its training and demo steps only")
-    p.add_argument("--out", default=None, help="sweep folders (default runs/reproduce/<protocol>)")
-    p.add_argument("--docs", default=None, help="figure, table and raw JSON (default docs/reproduction/<protocol>)")
+    p.add_argument("--out", default=None, help="where the sweep folders go (default: runs/reproduce/<protocol>)")
+    p.add_argument("--docs", default=None,
+                   help="where the figure, table and raw JSON go (default: docs/reproduction/<protocol>)")
     p.add_argument("--compile-ahead", type=int, default=None, metavar="K",
                    help="compile the next K sweeps' programs in threads while one runs (default: 1 on a GPU, "
                         "where compiling is host work that would otherwise leave the device idle, and a sweep runs "
                         "longer than the next one compiles; 0 on CPU)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="run the sweeps in N worker processes at once (default 1: one after another in this one; "
+                   help="run the sweeps in N worker processes at once (default %(default)s: one after another in this one; "
                         "more only pays on CPU cores left idle, not on one GPU)")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: the figure and table from the sweeps finished under --out, the others listed "
                         "as not run yet (e.g. after a sitting that finished some of them)")
     p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
-    p.add_argument("--no-progress", action="store_true")
-    p.add_argument("overrides", nargs="*", help="section.key=value for every run")
+    p.add_argument("--no-progress", action="store_true", help="no progress bars: a line per segment (e.g. for logs)")
+    p.add_argument("overrides", nargs="*", metavar="section.key=value",
+                   help="config overrides for every run, e.g. learner.batch_size=512")
     a = p.parse_args(argv)
     compile_cache.enable()
     tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]
