@@ -8,14 +8,26 @@ optional extra (``pip install -e .[gym]``); ``import envs`` never imports this m
     obs, info = env.reset(options={"start": [0.15, 0.0, 0.02]})   # start: like env.reset_to
     vec = GymnasiumVectorEnv("ReachWithObstacleV0", num_envs=8, seed=0)  # jax.vmap, next-step autoreset
     register_gymnasium(); gymnasium.make("clfd/ReachWithObstacleV0-v0", horizon=60)
+    env = GymnasiumEnv("PushWithObstacleV0", render_mode="rgb_array"); env.reset(); frame = env.render()
+
+Observation bounds are finite where the task geometry bounds a value (the hand's position by
+its joint ranges, the goal inside them, the time feature in [0, 1], the cube's Euler angles in
+[-pi, pi]) and infinite where nothing does (velocities, the cube's position, which a push can
+carry anywhere on the table plane), so ``gymnasium.utils.env_checker.check_env`` still notes
+infinite bounds for those. ``render_mode="rgb_array"`` renders with ``mujoco.Renderer``; without
+a display, MuJoCo needs an offscreen OpenGL backend chosen before it is imported: start Python
+with ``MUJOCO_GL=egl`` (or ``osmesa``, software).
 """
 
 from __future__ import annotations
 
+import os
+import sys
 from typing import Any
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 
 try:
@@ -28,6 +40,7 @@ except ImportError as err:  # pragma: no cover - depends on the environment
     ) from err
 
 import envs
+from envs import view
 from envs.base import ObstacleEnv
 
 # Gymnasium >= 1.1 names its autoreset conventions; this vector env follows next-step autoreset.
@@ -51,8 +64,26 @@ def _seed_key(seed: int | None) -> jax.Array:
     return jax.random.PRNGKey(seed)
 
 
+JOINT_LIMIT_MARGIN = 0.01  # [m] MuJoCo's joint limits are soft: a hand pushed into one may pass it slightly
+
+
+def observation_bounds(env: ObstacleEnv) -> tuple[np.ndarray, np.ndarray]:
+    """(low, high) of the observation: finite where the task's geometry bounds the entry (module
+    docstring), +-inf elsewhere. The layouts are in ``envs/reach.py`` and ``envs/push.py``."""
+    n = env.observation_size
+    low, high = np.full(n, -np.inf, np.float32), np.full(n, np.inf, np.float32)
+    hand = np.asarray(env.mj_model.jnt_range[:3], np.float32)  # the hand's slide joints x, y, z
+    hand_low, hand_high = hand[:, 0] - JOINT_LIMIT_MARGIN, hand[:, 1] + JOINT_LIMIT_MARGIN
+    low[0:3], high[0:3] = hand_low, hand_high  # EE position
+    low[n - 3:], high[n - 3:] = hand_low, hand_high  # the goal, which the hand must reach
+    low[env.time_index], high[env.time_index] = -1e-6, 1.0 + 1e-6  # 1 - t / T, as float32 rounds it
+    if env.spec.kind == "push":
+        low[9:12], high[9:12] = -np.float32(np.pi), np.float32(np.pi)  # cube roll, pitch, yaw
+    return low, high
+
+
 def _spaces(env: ObstacleEnv) -> tuple[spaces.Box, spaces.Box]:
-    obs = spaces.Box(-np.inf, np.inf, (env.observation_size,), np.float32)
+    obs = spaces.Box(*observation_bounds(env), (env.observation_size,), np.float32)
     act = spaces.Box(-1.0, 1.0, (env.action_size,), np.float32)
     return obs, act
 
@@ -101,11 +132,17 @@ class GymnasiumEnv(_BraxBacked, gymnasium.Env):
     actions give the same observations: all randomness comes from the key kept here.
     """
 
-    metadata = {"render_modes": []}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 25}  # one frame per 0.04 s control step
 
-    def __init__(self, name_or_env: str | ObstacleEnv, seed: int | None = None, **overrides):
+    def __init__(self, name_or_env: str | ObstacleEnv, seed: int | None = None, render_mode: str | None = None,
+                 width: int = 640, height: int = 480, **overrides):
         self.env = _build(name_or_env, overrides)
         self.observation_space, self.action_space = _spaces(self.env)
+        if render_mode not in (None, *self.metadata["render_modes"]):
+            raise ValueError(f"render_mode {render_mode!r}: this env renders {self.metadata['render_modes']} (or None)")
+        self.render_mode, self._size = render_mode, (height, width)
+        self.metadata = {**self.metadata, "render_fps": round(1.0 / float(self.env.dt))}
+        self._renderer = self._mj_data = None
         # Jitted once per wrapper: every later call reuses the compiled MJX functions.
         self._reset = jax.jit(self.env.reset)
         self._reset_to = jax.jit(self.env.reset_to)
@@ -138,6 +175,40 @@ class GymnasiumEnv(_BraxBacked, gymnasium.Env):
         terminated = bool(metrics["success"] > 0 or metrics["touched"] > 0)
         truncated = bool(metrics["truncated"] > 0)
         return obs, float(reward), terminated, truncated, info
+
+    def render(self) -> np.ndarray | None:
+        """The current state as an RGB frame [height, width, 3] (``render_mode="rgb_array"``), seen
+        by the camera of ``envs.view``'s GIFs; None for ``render_mode=None``."""
+        if self.render_mode is None:
+            return None
+        if self._state is None:
+            raise RuntimeError("call reset() before render()")
+        if self._renderer is None:
+            self._renderer, self._mj_data = _renderer(self.env.mj_model, *self._size), mujoco.MjData(self.env.mj_model)
+        self._mj_data.qpos[:] = np.asarray(self._state.pipeline_state.qpos)
+        mujoco.mj_forward(self.env.mj_model, self._mj_data)
+        self._renderer.update_scene(self._mj_data, camera=view.camera())
+        return self._renderer.render().copy()
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        super().close()
+
+
+def _renderer(model, height: int, width: int):
+    """A ``mujoco.Renderer``, or ``view.RenderUnavailable`` saying how to get one."""
+    if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY") and sys.platform.startswith("linux"):
+        raise view.RenderUnavailable(
+            "rgb_array rendering needs OpenGL, and there is no display here: start Python with MUJOCO_GL=egl "
+            "(or MUJOCO_GL=osmesa, software rendering) in the environment, so MuJoCo picks an offscreen backend "
+            "when it is imported")
+    try:
+        return mujoco.Renderer(model, height, width)
+    except Exception as e:  # noqa: BLE001  (GL backends fail with assorted errors)
+        raise view.RenderUnavailable(f"mujoco.Renderer failed with MUJOCO_GL={os.environ.get('MUJOCO_GL', '')!r}: {e}; "
+                                     "try MUJOCO_GL=egl or MUJOCO_GL=osmesa") from None
 
 
 class GymnasiumVectorEnv(_BraxBacked, gymnasium.vector.VectorEnv):
@@ -242,6 +313,8 @@ def register_gymnasium() -> list[str]:
                 id=env_id,
                 entry_point=f"{__name__}:GymnasiumEnv",
                 vector_entry_point=f"{__name__}:GymnasiumVectorEnv",
+                # the task's own time limit, which GymnasiumEnv also reports as truncation
+                max_episode_steps=envs.spec(name).horizon,
                 kwargs={"name_or_env": name},
             )
         ids.append(env_id)

@@ -94,6 +94,20 @@ r.update_scene(mujoco.MjData(m))
 r.render()  # some backends only fail at the first draw
 """
 
+# The camera of the GIF/MP4 frames (and of the Gymnasium view's ``rgb_array``): the table from the
+# start-line side, above.
+CAMERA = {"lookat": (0.0, 0.0, 0.05), "distance": 0.85, "azimuth": 150.0, "elevation": -35.0}
+
+
+def camera() -> mujoco.MjvCamera:
+    """A free ``MjvCamera`` set to ``CAMERA``."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    cam.lookat[:] = CAMERA["lookat"]
+    cam.distance, cam.azimuth, cam.elevation = CAMERA["distance"], CAMERA["azimuth"], CAMERA["elevation"]
+    return cam
+
+
 _RENDER_CHILD = r"""
 import sys
 import imageio
@@ -105,8 +119,9 @@ d = mujoco.MjData(m)
 renderer = mujoco.Renderer(m, int(height), int(width))
 cam = mujoco.MjvCamera()
 cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-cam.lookat[:] = (0.0, 0.0, 0.05)
-cam.distance, cam.azimuth, cam.elevation = 0.85, 150.0, -35.0
+settings = CAMERA_SETTINGS
+cam.lookat[:] = settings["lookat"]
+cam.distance, cam.azimuth, cam.elevation = settings["distance"], settings["azimuth"], settings["elevation"]
 frames = []
 for q in np.load(qpos_path):
     d.qpos[:] = q
@@ -118,6 +133,7 @@ if fmt == "gif":
 else:
     imageio.v2.mimwrite(out, frames, fps=float(fps), macro_block_size=1)
 """
+_RENDER_CHILD = _RENDER_CHILD.replace("CAMERA_SETTINGS", repr(CAMERA))
 
 
 def _gl_env(gl: str) -> dict:

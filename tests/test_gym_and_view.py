@@ -129,6 +129,57 @@ def test_register_and_make(env):
         gym_wrapper.GymnasiumEnv("NoSuchTask")
 
 
+def test_observation_bounds_are_finite_where_the_geometry_bounds_them(genv):
+    space = genv.observation_space
+    finite = np.isfinite(space.low) & np.isfinite(space.high)
+    assert finite.tolist() == [True] * 3 + [False] * 3 + [True] * 4  # EE | EE velocity | time, goal
+    obs, _ = genv.reset(options={"start": START})
+    seen = [obs] + [genv.step([-1.0, 1.0, 1.0])[0] for _ in range(HORIZON)]
+    assert all(space.contains(o) for o in seen)
+    push = gym_wrapper.observation_bounds(envs.make("PushWithObstacleV0"))
+    assert np.isfinite(push[0]).tolist() == [True] * 3 + [False] * 6 + [True] * 3 + [False] * 6 + [True] * 4
+
+
+def test_the_registered_spec_carries_the_task_time_limit():
+    gym_wrapper.register_gymnasium()
+    for name in envs.names():
+        assert gymnasium.spec(gym_wrapper.gym_id(name)).max_episode_steps == envs.spec(name).horizon
+
+
+RENDER_CHILD = """
+import numpy as np
+from envs.gym_wrapper import GymnasiumEnv
+env = GymnasiumEnv("ReachWithObstacleV0", seed=0, render_mode="rgb_array", width=64, height=48, horizon=3)
+env.reset()
+frame = env.render()
+env.close()
+assert frame.shape == (48, 64, 3) and frame.dtype == np.uint8 and frame.std() > 0, (frame.shape, frame.std())
+print("rendered")
+"""
+
+
+def test_rgb_array_rendering(genv):
+    """In a fresh interpreter with the GL backend that works here (MuJoCo picks it at import); in
+    this one, without a display or MUJOCO_GL, the error says what to set."""
+    import os
+    import subprocess
+    import sys
+
+    assert genv.render() is None  # render_mode None
+    if not os.environ.get("MUJOCO_GL") and not os.environ.get("DISPLAY"):
+        rgb = gym_wrapper.GymnasiumEnv(genv.env, render_mode="rgb_array")
+        rgb._state = genv.state
+        with pytest.raises(view.RenderUnavailable, match="MUJOCO_GL=egl"):
+            rgb.render()
+    try:
+        gl = view.gl_backend()
+    except view.RenderUnavailable as e:
+        pytest.skip(str(e))
+    proc = subprocess.run([sys.executable, "-c", RENDER_CHILD], env=dict(os.environ, MUJOCO_GL=gl, PYOPENGL_PLATFORM=gl),
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0 and "rendered" in proc.stdout, proc.stderr[-3000:]
+
+
 # ----- GymnasiumVectorEnv ---------------------------------------------------------------------
 def test_vector_env_shapes_and_next_step_autoreset(venv, env):
     assert isinstance(venv, gymnasium.vector.VectorEnv) and venv.num_envs == 2
