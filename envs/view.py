@@ -8,18 +8,23 @@ The episode is the oracle's (``envs.oracle.demonstrate``). ``write_rollout`` tak
 start vectors, while the viewers need full MJX states, so ``replay`` re-runs the episode step by
 step on the host with the same key use as ``rollout.run_episode`` and keeps every state.
 
-The HTML page loads Brax's viewer script from a CDN, so it needs a network connection to view;
-it shows geoms only, so the goal marker (a site) appears in GIF/MP4 but not in HTML.
+The HTML page is Brax's viewer with every script inline (three.js and lil-gui, MIT, shipped in
+``envs/assets/viewer/``; Brax's own viewer modules from the installed brax package), so it opens
+from a file on a machine without network; it needs a browser with WebGL. It shows geoms only, so
+the goal marker (a site) appears in GIF/MP4 but not in HTML.
 GIF/MP4 need an offscreen OpenGL context (EGL, else OSMesa); MP4 also needs imageio-ffmpeg.
 """
 
 from __future__ import annotations
 
 import argparse
+import base64
 import functools
+import html
 import importlib.util
 import os
 import pathlib
+import json
 import subprocess
 import sys
 import tempfile
@@ -78,10 +83,77 @@ def replay(env: ObstacleEnv, policy: Policy, carry0: Any, start, key: jax.Array)
     return pipeline_states, summary
 
 
-def write_html(env: ObstacleEnv, pipeline_states: list, out: pathlib.Path) -> None:
-    from brax.io import html
+VIEWER_ASSETS = pathlib.Path(__file__).parent / "assets" / "viewer"
+# The page's modules: three.js and lil-gui as shipped here (their licences beside them), Brax's
+# viewer from the installed brax package; each becomes a data: URL in the page's import map.
+_SHIPPED_MODULES = {
+    "three": "three.module.js",
+    "three/addons/controls/OrbitControls.js": "OrbitControls.js",
+    "lilgui": "lil-gui.esm.min.js",
+}
+_BRAX_MODULES = ("viewer.js", "animator.js", "selector.js", "system.js")
 
-    out.write_text(html.render(env.sys, pipeline_states))
+_PAGE = """<!DOCTYPE html>
+<html>
+<head>
+<meta charset="utf-8">
+<title>TITLE</title>
+<style>
+  body { margin: 0; padding: 0; }
+  #brax-viewer { height: 100vh; width: 100vw; overflow: hidden; }
+</style>
+<script type="importmap">IMPORTS</script>
+<script type="application/json" id="brax-system">SYSTEM</script>
+</head>
+<body>
+<div id="brax-viewer"></div>
+<script type="module">
+  import {Viewer} from 'brax/viewer.js';
+  const system = JSON.parse(document.getElementById('brax-system').textContent);
+  const viewer = new Viewer(document.getElementById('brax-viewer'), system);
+  // Brax's defaults frame a metre-sized robot from 10 m: these tasks fit in a 0.8 m square.
+  viewer.camera.position.set(0.6, 0.9, 0.5);
+  viewer.camera.followDistance = 1.0;
+  window.viewer = viewer;
+</script>
+</body>
+</html>
+"""
+
+
+def _data_url(source: str) -> str:
+    return "data:text/javascript;base64," + base64.b64encode(source.encode()).decode("ascii")
+
+
+@functools.cache
+def _import_map() -> str:
+    """The import map of the page: every module inline, so the page needs no network."""
+    import brax
+
+    imports = {name: _data_url((VIEWER_ASSETS / file).read_text()) for name, file in _SHIPPED_MODULES.items()}
+    brax_js = pathlib.Path(brax.__file__).parent / "visualizer" / "js"
+    for file in _BRAX_MODULES:
+        source = (brax_js / file).read_text()
+        for other in _BRAX_MODULES:  # relative imports do not resolve inside a data: URL: name them
+            source = source.replace(f"'./{other}'", f"'brax/{other}'")
+        imports[f"brax/{file}"] = _data_url(source)
+    return json.dumps({"imports": imports})
+
+
+def html_page(env: ObstacleEnv, pipeline_states: list, title: str | None = None) -> str:
+    """A self-contained page of Brax's viewer showing ``pipeline_states``: its scripts are inline,
+    so it opens from a file with no network (e.g. on an offline lab machine)."""
+    from brax.io import json as brax_json
+
+    system = brax_json.dumps(env.sys, pipeline_states).replace("</", "<\\/")  # no early </script>
+    head, rest = _PAGE.split("TITLE")
+    middle, rest = rest.split("IMPORTS")
+    between, tail = rest.split("SYSTEM")
+    return "".join([head, html.escape(title or f"{env.spec.name} episode"), middle, _import_map(), between, system, tail])
+
+
+def write_html(env: ObstacleEnv, pipeline_states: list, out: pathlib.Path) -> None:
+    out.write_text(html_page(env, pipeline_states))
 
 
 # Rendering runs in fresh interpreters: MuJoCo picks its OpenGL backend from MUJOCO_GL at import

@@ -6,10 +6,8 @@ of each kind (module scope): each jitted function compiles once for the whole fi
 
 from __future__ import annotations
 
-import base64
 import json
 import re
-import zlib
 
 import jax
 import numpy as np
@@ -223,8 +221,37 @@ def test_vector_env_shapes_and_next_step_autoreset(venv, env):
 
 # ----- viewer ---------------------------------------------------------------------------------
 def _html_states(text: str) -> list:
-    payload = re.search(r'var system = "([A-Za-z0-9+/=]+)"', text).group(1)
-    return json.loads(zlib.decompress(base64.b64decode(payload)))["states"]["x"]
+    payload = re.search(r'<script type="application/json" id="brax-system">(.*?)</script>', text, re.S).group(1)
+    return json.loads(payload)["states"]["x"]
+
+
+def test_the_html_page_shows_the_episode_with_the_network_off(env, tmp_path):
+    """Headless Chromium, offline: the page loads every script from itself and builds the viewer."""
+    import shutil
+
+    sync_api = pytest.importorskip("playwright.sync_api", reason="pip install -e '.[test]' installs playwright")
+    chromium = shutil.which("chromium") or shutil.which("chromium-browser")
+    if chromium is None:
+        pytest.skip("needs Chromium (apt-get install chromium; .ci/run does)")
+    policy, carry0, run_key = view.oracle_rollout_args(env, jax.random.PRNGKey(0), noise=0.0, speed=1.0)
+    out = tmp_path / "reach.html"
+    view.write_rollout(env, policy, carry0, env.start_line(0.0), run_key, out)
+    with sync_api.sync_playwright() as pw:
+        browser = pw.chromium.launch(executable_path=chromium, headless=True)
+        try:
+            page = browser.new_context(offline=True).new_page()
+            requests, errors = [], []
+            page.on("request", lambda r: requests.append(r.url))
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto(out.as_uri())
+            page.wait_for_function("window.viewer !== undefined && document.querySelector('canvas') !== null",
+                                   timeout=60_000)
+            frames = page.evaluate("window.viewer.system.states.x.length")
+        finally:
+            browser.close()
+    assert not errors, errors
+    assert [u for u in requests if not u.startswith("data:")] == [out.as_uri()]  # nothing from the network
+    assert frames == len(_html_states(out.read_text()))
 
 
 def test_write_rollout_html(env, tmp_path):
