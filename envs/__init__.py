@@ -2,6 +2,7 @@
 
     env = envs.make("ReachWithObstacleV0")             # the paper's task
     env = envs.make("PushWithObstacleV1", horizon=200)  # with a TaskSpec field overridden
+    env = envs.make("PushWithObstacleV0", physics="fast")  # with a physics preset (envs.PHYSICS)
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ warnings.filterwarnings("ignore", message="Brax System, piplines and environment
 from envs.base import ObstacleEnv  # noqa: E402
 from envs.push import PushWithObstacle  # noqa: E402
 from envs.reach import ReachWithObstacle  # noqa: E402
-from envs.tasks import TASKS, Box, TaskSpec  # noqa: E402
+from envs.tasks import PHYSICS, TASKS, Box, TaskSpec  # noqa: E402
 
 _CLASSES = {"reach": ReachWithObstacle, "push": PushWithObstacle}
 
@@ -31,10 +32,14 @@ def names() -> list[str]:
     return sorted(TASKS)
 
 
-def spec(name: str, **overrides) -> TaskSpec:
-    """The task's ``TaskSpec`` with ``overrides`` applied; clear errors for bad names."""
+def spec(name: str, physics: str = "default", **overrides) -> TaskSpec:
+    """The task's ``TaskSpec`` with a ``PHYSICS`` preset, then ``overrides``, applied; clear
+    errors for bad names."""
     if name not in TASKS:
         raise ValueError(f"unknown task {name!r}; valid task names: {', '.join(names())}")
+    if physics not in PHYSICS:
+        raise ValueError(f"unknown physics preset {physics!r}; valid presets: {', '.join(PHYSICS)}")
+    overrides = {**PHYSICS[physics], **overrides}
     fields = {f.name for f in dataclasses.fields(TaskSpec)} - {"name", "kind"}
     bad = sorted(set(overrides) - fields)
     if bad:
@@ -42,10 +47,10 @@ def spec(name: str, **overrides) -> TaskSpec:
     return dataclasses.replace(TASKS[name], **overrides)
 
 
-def make(name: str, **overrides) -> ObstacleEnv:
-    """Builds task ``name`` (one of ``names()``) with ``TaskSpec`` fields overridden."""
-    s = spec(name, **overrides)
+def make(name: str, physics: str = "default", **overrides) -> ObstacleEnv:
+    """Builds task ``name`` (one of ``names()``) with a physics preset and ``TaskSpec`` fields overridden."""
+    s = spec(name, physics, **overrides)
     return _CLASSES[s.kind](s)
 
 
-__all__ = ["Box", "ObstacleEnv", "TaskSpec", "make", "names", "spec"]
+__all__ = ["PHYSICS", "Box", "ObstacleEnv", "TaskSpec", "make", "names", "spec"]

@@ -20,6 +20,8 @@ def build_model(spec: TaskSpec) -> mujoco.MjModel:
     """
     mj = mujoco.MjSpec.from_file(str(ASSETS / "scene.xml"))
     mj.option.timestep = spec.timestep
+    mj.option.iterations = spec.solver_iterations
+    mj.option.ls_iterations = spec.ls_iterations
     world = mj.worldbody
     for i, box in enumerate(spec.obstacles):
         world.add_geom(

@@ -41,6 +41,8 @@ class TaskSpec:
     action_scale: float = 0.05  # metres of EE displacement per unit action per control step
     timestep: float = 0.008  # physics timestep [s]
     substeps: int = 5  # physics steps per control step: 5 x 8 ms = 0.04 s
+    solver_iterations: int = 10  # MuJoCo's constraint-solver iterations per physics step
+    ls_iterations: int = 10  # and line-search iterations per solver iteration
     # Valid starts: the moving object's xy inside this square, clear of obstacles by the margin.
     start_area_half: float = 0.25
     start_margin: float = 0.01
@@ -56,6 +58,17 @@ class TaskSpec:
 
 _WALL = Box(center=(-0.05, -0.1, 0.075), size=(0.02, 0.2, 0.15))
 _COLUMN = Box(center=(0.0, 0.08, 0.09), size=(0.05, 0.05, 0.18))
+
+# Physics settings (TaskSpec fields) a task can be built with: ``envs.make(name, physics="fast")``.
+# Every preset keeps the 0.04 s control step. ``default`` is what the tasks are tuned and tested
+# with. ``lean`` cuts the solver iterations, ``fast`` also takes 2 x 20 ms substeps: Reach (no
+# contacts) keeps its oracle success under both, Push does not (the cube is launched), so Push
+# needs ``default``. ``python -m bench physics`` measures speed and fidelity per preset.
+PHYSICS: dict[str, dict] = {
+    "default": {},  # the TaskSpec field defaults above
+    "lean": dict(timestep=0.008, substeps=5, solver_iterations=4, ls_iterations=4),
+    "fast": dict(timestep=0.02, substeps=2, solver_iterations=4, ls_iterations=4),
+}
 
 TASKS: dict[str, TaskSpec] = {
     "ReachWithObstacleV0": TaskSpec(

@@ -29,6 +29,18 @@ def test_unknown_task_and_override_give_clear_errors():
         envs.make("ReachWithObstacleV0", horizn=3)
 
 
+def test_physics_presets_reach_the_mujoco_model_and_keep_the_control_step():
+    for name, preset in envs.PHYSICS.items():
+        env = envs.make("PushWithObstacleV0", physics=name)
+        s, opt = env.spec, env.mj_model.opt
+        assert {k: getattr(s, k) for k in preset} == preset
+        assert (opt.timestep, opt.iterations, opt.ls_iterations) == (s.timestep, s.solver_iterations, s.ls_iterations)
+        assert env.dt == pytest.approx(0.04)  # one control step, whatever the substeps
+    assert envs.make("ReachWithObstacleV0", physics="fast", substeps=4).spec.substeps == 4  # overrides win
+    with pytest.raises(ValueError, match="unknown physics preset 'quick'; valid presets: default"):
+        envs.make("ReachWithObstacleV0", physics="quick")
+
+
 @pytest.mark.parametrize("name", REACH)
 def test_straight_line_to_goal_touches_the_wall(fns, name):
     f = fns(name)
