@@ -5,9 +5,12 @@
     python train.py --resume runs/reach_v0_clfd_s0 [run.total_env_steps=100000]
     python train.py sweep --config configs/reach_v0/clfd.yaml --grid configs/sweeps/reach_v0_w_delta_g.yaml
     python train.py --resume runs/reach_v0_w_delta_g        # continues an interrupted sweep
+    python train.py eval runs/reach_v0_clfd_s0 --view runs/view/policy.html   # a trained policy
 
-Writes runs/<run>/{config.yaml, metrics.jsonl, tb/, summary.json} and prints a summary line.
-The oracle and demo pool have their own CLI: `python -m envs.demo_pool`, `python -m envs.view`.
+Writes runs/<run>/{config.yaml, metrics.jsonl, tb/, checkpoints/, learning_curve.png, summary.json}
+and prints a summary line. `eval` loads a run's policy (clfd_jax.policy_io): its success on the
+evaluation protocol's starts or on given ones, and its episodes as HTML/GIF. The oracle and demo
+pool have their own CLI: `python -m envs.demo_pool`, `python -m envs.view`.
 """
 
 from __future__ import annotations
@@ -55,6 +58,10 @@ def main(argv=None) -> int:
     compile_cache.enable()
     if argv[:1] == ["sweep"]:
         return sweep_main(argv[1:])
+    if argv[:1] == ["eval"]:
+        from clfd_jax import policy_io
+
+        return policy_io.main(argv[1:])
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--config", default=None, help=f"YAML run config (default: {QUICKSTART})")
     p.add_argument("overrides", nargs="*", help="section.key=value, e.g. run.seed=2 learner.batch_size=256")
@@ -66,6 +73,11 @@ def main(argv=None) -> int:
     from clfd_jax.config import CONFIG_DIR, ConfigError, load_config
 
     overrides = list(args.overrides)
+    if args.resume:
+        error = _not_a_run(pathlib.Path(args.resume))
+        if error:
+            print(f"error: {error}", file=sys.stderr)
+            return 2
     if args.resume and (pathlib.Path(args.resume) / "sweep.yaml").is_file():
         return resume_sweep(pathlib.Path(args.resume), overrides, progress=not args.no_progress)
     if args.resume:
@@ -92,6 +104,18 @@ def main(argv=None) -> int:
         return 1
     print("summary: " + json.dumps(summary))
     return 0
+
+
+def _not_a_run(run_dir: pathlib.Path) -> str | None:
+    """Why ``--resume run_dir`` cannot resume anything (None when it holds a run or a sweep)."""
+    if (run_dir / "config.yaml").is_file() or (run_dir / "sweep.yaml").is_file():
+        return None
+    if run_dir.is_dir():
+        return f"{run_dir} holds no run to resume (no config.yaml or sweep.yaml)"
+    parent = run_dir.parent
+    runs = sorted(p.name for p in parent.iterdir() if (p / "config.yaml").is_file() or (p / "sweep.yaml").is_file()) \
+        if parent.is_dir() else []
+    return f"no run folder {run_dir}" + (f"; runs in {parent}: {', '.join(runs)}" if runs else "")
 
 
 def resume_sweep(run_dir: pathlib.Path, overrides: list[str], progress: bool) -> int:

@@ -156,3 +156,30 @@ def test_a_resume_past_a_damaged_newest_checkpoint_gives_the_uninterrupted_metri
     assert f"checkpoint of env step {newest} does not restore (OUT_OF_RANGE" in err and "resuming from" in err
     assert "Traceback" not in err
     assert _curve(run_dir) == uninterrupted
+
+
+def test_a_finished_run_s_policy_loads_evaluates_and_shows_its_episode(whole_run, tmp_path, capsys):
+    """``clfd_jax.load_policy``: the newest checkpoint's policy, jittable, with the success the run
+    measured at its end on the protocol's starts; ``train.py eval`` and its ``--view``."""
+    import json
+
+    import jax
+    import numpy as np
+
+    import clfd_jax
+
+    policy = clfd_jax.load_policy(whole_run)
+    final = metrics_log.read(whole_run / "metrics.jsonl", "eval")[-1]
+    assert policy.env_steps == final["env_steps"]
+    assert policy.evaluate()["success_rate"] == final["success_rate"]
+    action = jax.jit(policy)(np.zeros(policy.env.observation_size, np.float32))
+    assert action.shape == (3,) and bool(np.all(np.abs(action) <= 1))
+    out = tmp_path / "episode.html"
+    assert train.main(["eval", str(whole_run), "--start=0.15,0.05,0.03", "--view", str(out)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["starts"] == "given" and len(result["episodes"]) == 1 and out.stat().st_size > 0
+    assert result["views"][0]["length"] == result["episodes"][0]["length"]
+    assert train.main(["eval", str(tmp_path / "nothing")]) == 2
+    assert "no run folder" in capsys.readouterr().err
+    assert train.main(["--resume", str(tmp_path / "nothing")]) == 2
+    assert f"no run folder {tmp_path / 'nothing'}" in capsys.readouterr().err
