@@ -19,7 +19,7 @@ import jax
 import jax.numpy as jnp
 
 from bench import common
-from clfd_jax import curriculum as C
+from clfd_jax.methods import curriculum as C
 from clfd_jax.config import load_config
 from clfd_jax.runner import load_pool
 from clfd_jax.trainer import Trainer

@@ -12,8 +12,15 @@ over it, section by section, and holds only what differs (``configs/<task>/<meth
 Every key is checked: an unknown section or key, a value of the wrong type, a choice outside
 its allowed values, a non-positive size, an unknown task or method all raise ``ConfigError``
 with a message that names the key, where it came from (file or override) and what is allowed.
-No key is silently ignored. Lists become tuples, so a ``Config`` is hashable and can be a
-static argument to ``jax.jit``.
+No key is silently ignored: a key that the run's method does not read (``learner.lam`` under
+``ddpgfd_bc``), set to another value than the defaults give it, is refused too (``unread``).
+Which keys a method reads is declared where they are read (``clfd_jax.methods.config_keys``,
+from the fields of its and its learner's settings, ``clfd_jax.config_keys``). Lists become
+tuples, so a ``Config`` is hashable and can be a static argument to ``jax.jit``.
+
+The names a key may take that code defines (``METHODS``, ``DEMONSTRATORS``, ``EARLY_LEARNERS``,
+``WEIGHTINGS``) are read from that code, the one list of them, on first use: it imports JAX and
+the envs, so this module imports it only then.
 
 Tasks may be given by env name (``ReachWithObstacleV0``) or by the short name used for the
 config folders (``reach_v0``); ``env.task`` always holds the env name after loading.
@@ -33,8 +40,6 @@ import yaml
 CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
 DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 
-# Methods that a run may name (clfd_jax.methods.REGISTRY).
-METHODS: tuple[str, ...] = ("awac", "clfd", "early", "ddpgfd_bc")
 # Which learner each baseline trains (``method.protocol``): ``paper`` gives every baseline its own
 # paper's learner and hyperparameters (``configs/protocols/paper/<method>.yaml``, merged over the
 # defaults before the task file), as the paper ran its comparison; ``shared`` runs every method on
@@ -43,17 +48,8 @@ METHODS: tuple[str, ...] = ("awac", "clfd", "early", "ddpgfd_bc")
 # runs the same learner under both.
 PROTOCOLS: tuple[str, ...] = ("paper", "shared")
 PROTOCOL_DIR = CONFIG_DIR / "protocols"
-# Learners EARLY may train (``early.learner``): the Trainer's AWAC, or EARLY's own SAC-v1 (clfd_jax.agents.sac).
-EARLY_LEARNERS: tuple[str, ...] = ("awac", "sac")
-# Who answers a curriculum query: the demo pool's partial demo from the closest pool state (the
-# paper's simulated protocol), the oracle from the exact queried start, or a person (``human``:
-# the host pauses training at each query and asks a teacher through clfd_jax.human).
-DEMONSTRATORS: tuple[str, ...] = ("pool", "oracle", "human")
 # Bare overrides (``key=value``, no section) accepted as aliases of ``section.key=value``.
 BARE_ALIASES: dict[str, str] = {"demonstrator": "curriculum.demonstrator"}
-# How AWAC turns advantages into policy weights: exp(A / lam) clipped to max_weight, or a softmax
-# of A / lam over the batch (scaled to mean 1), clipped to max_weight.
-WEIGHTINGS: tuple[str, ...] = ("softmax", "clip")  # must match clfd_jax.agents.awac.WEIGHTINGS
 # Config-folder names -> env names (envs.names()).
 TASK_ALIASES: dict[str, str] = {
     "reach_v0": "ReachWithObstacleV0",
@@ -67,10 +63,50 @@ class ConfigError(ValueError):
     """A config file, override or value that is malformed or not allowed."""
 
 
+def _methods() -> tuple[str, ...]:
+    """Methods a run may name: ``clfd_jax.methods.REGISTRY``."""
+    from clfd_jax import methods
+
+    return tuple(methods.REGISTRY)
+
+
+def _demonstrators() -> tuple[str, ...]:
+    """Who answers a query: ``clfd_jax.methods.demonstrators.REGISTRY`` (pool, oracle, human)."""
+    from clfd_jax.methods import demonstrators
+
+    return tuple(demonstrators.REGISTRY)
+
+
+def _early_learners() -> tuple[str, ...]:
+    """Learners EARLY may train: ``clfd_jax.methods.early.Early.LEARNERS``."""
+    from clfd_jax.methods.early import Early
+
+    return tuple(Early.LEARNERS)
+
+
+def _weightings() -> tuple[str, ...]:
+    """How AWAC turns advantages into policy weights: ``clfd_jax.agents.awac.WEIGHTINGS``."""
+    from clfd_jax.agents import awac
+
+    return awac.WEIGHTINGS
+
+
+_DERIVED = {"METHODS": _methods, "DEMONSTRATORS": _demonstrators, "EARLY_LEARNERS": _early_learners,
+            "WEIGHTINGS": _weightings}
+
+
+def __getattr__(name: str):
+    """``METHODS``, ``DEMONSTRATORS``, ``EARLY_LEARNERS``, ``WEIGHTINGS``, from the code that defines them."""
+    if name in _DERIVED:
+        return _DERIVED[name]()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
 # ------------------------------------------------------------------------------------ schema
-def _f(help: str, *, check: str | None = None, choices: tuple[str, ...] | None = None):
+def _f(help: str, *, check: str | None = None, choices=None):
     """A field with a help string, an optional range check ("positive", "nonnegative",
-    "unit" = in [0, 1], "unit_open" = in (0, 1]) and optional allowed values."""
+    "unit" = in [0, 1], "unit_open" = in (0, 1]) and optional allowed values (a tuple, or a
+    function returning them)."""
     return dataclasses.field(metadata={"help": help, "check": check, "choices": choices})
 
 
@@ -83,7 +119,6 @@ class RunConfig:
     eval_every: int = _f("evaluate every this many env steps", check="positive")
     eval_episodes: int = _f("evaluation episodes from the task's start distribution", check="positive")
     checkpoint_every: int = _f("write a checkpoint every this many env steps", check="positive")
-    log_every: int = _f("write a metrics row every this many env steps", check="positive")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,7 +128,7 @@ class EnvConfig:
 
 @dataclasses.dataclass(frozen=True)
 class MethodConfig:
-    name: str = _f("learning method", choices=METHODS)
+    name: str = _f("learning method", choices=_methods)
     protocol: str = _f("paper: each baseline on its own paper's learner and hyperparameters (configs/protocols/paper/); "
                        "shared: every method on clfd's learner ([learner])", choices=PROTOCOLS)
 
@@ -113,7 +148,7 @@ class LearnerConfig:
     critic_hidden: tuple[int, ...] = _f("critic MLP hidden widths", check="positive")
     num_critics: int = _f("critics in the ensemble (min over them for targets)", check="positive")
     layer_norm: bool = _f("LayerNorm after each hidden layer of the critics")
-    weighting: str = _f("advantage weighting of the AWAC policy loss", choices=WEIGHTINGS)
+    weighting: str = _f("advantage weighting of the AWAC policy loss", choices=_weightings)
     max_weight: float = _f("clip of the advantage weights", check="positive")
     lam: float = _f("AWAC temperature lambda", check="positive")
     actor_lr: float = _f("policy learning rate", check="positive")
@@ -166,7 +201,7 @@ class CurriculumConfig:
                         choices=("behind", "offset"))
     base_start: str = _f("base demo start: random: from rho_0 (the paper) | centre: the centre of the start line (the "
                          "prototype)", choices=("random", "centre"))
-    demonstrator: str = _f("who answers queries", choices=DEMONSTRATORS)
+    demonstrator: str = _f("who answers queries", choices=_demonstrators)
     count_eval_steps: bool = _f("clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
                                 "env-step axis (the paper does not say; false counts training and demo steps only)")
 
@@ -176,7 +211,7 @@ class EarlyConfig:
     rho: float = _f("EARLY: query when the episode's TD error is in the top rho of the pool", check="unit_open")
     pool_size: int = _f("EARLY: FIFO pool of the last (TD error, start) pairs", check="positive")
     learner: str = _f("EARLY: which learner it trains; sac = EARLY's own SAC-v1 ([sac]; networks and rates: "
-                      "[learner])", choices=EARLY_LEARNERS)
+                      "[learner])", choices=_early_learners)
 
 
 @dataclasses.dataclass(frozen=True)
@@ -366,6 +401,7 @@ _CHECKS = {
 
 def _check(value: Any, field: dataclasses.Field, where: str) -> None:
     choices = field.metadata["choices"]
+    choices = choices() if callable(choices) else choices
     if choices is not None and value not in choices:
         raise ConfigError(
             f"{where} must be one of {', '.join(map(repr, choices))}, got {value!r}{_suggest(str(value), choices)}"
@@ -407,11 +443,6 @@ def _build(tree: dict, origin: dict) -> Config:
         sections[section] = cls(**kwargs)
     env = sections["env"]
     sections["env"] = dataclasses.replace(env, task=_resolve_task(env.task, f"env.task (set in {origin[('env', 'task')]})"))
-    demos = sections["demos"]
-    if demos.num_offline_demos > demos.pool_size:
-        raise ConfigError(
-            f"demos.num_offline_demos ({demos.num_offline_demos}) must be <= demos.pool_size ({demos.pool_size})"
-        )
     cur, train = sections["curriculum"], sections["train"]
     if cur.n_train % train.episodes_per_iteration:
         raise ConfigError(
@@ -429,12 +460,19 @@ def protocol_layer(method: str, protocol: str) -> pathlib.Path | None:
 
 def load_config(
     path: str | pathlib.Path | None = None, overrides: list[str] | tuple[str, ...] = (),
-    defaults: str | pathlib.Path = DEFAULTS_PATH,
+    defaults: str | pathlib.Path = DEFAULTS_PATH, unread: str = "refuse",
 ) -> Config:
     """``defaults``, then the protocol layer of the chosen method and protocol (``protocol_layer``),
     then the file at ``path`` (if any; not merged twice if it *is* the defaults file), then the
     ``section.key=value`` overrides; validated and typed. The method and protocol are read from
-    all of them together, so the file or an override may set either."""
+    all of them together, so the file or an override may set either.
+
+    ``unread``: what happens to a key the file or an override sets, to another value than the
+    defaults and the protocol layer give it, that the run's method does not read: ``refuse`` (a
+    ``ConfigError`` naming the key, the method and what to do), or ``ignore`` (for settings given
+    to several methods at once, such as a comparison's command line: each reads what applies)."""
+    if unread not in ("refuse", "ignore"):
+        raise ValueError(f"unread must be 'refuse' or 'ignore', got {unread!r}")
     defaults = pathlib.Path(defaults)
     layers = [(str(defaults), _read_yaml(defaults))]
     if path is not None:
@@ -450,11 +488,69 @@ def load_config(
         _merge(tree, doc, origin, source)
     chosen = tree.get("method", {})
     layer = protocol_layer(str(chosen.get("name")), str(chosen.get("protocol")))
+    base = layers[:1]  # what the run gets without a file or an override
     if layer is not None:
+        base.append((str(layer), _read_yaml(layer)))
         tree, origin = {}, {}
-        for source, doc in [layers[0], (str(layer), _read_yaml(layer)), *layers[1:]]:
+        for source, doc in [*base, *layers[1:]]:
             _merge(tree, doc, origin, source)
-    return _build(tree, origin)
+    cfg = _build(tree, origin)
+    _check_read(cfg, origin, base, unread)
+    return cfg
+
+
+def _check_read(cfg: Config, origin: dict, base: list[tuple[str, dict]], unread: str) -> None:
+    """The checks that depend on which keys the run's method reads (``clfd_jax.methods.config_keys``)."""
+    from clfd_jax import methods
+
+    keys = methods.config_keys(cfg)
+    demos = cfg.demos
+    if methods.reads(keys, "demos.num_offline_demos") and demos.num_offline_demos > demos.pool_size:
+        raise ConfigError(
+            f"demos.num_offline_demos ({demos.num_offline_demos}) must be <= demos.pool_size ({demos.pool_size})"
+        )
+    if unread == "ignore":
+        return
+    base_tree, base_origin = {}, {}
+    for source, doc in base:
+        _merge(base_tree, doc, base_origin, source)
+    base_cfg = _build(base_tree, base_origin)
+    for (section, key), source in origin.items():
+        name = f"{section}.{key}"
+        if source in base_origin.values() or methods.reads(keys, name):
+            continue
+        if getattr(getattr(cfg, section), key) == getattr(getattr(base_cfg, section), key):
+            continue  # the value it has anyway
+        readers = _readers(cfg, name)
+        demonstrated = any("curriculum.demonstrator" in r for r in readers)
+        raise ConfigError(
+            f"{name} (set in {source}) is not read by a run of method {cfg.method.name!r}"
+            + (f" with demonstrator {cfg.curriculum.demonstrator!r}" if demonstrated else "")
+            + ": it would change nothing; drop it"
+            + (f", or set {' or '.join(readers)} for a run that reads it" if readers else "")
+        )
+
+
+def _readers(cfg: Config, name: str) -> list[str]:
+    """The settings (method, demonstrator, EARLY's learner) under which a run reads key ``name``."""
+    from clfd_jax import methods
+
+    found = []
+    for method in _methods():
+        for demonstrator in _demonstrators():
+            for learner in _early_learners():
+                variant = dataclasses.replace(
+                    cfg, method=dataclasses.replace(cfg.method, name=method),
+                    curriculum=dataclasses.replace(cfg.curriculum, demonstrator=demonstrator),
+                    early=dataclasses.replace(cfg.early, learner=learner))
+                if methods.reads(methods.config_keys(variant), name):
+                    changed = [f"{k}={v}" for k, v, now in (
+                        ("method.name", method, cfg.method.name),
+                        ("curriculum.demonstrator", demonstrator, cfg.curriculum.demonstrator),
+                        ("early.learner", learner, cfg.early.learner)) if v != now]
+                    found.append(" ".join(changed))
+    fewest = min((len(f.split()) for f in found), default=0)
+    return sorted({f for f in found if len(f.split()) == fewest})
 
 
 def config_to_dict(cfg: Config) -> dict:

@@ -47,7 +47,7 @@ def run_seeds(config: str, seeds: list[int], overrides: list[str], out: pathlib.
     for seed in seeds:
         if str(seed) in record["seeds"]:
             continue
-        cfg = load_config(config, [*overrides, f"run.seed={seed}"])
+        cfg = load_config(config, [*overrides, f"run.seed={seed}"], unread="ignore")  # overrides shared by methods
         trainer = trainer or Trainer(cfg)
         t = time.perf_counter()
         resume = runner.has_checkpoint(pathlib.Path(cfg.run.out_dir) / run_name(cfg))

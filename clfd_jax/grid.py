@@ -12,12 +12,15 @@ Only knobs that are *traced* (``TRACED_KEYS``: values in ``trainer.Hparams``, an
 which is the PRNG key) may be swept: every point then runs the same compiled program. A key
 that changes shapes or code (network widths, batch size, the task, the method) would need a
 program of its own and is refused with the list of sweepable keys. A traced key that the
-method never reads (``early.rho`` for clfd) is refused too, since its points would be copies.
+method never reads (``early.rho`` for clfd) is refused too, as in a single run
+(``config.load_config``), since its points would be copies. ``TRACED_KEYS`` is derived from the
+traced fields of the methods' and learners' hyperparameter dataclasses (``clfd_jax.config_keys``).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import itertools
 import json
 import pathlib
@@ -25,19 +28,17 @@ from typing import Any
 
 import yaml
 
-from clfd_jax.config import Config, ConfigError, config_to_dict, load_config
+from clfd_jax import config_keys, methods
+from clfd_jax.agents import LEARNERS
+from clfd_jax.config import Config, ConfigError, config_to_dict, load_config, parse_override
 
-# Config keys whose values reach the compiled program only as traced arguments.
-TRACED_KEYS: tuple[str, ...] = (
+# Config keys whose values reach the compiled program only as traced arguments: the seed (the PRNG
+# key) and every traced field of a method's or a learner's hyperparameters.
+TRACED_KEYS: tuple[str, ...] = tuple(dict.fromkeys((
     "run.seed",
-    "curriculum.w", "curriculum.delta_g", "curriculum.radius", "curriculum.demo_budget", "curriculum.query_every",
-    "curriculum.count_eval_steps",
-    "early.rho",
-    "learner.lam", "learner.actor_lr", "learner.critic_lr", "learner.discount", "learner.tau",
-    "learner.policy_weight_decay",
-    "ddpgfd_bc.lambda1", "ddpgfd_bc.action_l2",
-    "sac.alpha",
-)
+    *config_keys.keys(*(m.Hparams for m in methods.REGISTRY.values() if m.Hparams is not None)),
+    *(k for agent in LEARNERS.values() for k in agent.TRACED),
+)))
 # Traced at run time but also a static capacity: the program is built for the grid's largest value.
 CAPACITY_KEYS: tuple[str, ...] = ("curriculum.demo_budget",)
 GRID_KEYS = ("name", "config", "overrides", "grid")
@@ -68,7 +69,16 @@ class Grid:
         return [dict(zip(keys, combo)) for combo in itertools.product(*(v for _, v in self.axes))]
 
     def point_overrides(self, point: dict[str, Any]) -> list[str]:
-        return [*self.overrides, *(f"{k}={json.dumps(v)}" for k, v in point.items())]
+        """The grid's overrides that its method reads, then the point's values. A grid built in code
+        for a comparison (``reproduce``) carries one set of overrides for every method, each
+        reading what applies; a grid file and the sweep command line are checked like a single run
+        (``load_grid``), so nothing is dropped from them unnoticed."""
+        return [*self._read_overrides, *(f"{k}={json.dumps(v)}" for k, v in point.items())]
+
+    @functools.cached_property
+    def _read_overrides(self) -> tuple[str, ...]:
+        keys = methods.config_keys(load_config(self.config, self.overrides, unread="ignore"))
+        return tuple(o for o in self.overrides if methods.reads(keys, ".".join(parse_override(o)[:2])))
 
     def static_config(self) -> Config:
         """The config the sweep's one program is built from: the first point, with each
@@ -130,8 +140,8 @@ def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tu
     grid = Grid(name=str(doc.get("name") or path.stem), config=str(config),
                 overrides=(*file_overrides, *overrides), axes=tuple(axes))
     try:
-        for point in grid.points():  # every point must be a valid config
-            load_config(grid.config, grid.point_overrides(point))
+        for point in grid.points():  # every point must be a valid config, each override read by its method
+            load_config(grid.config, [*grid.overrides, *(f"{k}={json.dumps(v)}" for k, v in point.items())])
     except ConfigError as e:
         raise GridError(f"{path}: a grid point is not a valid config: {e}") from None
     return grid

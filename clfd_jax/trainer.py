@@ -11,9 +11,9 @@ buffer*; everything else is here and identical for all methods, so comparisons a
 - ``evaluate``: the evaluation protocol, ``run.eval_episodes`` starts evenly spaced on the
   task's start line, deterministic policy.
 
-The learner is a seam too (``clfd_jax.agents.Learner``): AWAC (``awac_learner``) unless the
-method brings its own through an optional ``learner()`` (DDPGfD-BC does; EARLY with
-``early.learner=sac`` brings ``sac_learner``).
+The learner is a seam too (``clfd_jax.agents.Learner``): the method's ``learner()`` (AWAC for
+awac and clfd, DDPGfD-BC for ddpgfd_bc, AWAC or SAC-v1 for EARLY). A method's iteration gets this
+Trainer as its ``methods.Steps`` argument; no method imports this module.
 
 Env-step accounting: ``TrainState.env_steps`` counts every step a method simulates (training
 roll-outs, curriculum-evaluation roll-outs, steps of demos queried online), the x-axis of every
@@ -34,16 +34,17 @@ import jax.numpy as jnp
 from flax import struct
 
 import envs
-from clfd_jax import buffers
-from clfd_jax.agents import Learner, awac, sac
+from clfd_jax import buffers, methods
+from clfd_jax.agents import Learner
 from clfd_jax.config import Config
+from clfd_jax.grid import program_key
 from envs.rollout import run_episodes
 from envs.trajectory import Trajectory
 
 
 @struct.dataclass
 class TrainState:
-    learner: Any  # the learner's state (awac.LearnerState by default)
+    learner: Any  # the learner's state (e.g. awac.LearnerState)
     demo_buffer: buffers.ReplayBuffer
     rollout_buffer: buffers.ReplayBuffer
     strategy: Any  # the method's own state (a pytree; empty for offline-demo methods)
@@ -62,73 +63,18 @@ class TrainState:
 class Hparams:
     """Every traced hyperparameter of a run: a sweep vmaps over a stack of these."""
 
-    learner: Any  # the learner's traced knobs (awac.AWACHparams by default)
+    learner: Any  # the learner's traced knobs (e.g. awac.AWACHparams)
     method: Any  # the method's traced knobs (e.g. w, delta_g for clfd); None when it has none
-
-
-def awac_settings(cfg: Config) -> tuple[awac.AWACConfig, awac.AWACHparams]:
-    """The learner's static config and traced hyperparameters from a run config."""
-    L = cfg.learner
-    static = awac.AWACConfig(
-        policy_hidden=L.policy_hidden, critic_hidden=L.critic_hidden, num_critics=L.num_critics,
-        critic_layer_norm=L.layer_norm, weighting=L.weighting, max_weight=L.max_weight,
-    )
-    hp = awac.AWACHparams.create(
-        lam=L.lam, actor_lr=L.actor_lr, critic_lr=L.critic_lr, discount=L.discount, tau=L.tau,
-        policy_weight_decay=L.policy_weight_decay,
-    )
-    return static, hp
-
-
-def awac_learner(cfg: Config) -> Learner:
-    """The default learner (methods awac, clfd, early): AWAC with the run's ``learner`` settings."""
-    static, hparams = awac_settings(cfg)
-    return Learner(
-        init=lambda key, obs_size, action_size: awac.init(key, obs_size, action_size, static),
-        update=lambda state, batch, is_demo, key, hp: awac.update(state, batch, key, hp, static),
-        act=lambda state, obs, key, deterministic: awac.act(state, obs, key, static, deterministic),
-        td_error=static.td_error, hparams=hparams, metrics=awac.AWACMetrics,
-    )
-
-
-def sac_learner(cfg: Config) -> Learner:
-    """SAC-v1 (EARLY's learner, ``early.learner=sac``): the run's shared ``learner`` settings (Q and V
-    networks = ``critic_hidden``, both at ``critic_lr``; the AWAC-only keys lam, weighting,
-    max_weight, policy_weight_decay do not apply) and ``sac.alpha`` / ``policy_reg``."""
-    L, S = cfg.learner, cfg.sac
-    static = sac.SACConfig(
-        policy_hidden=L.policy_hidden, critic_hidden=L.critic_hidden, num_critics=L.num_critics,
-        critic_layer_norm=L.layer_norm, policy_reg=S.policy_reg,
-    )
-    hparams = sac.SACHparams.create(
-        actor_lr=L.actor_lr, critic_lr=L.critic_lr, discount=L.discount, tau=L.tau, alpha=S.alpha
-    )
-    return Learner(
-        init=lambda key, obs_size, action_size: sac.init(key, obs_size, action_size, static),
-        update=lambda state, batch, is_demo, key, hp: sac.update(state, batch, is_demo, key, hp, static),
-        act=lambda state, obs, key, deterministic: sac.act(state, obs, key, static, deterministic),
-        td_error=static.td_error, hparams=hparams, metrics=sac.SACMetrics,
-    )
-
-
-def learner_of(method, cfg: Config) -> Learner:
-    """The method's own learner (``method.learner()``, e.g. DDPGfD-BC), else AWAC (also when
-    ``learner()`` returns None)."""
-    own_learner = getattr(method, "learner", None)
-    learner = own_learner() if own_learner else None
-    return awac_learner(cfg) if learner is None else learner
 
 
 class Trainer:
     """Builds a run's env, method and jitted functions once; every function is pure."""
 
     def __init__(self, cfg: Config):
-        from clfd_jax import methods  # methods import this module
-
         self.cfg = cfg
         self.env = envs.make(cfg.env.task)
         self.method = methods.make(cfg, self.env)
-        self.learner: Learner = learner_of(self.method, cfg)
+        self.learner: Learner = self.method.learner()
         self._metric_names = tuple(f.name for f in dataclasses.fields(self.learner.metrics))
         self.hp = self.hparams_for(cfg)
         self.iteration = jax.jit(self._iteration)
@@ -137,16 +83,12 @@ class Trainer:
     def hparams_for(self, cfg: Config) -> Hparams:
         """The traced hyperparameters of ``cfg`` (a config that differs from the trainer's
         only in traced knobs, e.g. a sweep point), for the same compiled functions."""
-        from clfd_jax import methods
-
         method = methods.make(cfg, self.env)
-        return Hparams(learner=learner_of(method, cfg).hparams, method=method.hparams())
+        return Hparams(learner=method.learner().hparams, method=method.hparams())
 
     def for_config(self, cfg: Config) -> "Trainer":
         """This trainer (its compiled functions) for ``cfg``, or a new one when ``cfg`` needs
         another program (``grid.program_key`` differs); traced knobs just change ``hp``."""
-        from clfd_jax.grid import program_key
-
         if program_key(cfg) != program_key(self.cfg):
             return Trainer(cfg)
         same = copy.copy(self)

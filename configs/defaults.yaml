@@ -10,7 +10,6 @@ run:
   eval_every: 1000
   eval_episodes: 20
   checkpoint_every: 10000
-  log_every: 1000
 
 env:
   task: ReachWithObstacleV0  # an envs.names() entry or its short name (reach_v0, ...)

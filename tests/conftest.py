@@ -1,5 +1,6 @@
 """Shared, session-scoped compiled functions: MJX compiles take 10-40 s each on 2 CPU cores,
-so every test that needs a task's step / oracle uses the same jitted callables."""
+so every test that needs a task's step / oracle uses the same jitted callables; and the one
+tiny run config every end-to-end test trains (``tiny``)."""
 
 from __future__ import annotations
 
@@ -49,6 +50,29 @@ def task_fns(name: str) -> TaskFns:
 @pytest.fixture(scope="session")
 def fns():
     return task_fns
+
+
+# The tiny run: 32-unit networks, batches of 16, a pool of 4 demos, 2 training episodes per
+# iteration, and for each method only the keys it reads (a run refuses a key it would ignore).
+TINY = ["learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
+        "learner.buffer_capacity=5000", "demos.pool_size=4", "train.episodes_per_iteration=2"]
+TINY_METHOD = {
+    "awac": ["demos.num_offline_demos=2"],
+    "ddpgfd_bc": ["demos.num_offline_demos=2"],
+    "clfd": ["curriculum.n_eval=2", "curriculum.n_train=2", "curriculum.max_candidates=4", "curriculum.demo_budget=2"],
+    "early": ["curriculum.demo_budget=2"],
+}
+
+
+def tiny_overrides(method: str, *extra: str) -> list[str]:
+    """The tiny run's overrides for ``method``, then ``extra``."""
+    return [*TINY, *TINY_METHOD[method], *extra]
+
+
+@pytest.fixture(scope="session")
+def tiny():
+    """``tiny(method, *extra)``: the tiny run's overrides for ``method`` (``tiny_overrides``)."""
+    return tiny_overrides
 
 
 @contextlib.contextmanager

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clfd_jax.agents import awac
+from clfd_jax.agents import awac, networks
 
 OBS, ACT, B = 5, 3, 16
 LN_EPS = 1e-6  # flax LayerNorm default
@@ -42,7 +42,7 @@ def _np_tree(tree):
 
 
 def np_mlp(p, x, n_hidden, ln):
-    """Forward of awac.MLP; returns (out, cache for np_mlp_backward)."""
+    """Forward of networks.MLP; returns (out, cache for np_mlp_backward)."""
     cache = []
     for i in range(n_hidden):
         z = x @ p[f"dense_{i}"]["kernel"] + p[f"dense_{i}"]["bias"]
@@ -242,10 +242,10 @@ def test_matches_numpy_reference_float64(name):
 
         # Loss values and gradients of the pure loss functions against the hand-written backprop.
         k_critic, k_policy = jax.random.split(keys[0])
-        c_args = (state.target_critic_params, state.policy_params, awac.as_batch(batch), k_critic, hp, cfg)
+        c_args = (state.target_critic_params, state.policy_params, networks.as_batch(batch), k_critic, hp, cfg)
         c_fn = jax.jit(jax.value_and_grad(awac.critic_loss, has_aux=True), static_argnums=6)
         (c_loss, _), c_grad = c_fn(state.critic_params, *c_args)
-        p_args = (state.critic_params, awac.as_batch(batch), k_policy, hp, cfg)
+        p_args = (state.critic_params, networks.as_batch(batch), k_policy, hp, cfg)
         p_fn = jax.jit(jax.value_and_grad(awac.policy_loss, has_aux=True), static_argnums=5)
         (p_loss, p_aux), p_grad = p_fn(state.policy_params, *p_args)
 

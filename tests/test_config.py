@@ -213,3 +213,59 @@ def test_overrides_and_the_task_file_win_over_the_protocol_layer(tmp_path):
 def test_unknown_protocol_lists_the_protocols():
     with pytest.raises(ConfigError, match="method.protocol must be one of 'paper', 'shared'"):
         load_config(overrides=["method.protocol=papr"])
+
+
+# ------------------------------------------------------------------ keys a method does not read
+def test_a_key_the_method_does_not_read_is_refused_with_what_to_do(tmp_path):
+    msg = _err(["learner.lam=0.5"], C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml")
+    assert "learner.lam (set in override 'learner.lam=0.5') is not read by a run of method 'ddpgfd_bc'" in msg
+    assert "drop it, or set method.name=awac or method.name=clfd or method.name=early" in msg
+    assert "set curriculum.demonstrator=human" in _err(["human.port=9"], C.CONFIG_DIR / "reach_v0" / "clfd.yaml")
+    assert "early.learner=sac" in _err(["method.protocol=shared", "sac.alpha=0.5"], C.CONFIG_DIR / "reach_v0" / "early.yaml")
+    f = tmp_path / "mine.yaml"
+    f.write_text("method:\n  name: clfd\nearly:\n  rho: 0.5\n")
+    assert f"early.rho (set in {f})" in _err(path=f)
+    # the value the run has anyway, and a setting given to several methods at once, are accepted
+    assert load_config(C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml", ["learner.lam=0.3"]).learner.lam == 0.3
+    assert load_config(C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml", ["learner.lam=0.5"], unread="ignore").learner.lam == 0.5
+    # the pool must hold the offline demos only where a method takes them
+    assert load_config(C.CONFIG_DIR / "reach_v0" / "clfd.yaml", ["demos.pool_size=4"]).demos.pool_size == 4
+
+
+@pytest.mark.parametrize("method", ["awac", "clfd", "early", "ddpgfd_bc"])
+def test_a_saved_config_loads_again(tmp_path, method, tiny):
+    """A run's config.yaml holds every key: the unread ones at the values it got them with."""
+    cfg = load_config(C.CONFIG_DIR / "push_v1" / f"{method}.yaml", tiny(method))
+    C.save_config(cfg, tmp_path / "config.yaml")
+    assert load_config(tmp_path / "config.yaml") == cfg
+
+
+def test_every_key_is_read_by_some_run():
+    """No dead key: each is read by some method (with some demonstrator and EARLY learner)."""
+    from clfd_jax import methods
+
+    cfg = load_config()
+    variants = [dataclasses.replace(cfg, method=C.MethodConfig(m, "paper"),
+                                    curriculum=dataclasses.replace(cfg.curriculum, demonstrator=d),
+                                    early=dataclasses.replace(cfg.early, learner=lrn))
+                for m in C.METHODS for d in C.DEMONSTRATORS for lrn in C.EARLY_LEARNERS]
+    read = [methods.config_keys(v) for v in variants]
+    dead = [f"{s}.{f.name}" for s, cls in C.SECTIONS.items() for f in dataclasses.fields(cls)
+            if not any(methods.reads(keys, f"{s}.{f.name}") for keys in read)]
+    assert not dead
+
+
+def test_the_lists_of_names_come_from_the_code_that_defines_them():
+    from clfd_jax import grid, methods
+    from clfd_jax.agents import LEARNERS, awac
+    from clfd_jax.methods import demonstrators
+    from clfd_jax.methods.early import Early
+
+    assert C.METHODS == tuple(methods.REGISTRY) and C.WEIGHTINGS == awac.WEIGHTINGS
+    assert C.DEMONSTRATORS == tuple(demonstrators.REGISTRY) and C.EARLY_LEARNERS == tuple(Early.LEARNERS)
+    traced = {f"{k}" for m in methods.REGISTRY.values() if m.Hparams for k in
+              [f.metadata["config_key"] for f in dataclasses.fields(m.Hparams)]}
+    traced |= {k for agent in LEARNERS.values() for k in agent.TRACED}
+    assert set(grid.TRACED_KEYS) == {"run.seed", *traced}
+    assert {"curriculum.w", "early.rho", "learner.lam", "sac.alpha", "ddpgfd_bc.lambda1"} <= set(grid.TRACED_KEYS)
+    assert "learner.batch_size" not in grid.TRACED_KEYS  # a shape

@@ -1,4 +1,4 @@
-"""The rules of Algorithm 1 (clfd_jax.curriculum), each pinned on small hand-made cases."""
+"""The rules of Algorithm 1 (clfd_jax.methods.curriculum), each pinned on small hand-made cases."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 import envs
-from clfd_jax import curriculum as C
+from clfd_jax.methods import curriculum as C
 from clfd_jax.config import load_config
 from clfd_jax.methods.clfd import CLfD
 from envs.trajectory import Trajectory

@@ -11,21 +11,20 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clfd_jax.agents import awac
+from clfd_jax.agents import networks
 from clfd_jax.agents import ddpgfd_bc as G
 from clfd_jax.config import load_config
 from clfd_jax.trainer import Trainer
 from envs import demo_pool
-from test_methods import TINY
 
 OBS, ACT, B = 5, 3, 8
 CFG = G.DDPGfDBCConfig(actor_hidden=(8, 8), critic_hidden=(8,))
 IS_DEMO = jnp.arange(B) < 3
 
 
-def _batch(key) -> awac.Batch:
+def _batch(key) -> networks.Batch:
     k = jax.random.split(key, 4)
-    return awac.Batch(
+    return networks.Batch(
         obs=jax.random.normal(k[0], (B, OBS)), action=jax.random.uniform(k[1], (B, ACT), minval=-1, maxval=1),
         reward=jax.random.normal(k[2], (B,)), next_obs=jax.random.normal(k[3], (B, OBS)),
         done=(jnp.arange(B) % 3 == 0).astype(jnp.float32),
@@ -67,7 +66,7 @@ def test_actor_loss_composition_against_numpy():
     hp = G.DDPGfDBCHparams.create(lambda1=0.3)
     loss, (q_pi_mean, bc, keep) = G.actor_loss(s.actor_params, s.critic_params, batch, IS_DEMO, hp, CFG)
     pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
-    q_all = lambda a: np.asarray(G._critic(CFG).apply(s.critic_params, batch.obs, jnp.asarray(a, jnp.float32)))  # noqa: E731
+    q_all = lambda a: np.asarray(networks.make_critic(CFG).apply(s.critic_params, batch.obs, jnp.asarray(a, jnp.float32)))  # noqa: E731
     q_pi, q_data = q_all(pi).min(0), q_all(batch.action).min(0)
     demo = np.asarray(IS_DEMO)
     m = demo & (q_data > q_pi)
@@ -136,8 +135,8 @@ def test_act_noise_and_determinism():
 
 
 @pytest.fixture(scope="module")
-def ddpgfd():
-    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", TINY)
+def ddpgfd(tiny):
+    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", tiny("ddpgfd_bc"))
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool)
@@ -146,7 +145,7 @@ def ddpgfd():
 def test_method_learns_with_ddpgfd_bc_from_offline_demos(ddpgfd):
     trainer, state = ddpgfd
     assert isinstance(state.learner, G.LearnerState) and isinstance(trainer.hp.learner, G.DDPGfDBCHparams)
-    assert int(state.demo_buffer.size) > 0 and int(state.env_steps) == 0  # 2 offline demos (TINY), not counted
+    assert int(state.demo_buffer.size) > 0 and int(state.env_steps) == 0  # 2 offline demos (tiny), not counted
     for lam in (1e-3, 0.1):
         hp = trainer.hp.replace(learner=trainer.hp.learner.replace(lambda1=jnp.float32(lam)))
         state, m = trainer.iteration(state, hp)

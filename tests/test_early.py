@@ -11,10 +11,9 @@ import pytest
 from clfd_jax.agents import awac, sac
 from clfd_jax.config import load_config
 from clfd_jax.methods import early as E
-from clfd_jax.trainer import Trainer, learner_of
+from clfd_jax.trainer import Trainer
 from envs import demo_pool
 from envs.trajectory import Trajectory
-from test_methods import TINY
 
 P, D = 20, 4  # pool size, start size
 
@@ -111,9 +110,9 @@ def test_episode_uncertainty_on_constant_critics():
 
 
 @pytest.fixture(scope="module")
-def early():
+def early(tiny):
     # pool of 2 = the 2 episodes of one iteration: the pool is full from the first iteration on.
-    cfg = load_config("configs/reach_v0/early.yaml", [*TINY, "early.pool_size=2"])
+    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2"))
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool), pool
@@ -194,18 +193,18 @@ def test_episode_uncertainty_with_sac_uses_the_value_target():
     assert float(u) == pytest.approx(np.mean([abs(-1 + 0.99 - 2), abs(-1 + 0.99 - 2), abs(1000 - 2)]), rel=1e-6)
 
 
-def test_early_learner_picks_the_learner(early):
+def test_early_learner_picks_the_learner(early, tiny):
     trainer, _, _ = early
     picked = {}
     for name in ("awac", "sac"):
-        cfg = load_config("configs/reach_v0/early.yaml", [*TINY, f"early.learner={name}"])
-        picked[name] = learner_of(E.Early(cfg, trainer.env), cfg).metrics
+        cfg = load_config("configs/reach_v0/early.yaml", tiny("early", f"early.learner={name}"))
+        picked[name] = E.Early(cfg, trainer.env).learner().metrics
     assert picked == {"awac": awac.AWACMetrics, "sac": sac.SACMetrics}
 
 
-def test_an_iteration_trains_sac(early):
+def test_an_iteration_trains_sac(early, tiny):
     trainer, _, pool = early
-    cfg = load_config("configs/reach_v0/early.yaml", [*TINY, "early.pool_size=2", "early.learner=sac"])
+    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2", "early.learner=sac"))
     trainer = trainer.for_config(cfg)  # the fixture's compiled program when it already trains SAC
     state = trainer.init(jax.random.PRNGKey(1), pool)
     assert isinstance(state.learner, sac.LearnerState) and isinstance(trainer.hp.learner, sac.SACHparams)

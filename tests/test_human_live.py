@@ -14,14 +14,10 @@ from clfd_jax import metrics_log, runner
 from clfd_jax.config import load_config
 from clfd_jax.human.live import ReplayTeacher, demos_of
 
-TINY = [
-    "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
-    "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
-    "curriculum.n_eval=2", "curriculum.n_train=2", "train.episodes_per_iteration=2",
-    "curriculum.max_candidates=4", "curriculum.demo_budget=3", "curriculum.query_every=1",
-    "early.pool_size=2", "early.rho=1.0", "run.total_env_steps=100000", "run.eval_every=100000",
-    "run.eval_episodes=2", "demonstrator=human",
-]
+# Queries from the first iteration on, a budget of 3, no evaluation but at the start.
+HUMAN = ["curriculum.demo_budget=3", "run.total_env_steps=100000", "run.eval_every=100000", "run.eval_episodes=2",
+         "demonstrator=human"]
+METHOD = {"clfd": ["curriculum.query_every=1"], "early": ["early.pool_size=2", "early.rho=1.0"]}
 
 
 class InterruptedTeacher(ReplayTeacher):
@@ -40,11 +36,11 @@ class InterruptedTeacher(ReplayTeacher):
 
 @pytest.mark.slow
 @pytest.mark.parametrize("method", ["clfd", "early"])
-def test_interrupted_human_session_resumes_with_its_demos(fns, tmp_path, method):
+def test_interrupted_human_session_resumes_with_its_demos(fns, tmp_path, method, tiny):
     f = fns("ReachWithObstacleV0")
     starts = jax.vmap(f.env.start_line)(np.linspace(-0.12, 0.12, 6).astype(np.float32))
     demos = jax.tree.map(np.asarray, f.demos(starts, jax.random.split(jax.random.PRNGKey(0), 6), 0.0, 0.5))
-    cfg = load_config(f"configs/reach_v0/{method}.yaml", [*TINY, f"run.out_dir={tmp_path}"])
+    cfg = load_config(f"configs/reach_v0/{method}.yaml", tiny(method, *HUMAN, *METHOD[method], f"run.out_dir={tmp_path}"))
     with pytest.raises(KeyboardInterrupt):
         runner.run(cfg, progress=False, teacher=InterruptedTeacher(demos, at=2))
     run_dir = tmp_path / f"reach_v0_{method}_s0"

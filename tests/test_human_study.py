@@ -116,19 +116,18 @@ def test_nasa_tlx_form_has_the_six_raw_scales():
     assert all(q["range"] == [0, 20] for q in scales)
 
 
-TINY = ["learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
-        "learner.buffer_capacity=20000", "demos.pool_size=4", "demos.num_offline_demos=2",
-        "curriculum.n_eval=2", "curriculum.n_train=2", "train.episodes_per_iteration=2", "curriculum.max_candidates=4",
-        "curriculum.query_every=1", "run.eval_episodes=2", "run.eval_every=100000", "early.pool_size=2", "early.rho=1.0"]
+# The session's overrides serve all its phases' methods (the group's and AWAC), each reading its own.
+STUDY = ["demos.num_offline_demos=2", "learner.buffer_capacity=20000", "curriculum.query_every=1", "run.eval_episodes=2",
+         "run.eval_every=100000", "early.pool_size=2", "early.rho=1.0", "run.total_env_steps=20000"]
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("group", ["clfd", "early"])
-def test_whole_session_trains_the_phase_policies_and_analyses(fns, tables, tmp_path, group):
+def test_whole_session_trains_the_phase_policies_and_analyses(fns, tables, tmp_path, group, tiny):
     session = study.Session(tmp_path / "P")
     # Reach pilot tasks: on the Push tasks clfd's first query (g~ = 1, the hand still touching the
     # cube at s_base[T_b - 1]) has no valid start, so clfd never queries there (methods/clfd.py).
-    session.create("P", group, 2, [*TINY, "run.total_env_steps=20000"], tasks=PILOT)
+    session.create("P", group, 2, tiny(group, *STUDY), tasks=PILOT)
     log: list = []
     study.run_session(session, lambda env: ScriptedTeacher(env, fns, tables, log), log=lambda s: None, phases=(1, 2, 3, 4))
     rows = [json.loads(x) for x in (tmp_path / "P" / "phase2" / "run" / "human_queries.jsonl").read_text().splitlines()]

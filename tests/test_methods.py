@@ -12,23 +12,15 @@ import numpy as np
 import pytest
 
 import train
-from clfd_jax import curriculum as C
+from clfd_jax.methods import curriculum as C
 from clfd_jax import metrics_log
 from clfd_jax.config import METHODS, load_config
 from clfd_jax.trainer import Trainer
 from envs import demo_pool, oracle
 
-TINY = [
-    "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
-    "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
-    "curriculum.n_eval=2", "curriculum.n_train=2", "train.episodes_per_iteration=2",
-    "curriculum.max_candidates=4", "curriculum.demo_budget=2",
-]
-
-
 @pytest.fixture(scope="module")
-def clfd(fns):
-    cfg = load_config("configs/reach_v0/clfd.yaml", TINY)
+def clfd(fns, tiny):
+    cfg = load_config("configs/reach_v0/clfd.yaml", tiny("clfd"))
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool)
@@ -156,9 +148,9 @@ def test_same_seed_same_result(clfd):
 # is the same for every method, AWAC also goes through it in test_kill_resume.py and test_compare.py, and
 # each method's iteration has its own tests (test_early.py, test_ddpgfd_bc.py, test_awac.py).
 @pytest.mark.parametrize("method", [m if m == "clfd" else pytest.param(m, marks=pytest.mark.slow) for m in METHODS])
-def test_train_py_short_run(method, tmp_path, capsys):
+def test_train_py_short_run(method, tmp_path, capsys, tiny):
     rc = train.main([
-        "--config", f"configs/reach_v0/{method}.yaml", *TINY, "run.total_env_steps=100", "run.eval_every=50",
+        "--config", f"configs/reach_v0/{method}.yaml", *tiny(method), "run.total_env_steps=100", "run.eval_every=50",
         "run.eval_episodes=4", f"run.out_dir={tmp_path}",
     ])
     out, err = capsys.readouterr()
@@ -175,7 +167,7 @@ def test_train_py_short_run(method, tmp_path, capsys):
         assert (run_dir / "query_trace.png").stat().st_size > 0 and summary["base_length"] > 0
 
 
-def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys):
+def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
     """The bar and summary show the real env steps (the last iteration runs whole) and the final
     evaluation; a learning curve, a reason for a missing convergence step, clfd's query stage and
     demo length per query; strict JSON metrics; a final checkpoint that holds the final evaluation."""
@@ -186,7 +178,7 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys):
     trainer, _ = clfd
     compiled_before = trainer.iteration._cache_size() > 0
     cfg = load_config("configs/reach_v0/clfd.yaml", [
-        *TINY, "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150", "run.eval_every=50",
+        *tiny("clfd"), "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150", "run.eval_every=50",
         "run.eval_episodes=4", "run.checkpoint_every=50", f"run.out_dir={tmp_path}"])
     summary = runner.run(cfg, progress=True, trainer=trainer)
     err = capsys.readouterr().err
@@ -222,13 +214,13 @@ def _curve(run_dir):
     return [{k: v for k, v in r.items() if k != "wall_s"} for r in metrics_log.read(run_dir / "metrics.jsonl")]
 
 
-def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path):
+def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path, tiny):
     """Losses that become NaN/inf end the run with a message naming the knobs to change; the
     metrics written so far stay. (The learning rates are traced: no recompile.)"""
     from clfd_jax import runner
 
     trainer, _ = clfd
-    cfg = load_config("configs/reach_v0/clfd.yaml", [*TINY, "learner.critic_lr=1e30", "learner.actor_lr=1e30",
+    cfg = load_config("configs/reach_v0/clfd.yaml", [*tiny("clfd"), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
                                                      "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
     with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
         runner.run(cfg, progress=False, trainer=trainer)
@@ -263,11 +255,11 @@ def test_a_divergence_message_says_whether_the_replay_data_went_bad_first():
 
 
 @pytest.mark.slow  # (~1.5 min) the default suite has tests/test_kill_resume.py and the sweep's resume
-def test_resume_equals_an_uninterrupted_run(clfd, tmp_path):
+def test_resume_equals_an_uninterrupted_run(clfd, tmp_path, tiny):
     from clfd_jax import runner
 
     trainer, _ = clfd
-    common = [*TINY, "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"]
+    common = [*tiny("clfd"), "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"]
     whole = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=600", "run.name=whole"])
     runner.run(whole, progress=False, trainer=trainer)
     first = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=250", "run.name=split"])

@@ -31,11 +31,11 @@ RECORD = pathlib.Path(__file__).parent / "data" / "recorded_metrics.json"
 COMMON = [
     "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
     "learner.buffer_capacity=5000", "demos.pool_size=4", "train.episodes_per_iteration=2",
-    "run.total_env_steps=500", "run.eval_episodes=4", "demos.num_offline_demos=2",
+    "run.total_env_steps=500", "run.eval_episodes=4",
 ]
-OVERRIDES = {
-    "awac": COMMON,
-    "ddpgfd_bc": COMMON,
+OVERRIDES = {  # each method's runs set only keys it reads (a run refuses the others)
+    "awac": [*COMMON, "demos.num_offline_demos=2"],
+    "ddpgfd_bc": [*COMMON, "demos.num_offline_demos=2"],
     "clfd": [*COMMON, "curriculum.n_eval=2", "curriculum.n_train=2", "curriculum.max_candidates=4",
              "curriculum.demo_budget=2", "curriculum.query_every=1"],
     "early": [*COMMON, "curriculum.demo_budget=2", "early.pool_size=2"],

@@ -14,11 +14,9 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clfd_jax.agents import awac
+from clfd_jax.agents import LEARNERS, networks
 from clfd_jax.agents import sac as S
 from clfd_jax.config import load_config
-from clfd_jax.methods.offline import DDPGfDBC
-from clfd_jax.trainer import awac_settings, awac_learner, sac_learner
 from test_awac import _np_tree, make_batch, np_critic_i, np_mlp, np_policy
 
 OBS, ACT, B = 5, 3, 16
@@ -41,8 +39,8 @@ def _state(key=0) -> S.LearnerState:
     return _noisy(S.init(jax.random.key(key), OBS, ACT, CFG), jax.random.key(100 + key))
 
 
-def _batch(key=1) -> awac.Batch:
-    return awac.as_batch(make_batch(jax.random.key(key)))
+def _batch(key=1) -> networks.Batch:
+    return networks.as_batch(make_batch(jax.random.key(key)))
 
 
 def _np(x):
@@ -185,9 +183,10 @@ SMALL = ["method.protocol=shared", "learner.policy_hidden=[8]", "learner.critic_
 
 
 def _learner_case(name):
-    """(learner, its state with O(1) random parameters, the critic's shape settings)."""
-    cfg = load_config(None, SMALL)
-    learner = {"awac": awac_learner, "sac": sac_learner, "ddpgfd_bc": lambda c: DDPGfDBC(c, None).learner()}[name](cfg)
+    """(learner, its state with O(1) random parameters, the critic's shape settings); one config
+    for all three learners, so each ignores the others' keys."""
+    cfg = load_config(None, SMALL, unread="ignore")
+    learner = LEARNERS[name].learner(cfg)
     state = _noisy(learner.init(jax.random.key(0), OBS, ACT), jax.random.key(1))
     L = cfg.learner
     shapes = types.SimpleNamespace(critic_hidden=L.critic_hidden, critic_layer_norm=L.layer_norm, num_critics=L.num_critics)
@@ -200,7 +199,7 @@ def test_td_error_is_the_learners_own_critic_target(name):
     b, key = _batch(2), jax.random.key(9)
     obs, a, r, next_obs, d = (_np(getattr(b, k)) for k in ("obs", "action", "reward", "next_obs", "done"))
     if name == "awac":  # r + g (1 - d) min_i Q'_i(s', a'), a' ~ pi(s') clipped, noise N(0, 1) from the key
-        mean, log_std, _ = np_policy(_np_tree(state.policy_params), next_obs, awac_settings(cfg)[0])
+        mean, log_std, _ = np_policy(_np_tree(state.policy_params), next_obs, learner.static)
         a_next = np.clip(mean + np.exp(log_std) * _np(jax.random.normal(key, (B, ACT))), -1, 1)
         next_v = np_min_q(state.target_critic_params, next_obs, a_next, shapes)
     elif name == "sac":  # r + g (1 - d) V'(s')

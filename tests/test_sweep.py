@@ -23,14 +23,9 @@ from clfd_jax import metrics_log, runner, sweep
 from clfd_jax.config import load_config
 from clfd_jax.grid import GridError, load_grid
 from clfd_jax.sweep_report import read_points
+from conftest import tiny_overrides
 
-TINY = [
-    "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
-    "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
-    "curriculum.n_eval=2", "curriculum.n_train=2", "train.episodes_per_iteration=2",
-    "curriculum.max_candidates=4", "curriculum.demo_budget=2",
-    "run.total_env_steps=1000", "run.eval_every=250", "run.eval_episodes=4",
-]
+RUN = ["run.total_env_steps=1000", "run.eval_every=250", "run.eval_episodes=4"]
 # A 2 x 2 x 2-seed grid per method. The default suite sweeps AWAC (half the compile of clfd: two
 # roll-out sites instead of four); the clfd grid over w and delta_g runs the same tests with -m slow.
 GRIDS = {
@@ -41,7 +36,7 @@ GRID = GRIDS["clfd"]
 
 
 def write_grid(path, grid=GRID, method="clfd", **extra):
-    doc = {"config": f"configs/reach_v0/{method}.yaml", "overrides": TINY, "grid": grid, **extra}
+    doc = {"config": f"configs/reach_v0/{method}.yaml", "overrides": tiny_overrides(method, *RUN), "grid": grid, **extra}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 
@@ -211,13 +206,12 @@ def test_bad_grids_are_refused_with_the_reason(tmp_path, grid, message):
 
 
 def test_a_knob_the_method_does_not_read_is_refused(tmp_path):
-    grid = load_grid(write_grid(tmp_path / "g.yaml", {"early.rho": [0.3, 0.5]}))
-    with pytest.raises(GridError, match="does not change any traced hyperparameter"):
-        sweep.Sweep(grid)
+    with pytest.raises(GridError, match=r"early\.rho .*is not read by a run of method 'clfd'.*method\.name=early"):
+        load_grid(write_grid(tmp_path / "g.yaml", {"early.rho": [0.3, 0.5]}))
 
 
 def test_a_human_demonstrator_cannot_be_swept(tmp_path):
-    grid = load_grid(write_grid(tmp_path / "g.yaml", {"curriculum.w": [0.5, 0.7]}, overrides=[*TINY, "demonstrator=human"]))
+    grid = load_grid(write_grid(tmp_path / "g.yaml", {"curriculum.w": [0.5, 0.7]}, overrides=tiny_overrides("clfd", *RUN, "demonstrator=human")))
     with pytest.raises(GridError, match="human"):
         sweep.Sweep(grid)
 

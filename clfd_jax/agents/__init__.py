@@ -1,33 +1,20 @@
 """Learners: pure-function RL agents (state in, new state and metrics out).
 
-``Learner`` is the seam the Trainer calls through: one agent module's functions with its
-static config bound in, so the Trainer never names an agent (AWAC is only its default).
-``td_error`` is what EARLY's uncertainty reads, so EARLY works with any learner.
+One module per agent (``awac``, ``sac``, ``ddpgfd_bc``), each built on the shared ``networks``
+(MLP, critic ensemble, batch) and ``optim`` (Adam step, Polyak update), each ending in the config
+keys it reads (``KEYS``, the traced ones ``TRACED``) and ``learner(cfg)``, which binds its
+functions and static config from a run config into a ``Learner`` (``learner.Bound``).
+``Learner`` is the seam the Trainer calls through, so the Trainer never names an agent;
+``td_error`` is what EARLY's uncertainty reads, so EARLY works with any learner. A method picks
+its learner (``Method.learner``); ``LEARNERS`` lists them all by name.
 """
 
 from __future__ import annotations
 
-import dataclasses
-from typing import Any, Callable
+from clfd_jax.agents import awac, ddpgfd_bc, sac
+from clfd_jax.agents.learner import Bound, Learner
 
+# name -> module with ``learner(cfg)``, ``KEYS``, ``TRACED``
+LEARNERS = {"awac": awac, "ddpgfd_bc": ddpgfd_bc, "sac": sac}
 
-@dataclasses.dataclass(frozen=True)
-class Learner:
-    """An agent bound to its static config.
-
-    init(key, obs_size, action_size) -> state
-    update(state, batch, is_demo, key, hp) -> (state, metrics)  # is_demo: [B] bool, rows from D
-    act(state, obs, key, deterministic) -> action                # deterministic: eval, may be traced
-    td_error(state, batch, key, hp) -> [B]                      # |y - min_i Q_i(s, a)|, y: the learner's critic target
-    batch: an ``awac.Batch`` or anything with its five fields (a ``Trajectory``: one episode's steps)
-    hparams: the run's traced hyperparameters (``Trainer.hp.learner``)
-    metrics: the flax dataclass ``update`` returns; scalar fields, one of them ``finite``,
-    averaged over updates by the Trainer (``critic_loss`` is shown on the progress bar)
-    """
-
-    init: Callable[..., Any]
-    update: Callable[..., tuple[Any, Any]]
-    act: Callable[..., Any]
-    td_error: Callable[..., Any]
-    hparams: Any
-    metrics: type
+__all__ = ["LEARNERS", "Bound", "Learner"]

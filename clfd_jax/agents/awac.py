@@ -1,6 +1,8 @@
 """AWAC (Nair et al., 2020) with RLPD-style LayerNorm critics, as pure functions.
 
-One file, read top to bottom: configuration -> networks -> losses -> update -> acting.
+One file, read top to bottom: configuration -> networks -> losses -> update -> acting -> the
+``Learner`` a run trains (``learner(cfg)``). The MLP, critic ensemble and batch are
+``networks``', the Adam step and Polyak update ``optim``'s, shared with the other learners.
 
     cfg = AWACConfig()                      # static (hashable): shapes and modes
     hp = AWACHparams.default()              # traced float32 scalars: vmap a sweep over them
@@ -31,7 +33,6 @@ from __future__ import annotations
 import dataclasses
 import math
 from collections.abc import Mapping
-from typing import Any
 
 import flax.linen as nn
 import jax
@@ -39,10 +40,13 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-Params = Any  # a flax variables dict, ``{"params": {...}}``
+from clfd_jax import config_keys
+from clfd_jax.agents.learner import Bound
+from clfd_jax.agents.networks import MLP, Batch, Params, as_batch, log_prob, make_critic, q_values
+from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
+# How advantages become policy weights (``learner.weighting``; the config's choices are these).
 WEIGHTINGS = ("softmax", "clip")
-_LOG_2PI = math.log(2.0 * math.pi)
 
 
 # --------------------------------------------------------------------------- configuration
@@ -52,13 +56,15 @@ _LOG_2PI = math.log(2.0 * math.pi)
 class AWACConfig:
     """Static settings: they fix shapes or code paths (changing one recompiles)."""
 
-    policy_hidden: tuple[int, ...] = (256, 256, 256, 256)
-    critic_hidden: tuple[int, ...] = (256, 256)
-    num_critics: int = 2
-    critic_layer_norm: bool = True  # RLPD: LayerNorm after every hidden Dense of the critic
+    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden", default=(256, 256, 256, 256))
+    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden", default=(256, 256))
+    num_critics: int = config_keys.field("learner.num_critics", default=2)
+    # RLPD: LayerNorm after every hidden Dense of the critic
+    critic_layer_norm: bool = config_keys.field("learner.layer_norm", default=True)
     policy_layer_norm: bool = False  # the AWAC policy has none
-    weighting: str = "softmax"  # "softmax": softmax(A / lam) * B; "clip": min(exp(A / lam), max_weight)
-    max_weight: float = 100.0  # cap of the "clip" weighting (unused by "softmax")
+    # "softmax": softmax(A / lam) * B; "clip": min(exp(A / lam), max_weight)
+    weighting: str = config_keys.field("learner.weighting", default="softmax")
+    max_weight: float = config_keys.field("learner.max_weight", default=100.0)  # cap of "clip" (unused by "softmax")
     log_std_min: float = -6.0  # log std = min + (max - min) * sigmoid(param)
     log_std_max: float = 0.0
     value_samples: int = 1  # a' ~ pi(s) samples averaged into V(s)
@@ -90,12 +96,14 @@ class AWACHparams:
     and a sweep is ``jax.vmap`` over a stacked ``AWACHparams``. Build with ``create`` /
     ``default`` (float32 arrays); a Python float would be weakly typed and recompile once."""
 
-    lam: jax.Array  # AWAC temperature lambda
-    actor_lr: jax.Array
-    critic_lr: jax.Array
-    discount: jax.Array
-    tau: jax.Array  # Polyak rate: target <- (1 - tau) target + tau online
-    policy_weight_decay: jax.Array  # coupled L2 on the policy (torch Adam weight_decay)
+    lam: jax.Array = config_keys.field("learner.lam", jnp.float32)  # AWAC temperature lambda
+    actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
+    critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)
+    discount: jax.Array = config_keys.field("learner.discount", jnp.float32)
+    # Polyak rate: target <- (1 - tau) target + tau online
+    tau: jax.Array = config_keys.field("learner.tau", jnp.float32)
+    # coupled L2 on the policy (torch Adam weight_decay)
+    policy_weight_decay: jax.Array = config_keys.field("learner.policy_weight_decay", jnp.float32)
 
     @classmethod
     def create(
@@ -126,67 +134,6 @@ class AWACHparams:
 # --------------------------------------------------------------------------- networks
 
 
-def _symmetric_uniform(scale: float):
-    def init(key, shape, dtype=jnp.float32):
-        return jax.random.uniform(key, shape, dtype, -scale, scale)
-
-    return init
-
-
-class MLP(nn.Module):
-    """Dense -> [LayerNorm] -> ReLU per hidden layer, then an optional linear output layer."""
-
-    hidden: tuple[int, ...]
-    out_size: int | None = None
-    layer_norm: bool = False
-    out_init_scale: float = 3e-3
-
-    @nn.compact
-    def __call__(self, x):
-        for i, size in enumerate(self.hidden):
-            x = nn.Dense(size, name=f"dense_{i}")(x)
-            if self.layer_norm:
-                x = nn.LayerNorm(name=f"norm_{i}")(x)
-            x = nn.relu(x)
-        if self.out_size is not None:
-            x = nn.Dense(self.out_size, kernel_init=_symmetric_uniform(self.out_init_scale), name="out")(x)
-        return x
-
-
-class QNetwork(nn.Module):
-    """Q(s, a) -> [...] (leading axes of obs and action must match)."""
-
-    hidden: tuple[int, ...]
-    layer_norm: bool = True
-    out_init_scale: float = 3e-3
-
-    @nn.compact
-    def __call__(self, obs, action):
-        x = jnp.concatenate([obs, action], axis=-1)
-        return MLP(self.hidden, 1, self.layer_norm, self.out_init_scale, name="mlp")(x)[..., 0]
-
-
-class CriticEnsemble(nn.Module):
-    """``num_critics`` independent Q networks in one vmapped module: -> [num_critics, ...]."""
-
-    hidden: tuple[int, ...]
-    num_critics: int = 2
-    layer_norm: bool = True
-    out_init_scale: float = 3e-3
-
-    @nn.compact
-    def __call__(self, obs, action):
-        ensemble = nn.vmap(
-            QNetwork,
-            variable_axes={"params": 0},
-            split_rngs={"params": True},
-            in_axes=None,
-            out_axes=0,
-            axis_size=self.num_critics,
-        )
-        return ensemble(self.hidden, self.layer_norm, self.out_init_scale, name="ensemble")(obs, action)
-
-
 class GaussianPolicy(nn.Module):
     """Diagonal Normal with tanh-squashed mean and state-independent log-std.
 
@@ -214,10 +161,6 @@ def make_policy(cfg: AWACConfig, action_size: int) -> GaussianPolicy:
     )
 
 
-def make_critic(cfg: AWACConfig) -> CriticEnsemble:
-    return CriticEnsemble(cfg.critic_hidden, cfg.num_critics, cfg.critic_layer_norm, cfg.out_init_scale)
-
-
 def policy_dist(policy_params: Params, obs: jax.Array, cfg: AWACConfig) -> tuple[jax.Array, jax.Array]:
     """(mean [..., A], log_std [..., A]) of pi(.|obs)."""
     action_size = policy_params["params"]["log_std"].shape[-1]
@@ -225,37 +168,7 @@ def policy_dist(policy_params: Params, obs: jax.Array, cfg: AWACConfig) -> tuple
     return mean, jnp.broadcast_to(log_std, mean.shape)
 
 
-def log_prob(mean: jax.Array, log_std: jax.Array, action: jax.Array) -> jax.Array:
-    """log N(action; mean, exp(log_std)^2), summed over the last axis."""
-    z = (action - mean) * jnp.exp(-log_std)
-    return jnp.sum(-0.5 * z**2 - log_std - 0.5 * _LOG_2PI, axis=-1)
-
-
-def q_values(critic_params: Params, obs: jax.Array, action: jax.Array, cfg: AWACConfig) -> jax.Array:
-    """Q_i(obs, action) for every critic: [num_critics, ...]."""
-    return make_critic(cfg).apply(critic_params, obs, action)
-
-
 # --------------------------------------------------------------------------- state
-
-
-@struct.dataclass
-class Batch:
-    """Transitions; ``done`` is 1 at a terminal step (no bootstrap past it)."""
-
-    obs: jax.Array  # [B, obs_size]
-    action: jax.Array  # [B, A]
-    reward: jax.Array  # [B]
-    next_obs: jax.Array  # [B, obs_size]
-    done: jax.Array  # [B] float (or bool)
-
-
-def as_batch(batch: Batch | Mapping | Any) -> Batch:
-    """A ``Batch`` from a dict or any object with the five fields (e.g. ``Trajectory``)."""
-    if isinstance(batch, Batch):
-        return batch
-    get = batch.__getitem__ if isinstance(batch, Mapping) else lambda k: getattr(batch, k)
-    return Batch(*(get(f.name) for f in dataclasses.fields(Batch)))
 
 
 @struct.dataclass
@@ -266,11 +179,6 @@ class LearnerState:
     policy_opt_state: optax.OptState
     critic_opt_state: optax.OptState
     step: jax.Array  # () int32, number of updates done
-
-
-# Adam's moment estimates only; the learning rate (and weight decay) come from the traced
-# ``AWACHparams`` at every update, so they are never baked into the compiled program.
-ADAM = optax.scale_by_adam(b1=0.9, b2=0.999, eps=1e-8)
 
 
 def init(
@@ -428,20 +336,6 @@ def policy_loss(
 # --------------------------------------------------------------------------- update
 
 
-def adam_step(params, grads, opt_state, lr, weight_decay):
-    """One Adam step with traced lr and torch-style coupled L2 (g + wd * p enters the moments)."""
-    if weight_decay is not None:
-        grads = jax.tree.map(lambda g, p: g + weight_decay * p, grads, params)
-    updates, opt_state = ADAM.update(grads, opt_state, params)
-    params = jax.tree.map(lambda p, u: p - lr * u, params, updates)
-    return params, opt_state
-
-
-def polyak(target: Params, online: Params, tau: jax.Array) -> Params:
-    """target <- (1 - tau) target + tau online."""
-    return jax.tree.map(lambda t, o: (1.0 - tau) * t + tau * o, target, online)
-
-
 def update(
     state: LearnerState, batch: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
 ) -> tuple[LearnerState, AWACMetrics]:
@@ -527,3 +421,17 @@ def act(
     state: LearnerState, obs: jax.Array, key: jax.Array, cfg: AWACConfig, deterministic: bool | jax.Array = False
 ) -> jax.Array:
     return sample_action(state.policy_params, obs, key, cfg, deterministic)
+
+
+# --------------------------------------------------------------------------- the learner of a run
+
+
+KEYS = config_keys.keys(AWACConfig, AWACHparams)  # the config keys AWAC reads
+TRACED = config_keys.keys(AWACHparams)  # the traced ones (sweepable)
+
+
+def learner(cfg) -> Bound:
+    """AWAC with the run's ``[learner]`` settings: the learner of methods awac, clfd and
+    (``early.learner=awac``) early. Its update treats rows from D and R alike."""
+    return Bound(init, lambda state, batch, is_demo, key, hp, static: update(state, batch, key, hp, static), act,
+                 td_error, config_keys.from_config(AWACConfig, cfg), config_keys.from_config(AWACHparams, cfg), AWACMetrics)

@@ -1,13 +1,13 @@
 """DDPGfD-BC (Nair et al., 2018): DDPG with a Q-filtered behaviour-cloning term on demo rows.
 
-Pure functions, like ``awac`` (whose networks, Adam step and Polyak update it reuses):
+Pure functions, like ``awac``, on the shared ``networks`` and ``optim``:
 
     cfg = DDPGfDBCConfig()                  # static: shapes and the exploration noise
     hp = DDPGfDBCHparams.create()           # traced float32 scalars
     state = init(key, obs_size, action_size, cfg)
     state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: [B] bool
 
-  * actor: deterministic ``tanh(MLP(s))``; twin critics (``awac.CriticEnsemble``, LayerNorm),
+  * actor: deterministic ``tanh(MLP(s))``; twin critics (``networks.CriticEnsemble``, LayerNorm),
     a target actor and target critics, both Polyak-averaged;
   * critic: y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s'));
   * actor loss = -lambda1 * mean_B Q(s, pi(s)) + lambda1 * action_l2 * mean_{B, A} pi(s)^2
@@ -18,6 +18,7 @@ Pure functions, like ``awac`` (whose networks, Adam step and Polyak update it re
   * as in ``awac.update``, both losses come from the pre-update parameters.
 Acting: pi(s) for evaluation; for training pi(s) + N(0, exploration_std^2) clipped to [-1, 1], each
 action replaced with probability ``random_eps`` by a uniform one in [-1, 1]^A (HER baselines' random_eps).
+``learner(cfg)``: the ``Learner`` of method ddpgfd_bc.
 """
 
 from __future__ import annotations
@@ -29,20 +30,25 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from clfd_jax.agents import awac
-from clfd_jax.agents.awac import Params
+from clfd_jax import config_keys
+from clfd_jax.agents import networks
+from clfd_jax.agents.learner import Bound
+from clfd_jax.agents.networks import Params
+from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
 
 @dataclasses.dataclass(frozen=True)
 class DDPGfDBCConfig:
     """Static settings: they fix shapes or code paths (changing one recompiles)."""
 
-    actor_hidden: tuple[int, ...] = (256, 256, 256)
-    critic_hidden: tuple[int, ...] = (256, 256, 256)
-    num_critics: int = 2
-    critic_layer_norm: bool = True
-    exploration_std: float = 0.1  # Gaussian action noise of training roll-outs
-    random_eps: float = 0.0  # probability that a training roll-out action is uniform in [-1, 1]^A
+    actor_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden", default=(256, 256, 256))
+    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden", default=(256, 256, 256))
+    num_critics: int = config_keys.field("learner.num_critics", default=2)
+    critic_layer_norm: bool = config_keys.field("learner.layer_norm", default=True)
+    # Gaussian action noise of training roll-outs
+    exploration_std: float = config_keys.field("ddpgfd_bc.exploration_std", default=0.1)
+    # probability that a training roll-out action is uniform in [-1, 1]^A
+    random_eps: float = config_keys.field("ddpgfd_bc.random_eps", default=0.0)
     out_init_scale: float = 3e-3
 
     def __post_init__(self):
@@ -65,12 +71,13 @@ class DDPGfDBCConfig:
 class DDPGfDBCHparams:
     """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack."""
 
-    actor_lr: jax.Array
-    critic_lr: jax.Array
-    discount: jax.Array
-    tau: jax.Array  # Polyak rate of both targets
-    lambda1: jax.Array  # weight of the Q term of the actor loss
-    action_l2: jax.Array  # weight of the action penalty, relative to lambda1
+    actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
+    critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)
+    discount: jax.Array = config_keys.field("learner.discount", jnp.float32)
+    tau: jax.Array = config_keys.field("learner.tau", jnp.float32)  # Polyak rate of both targets
+    lambda1: jax.Array = config_keys.field("ddpgfd_bc.lambda1", jnp.float32)  # weight of the actor loss's Q term
+    # weight of the action penalty, relative to lambda1
+    action_l2: jax.Array = config_keys.field("ddpgfd_bc.action_l2", jnp.float32)
 
     @classmethod
     def create(
@@ -107,12 +114,8 @@ class DDPGfDBCMetrics:
     finite: jax.Array  # () bool: losses and gradient norms all finite
 
 
-def _actor(cfg: DDPGfDBCConfig, action_size: int) -> awac.MLP:
-    return awac.MLP(cfg.actor_hidden, action_size, False, cfg.out_init_scale)
-
-
-def _critic(cfg: DDPGfDBCConfig) -> awac.CriticEnsemble:
-    return awac.CriticEnsemble(cfg.critic_hidden, cfg.num_critics, cfg.critic_layer_norm, cfg.out_init_scale)
+def _actor(cfg: DDPGfDBCConfig, action_size: int) -> networks.MLP:
+    return networks.MLP(cfg.actor_hidden, action_size, False, cfg.out_init_scale)
 
 
 def policy(actor_params: Params, obs: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
@@ -123,7 +126,7 @@ def policy(actor_params: Params, obs: jax.Array, cfg: DDPGfDBCConfig) -> jax.Arr
 
 def min_q(critic_params: Params, obs: jax.Array, action: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
     """min_i Q_i(obs, action), [...]."""
-    return jnp.min(_critic(cfg).apply(critic_params, obs, action), axis=0)
+    return jnp.min(networks.q_values(critic_params, obs, action, cfg), axis=0)
 
 
 def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCConfig) -> LearnerState:
@@ -131,12 +134,12 @@ def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCConfig) -
     obs = jnp.zeros((1, obs_size), jnp.float32)
     action = jnp.zeros((1, action_size), jnp.float32)
     actor_params = _actor(cfg, action_size).init(k_actor, obs)
-    critic_params = _critic(cfg).init(k_critic, obs, action)
+    critic_params = networks.make_critic(cfg).init(k_critic, obs, action)
     return LearnerState(
         actor_params=actor_params, critic_params=critic_params,
         target_actor_params=jax.tree.map(jnp.copy, actor_params),
         target_critic_params=jax.tree.map(jnp.copy, critic_params),
-        actor_opt_state=awac.ADAM.init(actor_params), critic_opt_state=awac.ADAM.init(critic_params),
+        actor_opt_state=ADAM.init(actor_params), critic_opt_state=ADAM.init(critic_params),
         step=jnp.zeros((), jnp.int32),
     )
 
@@ -150,14 +153,14 @@ def td_target(target_actor_params, target_critic_params, batch, hp, cfg):
 def critic_loss(critic_params, target_actor_params, target_critic_params, batch, hp, cfg):
     """Sum over critics of the batch-mean squared TD error against ``td_target``."""
     target = td_target(target_actor_params, target_critic_params, batch, hp, cfg)
-    q = _critic(cfg).apply(critic_params, batch.obs, batch.action)  # [n, B]
+    q = networks.q_values(critic_params, batch.obs, batch.action, cfg)  # [n, B]
     return jnp.sum(jnp.mean((q - target) ** 2, axis=-1)), (jnp.mean(q), jnp.mean(target))
 
 
 def td_error(state: LearnerState, batch, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCConfig) -> jax.Array:
     """|td_target - min_i Q_i(s, a)| [B]; ``key`` is unused (the target is deterministic)."""
     del key
-    batch = awac.as_batch(batch)
+    batch = networks.as_batch(batch)
     target = td_target(state.target_actor_params, state.target_critic_params, batch, hp, cfg)
     return jnp.abs(target - min_q(state.critic_params, batch.obs, batch.action, cfg))
 
@@ -192,19 +195,19 @@ def update(
     """One update: both losses from the current parameters, one Adam step each, then Polyak on
     both targets. ``key`` is unused (DDPG's update is deterministic) and kept for the seam."""
     del key
-    batch = awac.as_batch(batch)
+    batch = networks.as_batch(batch)
     (c_loss, (q_mean, q_target_mean)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
         state.critic_params, state.target_actor_params, state.target_critic_params, batch, hp, cfg
     )
     (a_loss, (q_pi_mean, bc, keep_rate)), a_grads = jax.value_and_grad(actor_loss, has_aux=True)(
         state.actor_params, state.critic_params, batch, is_demo, hp, cfg
     )
-    critic_params, critic_opt = awac.adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
-    actor_params, actor_opt = awac.adam_step(state.actor_params, a_grads, state.actor_opt_state, hp.actor_lr, None)
+    critic_params, critic_opt = adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
+    actor_params, actor_opt = adam_step(state.actor_params, a_grads, state.actor_opt_state, hp.actor_lr, None)
     new = LearnerState(
         actor_params=actor_params, critic_params=critic_params,
-        target_actor_params=awac.polyak(state.target_actor_params, actor_params, hp.tau),
-        target_critic_params=awac.polyak(state.target_critic_params, critic_params, hp.tau),
+        target_actor_params=polyak(state.target_actor_params, actor_params, hp.tau),
+        target_critic_params=polyak(state.target_critic_params, critic_params, hp.tau),
         actor_opt_state=actor_opt, critic_opt_state=critic_opt, step=state.step + 1,
     )
     c_norm, a_norm = optax.tree.norm(c_grads), optax.tree.norm(a_grads)
@@ -236,3 +239,18 @@ def act(
     else:
         explore = _gaussian_noise(pi, key, cfg)
     return jnp.where(deterministic, pi, explore)
+
+
+# --------------------------------------------------------------------------- the learner of a run
+
+
+KEYS = config_keys.keys(DDPGfDBCConfig, DDPGfDBCHparams)  # the config keys DDPGfD-BC reads
+TRACED = config_keys.keys(DDPGfDBCHparams)  # the traced ones (sweepable)
+
+
+def learner(cfg) -> Bound:
+    """DDPGfD-BC with the run's shared ``[learner]`` settings (actor = ``policy_hidden``; AWAC's lam,
+    weighting, max_weight, policy_weight_decay do not apply) and ``[ddpgfd_bc]``: the learner of
+    method ddpgfd_bc."""
+    return Bound(init, update, act, td_error, config_keys.from_config(DDPGfDBCConfig, cfg), config_keys.from_config(DDPGfDBCHparams, cfg),
+                 DDPGfDBCMetrics)

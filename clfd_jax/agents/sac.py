@@ -1,6 +1,6 @@
 """SAC-v1 (Haarnoja et al., 2018a), the learner of EARLY's public code, as pure functions.
 
-Like ``awac`` (whose MLP, critic ensemble, Adam step and Polyak update it reuses):
+Like ``awac``, on the shared ``networks`` (MLP, critic ensemble) and ``optim`` (Adam step, Polyak update):
 
     cfg = SACConfig()                       # static: shapes, log-std bounds, regulariser weight
     hp = SACHparams.create()                # traced float32 scalars
@@ -19,7 +19,8 @@ Like ``awac`` (whose MLP, critic ensemble, Adam step and Polyak update it reuses
   * alpha fixed (EARLY: 1); one a~ per state serves the V target and the policy loss; as in
     ``awac.update`` all three losses come from the pre-update parameters, then one Adam step each
     and Polyak on V' only.
-Acting: tanh(mean) for evaluation, a~ for training roll-outs.
+Acting: tanh(mean) for evaluation, a~ for training roll-outs. ``learner(cfg)``: the ``Learner``
+EARLY trains with ``early.learner=sac``.
 """
 
 from __future__ import annotations
@@ -31,8 +32,11 @@ import jax.numpy as jnp
 import optax
 from flax import struct
 
-from clfd_jax.agents import awac
-from clfd_jax.agents.awac import Params
+from clfd_jax import config_keys
+from clfd_jax.agents import networks
+from clfd_jax.agents.learner import Bound
+from clfd_jax.agents.networks import Params
+from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
 _TANH_EPS = 1e-6  # log(1 - tanh(u)^2 + eps) in log pi: EARLY's code; bounds the correction at saturation
 
@@ -40,15 +44,17 @@ _TANH_EPS = 1e-6  # log(1 - tanh(u)^2 + eps) in log pi: EARLY's code; bounds the
 @dataclasses.dataclass(frozen=True)
 class SACConfig:
     """Static settings: they fix shapes or code paths (changing one recompiles). The critic fields
-    have ``awac.AWACConfig``'s names, so ``awac.make_critic`` / ``awac.q_values`` build the Q's."""
+    are the ones ``networks.make_critic`` / ``networks.q_values`` build the Q's from."""
 
-    policy_hidden: tuple[int, ...] = (256, 256)
-    critic_hidden: tuple[int, ...] = (256, 256)  # the Q networks and V
-    num_critics: int = 2
-    critic_layer_norm: bool = False  # LayerNorm after every hidden Dense of the Q networks and V
+    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden", default=(256, 256))
+    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden", default=(256, 256))  # the Q's and V
+    num_critics: int = config_keys.field("learner.num_critics", default=2)
+    # LayerNorm after every hidden Dense of the Q networks and V
+    critic_layer_norm: bool = config_keys.field("learner.layer_norm", default=False)
     log_std_min: float = -20.0
     log_std_max: float = 2.0
-    policy_reg: float = 1e-3  # weight of the policy's mean^2 and log_std^2 penalties
+    # weight of the policy's mean^2 and log_std^2 penalties
+    policy_reg: float = config_keys.field("sac.policy_reg", default=1e-3)
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale) (EARLY's init_w)
 
     def __post_init__(self):
@@ -71,11 +77,11 @@ class SACConfig:
 class SACHparams:
     """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack."""
 
-    actor_lr: jax.Array
-    critic_lr: jax.Array  # the Q networks and V
-    discount: jax.Array
-    tau: jax.Array  # Polyak rate of V'
-    alpha: jax.Array  # entropy weight
+    actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
+    critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)  # the Q networks and V
+    discount: jax.Array = config_keys.field("learner.discount", jnp.float32)
+    tau: jax.Array = config_keys.field("learner.tau", jnp.float32)  # Polyak rate of V'
+    alpha: jax.Array = config_keys.field("sac.alpha", jnp.float32)  # entropy weight
 
     @classmethod
     def create(
@@ -118,12 +124,12 @@ class SACMetrics:
 # --------------------------------------------------------------------------- networks
 
 
-def _policy_net(cfg: SACConfig, action_size: int) -> awac.MLP:
-    return awac.MLP(cfg.policy_hidden, 2 * action_size, False, cfg.out_init_scale)
+def _policy_net(cfg: SACConfig, action_size: int) -> networks.MLP:
+    return networks.MLP(cfg.policy_hidden, 2 * action_size, False, cfg.out_init_scale)
 
 
-def _value_net(cfg: SACConfig) -> awac.MLP:
-    return awac.MLP(cfg.critic_hidden, 1, cfg.critic_layer_norm, cfg.out_init_scale)
+def _value_net(cfg: SACConfig) -> networks.MLP:
+    return networks.MLP(cfg.critic_hidden, 1, cfg.critic_layer_norm, cfg.out_init_scale)
 
 
 def policy_dist(policy_params: Params, obs: jax.Array, cfg: SACConfig) -> tuple[jax.Array, jax.Array]:
@@ -137,7 +143,7 @@ def policy_dist(policy_params: Params, obs: jax.Array, cfg: SACConfig) -> tuple[
 def tanh_log_prob(mean: jax.Array, log_std: jax.Array, u: jax.Array) -> jax.Array:
     """log pi(tanh(u)) = log N(u; mean, std^2) - sum_j log(1 - tanh(u_j)^2 + 1e-6), [...]."""
     correction = jnp.sum(jnp.log(1.0 - jnp.tanh(u) ** 2 + _TANH_EPS), axis=-1)
-    return awac.log_prob(mean, log_std, u) - correction
+    return networks.log_prob(mean, log_std, u) - correction
 
 
 def sample(
@@ -160,20 +166,20 @@ def init(key: jax.Array, obs_size: int, action_size: int, cfg: SACConfig) -> Lea
     obs = jnp.zeros((1, obs_size), jnp.float32)
     action = jnp.zeros((1, action_size), jnp.float32)
     policy_params = _policy_net(cfg, action_size).init(k_policy, obs)
-    critic_params = awac.make_critic(cfg).init(k_critic, obs, action)
+    critic_params = networks.make_critic(cfg).init(k_critic, obs, action)
     value_params = _value_net(cfg).init(k_value, obs)
     return LearnerState(
         policy_params=policy_params, critic_params=critic_params, value_params=value_params,
         target_value_params=jax.tree.map(jnp.copy, value_params),
-        policy_opt_state=awac.ADAM.init(policy_params), critic_opt_state=awac.ADAM.init(critic_params),
-        value_opt_state=awac.ADAM.init(value_params), step=jnp.zeros((), jnp.int32),
+        policy_opt_state=ADAM.init(policy_params), critic_opt_state=ADAM.init(critic_params),
+        value_opt_state=ADAM.init(value_params), step=jnp.zeros((), jnp.int32),
     )
 
 
 # --------------------------------------------------------------------------- losses
 
 
-def td_target(target_value_params: Params, batch: awac.Batch, hp: SACHparams, cfg: SACConfig) -> jax.Array:
+def td_target(target_value_params: Params, batch: networks.Batch, hp: SACHparams, cfg: SACConfig) -> jax.Array:
     """y = r + discount * (1 - done) * V'(s'), a constant [B]."""
     next_v = value(target_value_params, batch.next_obs, cfg)
     return jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - batch.done.astype(next_v.dtype)) * next_v)
@@ -183,15 +189,15 @@ def td_error(state: LearnerState, batch, key: jax.Array, hp: SACHparams, cfg: SA
     """|td_target - min_i Q_i(s, a)| [B] (EARLY's uncertainty, as its code computes it); ``key`` is
     unused (the target is deterministic)."""
     del key
-    batch = awac.as_batch(batch)
-    q = jnp.min(awac.q_values(state.critic_params, batch.obs, batch.action, cfg), axis=0)
+    batch = networks.as_batch(batch)
+    q = jnp.min(networks.q_values(state.critic_params, batch.obs, batch.action, cfg), axis=0)
     return jnp.abs(td_target(state.target_value_params, batch, hp, cfg) - q)
 
 
 def critic_loss(critic_params, target_value_params, batch, hp, cfg):
     """Sum over the Q networks of the batch-mean squared error against ``td_target``."""
     target = td_target(target_value_params, batch, hp, cfg)
-    q = awac.q_values(critic_params, batch.obs, batch.action, cfg)  # [n, B]
+    q = networks.q_values(critic_params, batch.obs, batch.action, cfg)  # [n, B]
     return jnp.sum(jnp.mean((q - target) ** 2, axis=-1)), (jnp.mean(q), jnp.mean(target))
 
 
@@ -199,7 +205,7 @@ def policy_loss(policy_params, critic_params, obs, key, hp, cfg):
     """mean_B(alpha log pi(a~|s) - min_i Q_i(s, a~)) + policy_reg * (mean mean^2 + mean log_std^2).
     Aux: the V target min_i Q_i(s, a~) - alpha log pi(a~|s) [B] (a constant), mean log pi, mean log_std."""
     action, logp, mean, log_std = sample(policy_params, obs, key, cfg)
-    q = jnp.min(awac.q_values(critic_params, obs, action, cfg), axis=0)
+    q = jnp.min(networks.q_values(critic_params, obs, action, cfg), axis=0)
     reg = cfg.policy_reg * (jnp.mean(mean**2) + jnp.mean(log_std**2))
     v_target = jax.lax.stop_gradient(q - hp.alpha * logp)
     return jnp.mean(hp.alpha * logp - q) + reg, (v_target, jnp.mean(logp), jnp.mean(log_std))
@@ -220,7 +226,7 @@ def update(
     """One update: the Q, policy and V losses from the current parameters (``key`` draws a~), one
     Adam step each, then Polyak on V'. ``is_demo`` is unused (SAC treats D's rows like R's)."""
     del is_demo
-    batch = awac.as_batch(batch)
+    batch = networks.as_batch(batch)
     (c_loss, (q_mean, q_target_mean)), c_grads = jax.value_and_grad(critic_loss, has_aux=True)(
         state.critic_params, state.target_value_params, batch, hp, cfg
     )
@@ -230,12 +236,12 @@ def update(
     (v_loss, v_mean), v_grads = jax.value_and_grad(value_loss, has_aux=True)(
         state.value_params, batch.obs, v_target, cfg
     )
-    critic_params, critic_opt = awac.adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
-    policy_params, policy_opt = awac.adam_step(state.policy_params, p_grads, state.policy_opt_state, hp.actor_lr, None)
-    value_params, value_opt = awac.adam_step(state.value_params, v_grads, state.value_opt_state, hp.critic_lr, None)
+    critic_params, critic_opt = adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
+    policy_params, policy_opt = adam_step(state.policy_params, p_grads, state.policy_opt_state, hp.actor_lr, None)
+    value_params, value_opt = adam_step(state.value_params, v_grads, state.value_opt_state, hp.critic_lr, None)
     new = LearnerState(
         policy_params=policy_params, critic_params=critic_params, value_params=value_params,
-        target_value_params=awac.polyak(state.target_value_params, value_params, hp.tau),
+        target_value_params=polyak(state.target_value_params, value_params, hp.tau),
         policy_opt_state=policy_opt, critic_opt_state=critic_opt, value_opt_state=value_opt, step=state.step + 1,
     )
     c_norm, v_norm, p_norm = optax.tree.norm(c_grads), optax.tree.norm(v_grads), optax.tree.norm(p_grads)
@@ -258,3 +264,18 @@ def act(
     """tanh(mean) if ``deterministic`` (may be traced), else a~ = tanh(mean + std * N(0, 1))."""
     action, _, mean, _ = sample(state.policy_params, obs, key, cfg)
     return jnp.where(deterministic, jnp.tanh(mean), action)
+
+
+# --------------------------------------------------------------------------- the learner of a run
+
+
+KEYS = config_keys.keys(SACConfig, SACHparams)  # the config keys SAC reads
+TRACED = config_keys.keys(SACHparams)  # the traced ones (sweepable)
+
+
+def learner(cfg) -> Bound:
+    """SAC-v1 with the run's shared ``[learner]`` settings (Q and V networks = ``critic_hidden``, both
+    at ``critic_lr``; AWAC's lam, weighting, max_weight, policy_weight_decay do not apply) and
+    ``[sac]``: the learner of ``early.learner=sac``."""
+    return Bound(init, update, act, td_error, config_keys.from_config(SACConfig, cfg), config_keys.from_config(SACHparams, cfg),
+                 SACMetrics)

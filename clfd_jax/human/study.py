@@ -145,9 +145,10 @@ def familiarise(teacher, env, out: pathlib.Path, streak: int = 5, limit_s: float
 
 
 def phase_config(group: str, task: str, overrides: list[str], extra: list[str]):
+    """The session's overrides serve every phase's method, each reading what applies to it."""
     from clfd_jax.config import CONFIG_DIR, load_config
 
-    return load_config(CONFIG_DIR / _config_folder(task) / f"{group}.yaml", [*overrides, *extra])
+    return load_config(CONFIG_DIR / _config_folder(task) / f"{group}.yaml", [*overrides, *extra], unread="ignore")
 
 
 def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callable[[str], None] = print,

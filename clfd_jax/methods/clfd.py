@@ -6,7 +6,7 @@ One call of ``iteration`` is one iteration k of Algorithm 1, entirely in-graph:
    candidates in one vmapped roll-out (their steps enter R and count as env steps);
 2. reachability scores (2 / 3 / 1 around w), pick c* uniformly among the best;
 3. ``n_train`` training episodes from c*'s disk (rho_0 when no candidate is left) with AWAC
-   updates (``Trainer.train_on``);
+   updates (``Steps.train_on``);
 4. post-update evaluation of c*: removed if its success rate >= w; if c* came from the base
    demo and g < T_b, g <- min(g + delta_g, T_b) and a candidate at s_base[T_b - g] is added;
 5. every ``query_every`` iterations while fewer than ``demo_budget`` demos were queried: a
@@ -15,13 +15,14 @@ One call of ``iteration`` is one iteration k of Algorithm 1, entirely in-graph:
    answered by the demonstrator; the demo goes to D, a candidate centred on the queried start
    is added, g~ <- min(g~ + delta_g, T_b).
 
-The demonstrator seam: ``answer_query`` takes any demo for a queried start, so a demonstrator
-outside the graph (a person) answers between iterations with the same function that the
-in-graph ones (``pool``: the partial pool demo from the closest pool state, the paper's
-protocol; ``oracle``: the scripted expert from the exact start) use inside it. With
-``demonstrator=human`` the iteration only decides the query (metrics ``human_query`` and
+The demonstrator seam (``methods.demonstrators``): ``answer_query`` takes any demo for a queried
+start, so a demonstrator outside the graph (a person) answers between iterations with the same
+function that the in-graph ones (``pool``: the partial pool demo from the closest pool state, the
+paper's protocol; ``oracle``: the scripted expert from the exact start) use inside it. For one
+outside the graph the iteration only decides the query (metrics ``human_query`` and
 ``human_query_start``) and ``clfd_jax.human.live`` answers it between iterations; the base demo
-then comes from the pool, as in ``pool`` mode (the paper counts the 10 queried demos only).
+then comes from the pool, as in ``pool`` mode (the paper counts the 10 queried demos only). The
+rules of the curriculum itself are pure functions in ``methods.curriculum``.
 
 The base demo starts from a rho_0 start (``curriculum.base_start=random``, the paper) or at the
 centre of the start line (``centre``, the prototype). The query interval N_q has two readings in
@@ -39,28 +40,36 @@ training roll-outs do.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-from clfd_jax import buffers
-from clfd_jax import curriculum as C
-from clfd_jax.config import Config
-from clfd_jax.methods import queries
+from clfd_jax import buffers, config_keys
+from clfd_jax.agents import awac
+from clfd_jax.methods import curriculum as C
+from clfd_jax.methods import demonstrators, queries
 from envs import demo_pool
 from envs.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from clfd_jax.config import Config
 
 
 @struct.dataclass
 class CLfDHparams:
     """The traced knobs of Algorithm 1 (a sweep vmaps over them)."""
 
-    w: jax.Array  # () float32
-    delta_g: jax.Array  # () int32
-    radius: jax.Array  # () float32
-    demo_budget: jax.Array  # () int32, at most curriculum.demo_budget (the static capacity)
-    query_every: jax.Array  # () int32, iterations between queries
-    count_eval_steps: jax.Array  # () bool, evaluation roll-outs count toward the env-step budget
+    w: jax.Array = config_keys.field("curriculum.w", jnp.float32)
+    delta_g: jax.Array = config_keys.field("curriculum.delta_g", jnp.int32)
+    # null in the config: the task kind's default (C.DEFAULT_RADIUS)
+    radius: jax.Array = config_keys.field("curriculum.radius", jnp.float32)
+    # at most curriculum.demo_budget of the program (the static capacity)
+    demo_budget: jax.Array = config_keys.field("curriculum.demo_budget", jnp.int32)
+    query_every: jax.Array = config_keys.field("curriculum.query_every", jnp.int32)  # iterations between queries
+    # evaluation roll-outs count toward the env-step budget
+    count_eval_steps: jax.Array = config_keys.field("curriculum.count_eval_steps", jnp.bool_)
 
 
 @struct.dataclass
@@ -82,29 +91,28 @@ class CLfDState:
 
 
 class CLfD:
+    name = "clfd"
+    Hparams = CLfDHparams
+
     def __init__(self, cfg: Config, env):
         self.cfg, self.env, self.cur = cfg, env, cfg.curriculum
+        self.demonstrator = demonstrators.make(
+            cfg, env, lambda pool, start: demo_pool.partial_from_closest_state(pool, start, env.time_index))
+
+    @classmethod
+    def config_keys(cls, cfg: Config) -> tuple[str, ...]:
+        return ("curriculum", *demonstrators.config_keys(cfg), *awac.KEYS)
+
+    def learner(self):
+        return awac.learner(self.cfg)
 
     def hparams(self) -> CLfDHparams:
         cur = self.cur
         radius = cur.radius if cur.radius is not None else C.DEFAULT_RADIUS[self.env.spec.kind]
-        return CLfDHparams(
-            w=jnp.asarray(cur.w, jnp.float32), delta_g=jnp.asarray(cur.delta_g, jnp.int32),
-            radius=jnp.asarray(radius, jnp.float32), demo_budget=jnp.asarray(cur.demo_budget, jnp.int32),
-            query_every=jnp.asarray(cur.query_every, jnp.int32),
-            count_eval_steps=jnp.asarray(cur.count_eval_steps, jnp.bool_),
-        )
+        return config_keys.from_config(CLfDHparams, self.cfg, radius=radius)
 
     def max_demos(self) -> int:
         return 1 + self.cur.demo_budget  # the base demo and every queried one
-
-    # ------------------------------------------------------------------ demonstrators
-    def demonstrate(self, pool: Trajectory, start: jax.Array, key: jax.Array) -> Trajectory:
-        """The in-graph demonstrator's demo for a queried ``start`` (``human``: the base demo
-        only, from the pool as in ``pool`` mode; the queries are answered on the host)."""
-        if self.cur.demonstrator in ("pool", "human"):
-            return demo_pool.partial_from_closest_state(pool, start, self.env.time_index)
-        return queries.oracle_answer(self.env, self.cfg, start, key)
 
     def init(self, key: jax.Array, pool: Trajectory) -> tuple[CLfDState, Trajectory]:
         """The base demo (from a rho_0 start, or the centre of the start line: ``base_start``;
@@ -117,7 +125,7 @@ class CLfD:
                 start = self.env.sample_start(k_start)
             else:
                 start = self.env.start_line(jnp.zeros(()))
-            base = self.demonstrate(pool, start, k)
+            base = self.demonstrator(pool, start, k)
             if bool(base.success):
                 break
         else:
@@ -172,15 +180,15 @@ class CLfD:
         return any_active & (s.iteration % hp.query_every == 0) & (s.n_queried < hp.demo_budget)
 
     # ------------------------------------------------------------------ one iteration
-    def _success_rates(self, trainer, learner, starts: jax.Array, key: jax.Array, active: jax.Array):
+    def _success_rates(self, steps, learner, starts: jax.Array, key: jax.Array, active: jax.Array):
         """Stochastic-policy roll-outs from starts [K, n, d] of the ``active`` [K] candidates:
         (success rate [K], Trajectory [K*n]). The others' episodes, whose results are discarded,
         are not simulated (length 0), so the roll-out ends with the active ones' episodes."""
         k, n, d = starts.shape
-        traj = trainer.rollouts(learner, starts.reshape(k * n, d), key, deterministic=False, active=jnp.repeat(active, n))
+        traj = steps.rollouts(learner, starts.reshape(k * n, d), key, deterministic=False, active=jnp.repeat(active, n))
         return jnp.mean(traj.success.reshape(k, n), axis=1), traj
 
-    def iteration(self, trainer, state, hp):
+    def iteration(self, steps, state, hp):
         cur, env, h = self.cur, self.env, hp.method
         s: CLfDState = state.strategy
         key, k_disk, k_eval, k_sel, k_train, k_post, k_post_roll, k_arc, k_demo = jax.random.split(state.key, 9)
@@ -192,7 +200,7 @@ class CLfD:
         # are not simulated, so they add nothing to R or the step count, and are masked out of the scores).
         disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval, cur.push_hand))
         eval_starts = disk(cands.centre, jax.random.split(k_disk, K))
-        q, traj = self._success_rates(trainer, state.learner, eval_starts, k_eval, cands.active & state.live)
+        q, traj = self._success_rates(steps, state.learner, eval_starts, k_eval, cands.active & state.live)
         rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj)  # inactive slots' episodes hold no step
         eval_steps = jnp.sum(traj.length).astype(jnp.int32)
         score = jnp.where(cands.active, C.reachability_score(q, h.w), C.SCORE_INACTIVE)
@@ -204,16 +212,16 @@ class CLfD:
         from_curriculum = C.sample_disk(env, k_c, cands.centre[i], h.radius, cur.n_train, cur.push_hand)
         from_rho0 = jax.vmap(env.sample_start)(jax.random.split(k_rho, cur.n_train))
         train_starts = jnp.where(any_active, from_curriculum, from_rho0)
-        def counted(steps):  # evaluation steps toward the budget and the x-axis (curriculum.count_eval_steps)
-            return jnp.where(h.count_eval_steps, steps, 0)
+        def counted(n):  # evaluation steps toward the budget and the x-axis (curriculum.count_eval_steps)
+            return jnp.where(h.count_eval_steps, n, 0)
 
         state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + counted(eval_steps))
-        state, metrics = trainer.train_on(state, train_starts, hp)
+        state, metrics = steps.train_on(state, train_starts, hp)
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
         post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval, cur.push_hand)
         post_active = (any_active & state.live)[None]
-        q_post, post = self._success_rates(trainer, state.learner, post_starts[None], k_post_roll, post_active)
+        q_post, post = self._success_rates(steps, state.learner, post_starts[None], k_post_roll, post_active)
         q_post = q_post[0]
         post_steps = jnp.sum(post.length).astype(jnp.int32)  # 0 when no candidate was left (not simulated)
         remove = any_active & (q_post >= h.w)
@@ -235,12 +243,12 @@ class CLfD:
         s = s.replace(query_stage=jnp.where(no_start, C.advance(s.query_stage, h.delta_g, s.base_length), s.query_stage))
         state = state.replace(strategy=s)
         before = s.n_queried
-        if cur.demonstrator == "human":  # answered on the host between iterations (clfd_jax.human.live)
-            human_query = {"human_query": want & ok, "human_query_start": start}
-        else:
+        if self.demonstrator.in_graph:
             human_query = {}
-            demo = self.demonstrate(s.pool, start, k_demo)
+            demo = self.demonstrator(s.pool, start, k_demo)
             state = self.answer_query(state, start, demo, want & ok, h)
+        else:  # answered on the host between iterations (clfd_jax.human.live)
+            human_query = {"human_query": want & ok, "human_query_start": start}
         s = state.strategy
 
         nan = jnp.float32(jnp.nan)  # no candidate was selected when the list was empty

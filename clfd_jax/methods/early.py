@@ -3,7 +3,7 @@
 One call of ``iteration``, entirely in-graph (fixed shapes, vmappable over runs):
 
 1. ``train.episodes_per_iteration`` training episodes from rho_0 with their learner updates
-   (``Trainer.train_episodes``; the learner is AWAC, or EARLY's own SAC-v1 with ``early.learner=sac``);
+   (``Steps.train_episodes``; the learner is AWAC, or EARLY's own SAC-v1 with ``early.learner=sac``);
 2. for each of them in turn, with the critics after those updates: its uncertainty U (the mean
    absolute TD error over its real steps against the learner's own critic target,
    ``episode_uncertainty``) and its start s_0 enter a
@@ -11,10 +11,12 @@ One call of ``iteration``, entirely in-graph (fixed shapes, vmappable over runs)
    U >= the rho-quantile from the top of the pool (``threshold``) and fewer than
    ``curriculum.demo_budget`` demos were queried; the query is the s_0 of the highest U in
    the pool, the current episode included (``query_start``);
-3. the demonstrator answers all queries of the iteration in one vmapped call (``pool``: the
-   pool demo whose start is closest, ``demo_pool.closest_start``; ``oracle``: the scripted
-   expert from the exact start). Successful demos go to D, their steps count as env steps and
-   are trained on: as many extra updates as demo steps (times ``learner.utd``).
+3. the demonstrator (``methods.demonstrators``) answers all queries of the iteration in one
+   vmapped call (``pool``: the pool demo whose start is closest, ``demo_pool.closest_start``;
+   ``oracle``: the scripted expert from the exact start); one outside the graph (a person) gets
+   them reported (metrics ``human_query``, ``human_query_start``) and answers on the host through
+   ``answer_queries``. Successful demos go to D, their steps count as env steps and are trained
+   on: as many extra updates as demo steps (times ``learner.utd``).
 
 Choices where the reference is silent: D starts with ONE pool demo (the one starting closest
 to the centre of the start line, like clfd's base demo; balanced batches need a non-empty D),
@@ -26,17 +28,21 @@ using the budget or counting its steps (as in clfd).
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import jax
 import jax.numpy as jnp
 from flax import struct
 
-from clfd_jax import buffers
-from clfd_jax.agents import Learner
-from clfd_jax.config import Config
-from clfd_jax.methods import queries
-from clfd_jax.trainer import sac_learner
+from clfd_jax import buffers, config_keys
+from clfd_jax.agents import awac, sac
+from clfd_jax.methods import demonstrators, queries
 from envs import demo_pool
 from envs.trajectory import Trajectory
+
+if TYPE_CHECKING:
+    from clfd_jax.agents import Learner
+    from clfd_jax.config import Config
 
 # float32 rho * size can land just below an integer (0.35 * 20 = 6.9999995); EARLY's reference
 # code computes int(size * rho) in float64, which this tolerance reproduces for decimal rho.
@@ -102,8 +108,8 @@ def episode_uncertainty(learner_state, traj: Trajectory, key: jax.Array, hp, lea
     """U = mean_t |y_t - min_i Q_i(s_t, a_t)| over the real steps of one episode [T], y_t the
     learner's own critic target (``learner.td_error``): r_t + gamma (1 - d_t) V'(s_{t+1}) with
     V'(s') = V_target(s') for SAC-v1 (EARLY's definition), min_i Q_target_i(s', a'), a' ~ pi(s') for
-    AWAC, min_i Q_target_i(s', pi_target(s')) for DDPGfD-BC. ``learner``: the Trainer's ``Learner``
-    or an agent's static config (``awac.AWACConfig`` ...), both have ``td_error(state, batch, key, hp)``."""
+    AWAC, min_i Q_target_i(s', pi_target(s')) for DDPGfD-BC. ``learner``: the run's ``Learner`` or
+    an agent's static config (``awac.AWACConfig`` ...), both have ``td_error(state, batch, key, hp)``."""
     return valid_mean(learner.td_error(learner_state, traj, key, hp), traj.valid)
 
 
@@ -112,8 +118,9 @@ def episode_uncertainty(learner_state, traj: Trajectory, key: jax.Array, hp, lea
 
 @struct.dataclass
 class EarlyHparams:
-    rho: jax.Array  # () float32
-    demo_budget: jax.Array  # () int32, at most curriculum.demo_budget (the static capacity)
+    rho: jax.Array = config_keys.field("early.rho", jnp.float32)
+    # at most curriculum.demo_budget of the program (the static capacity)
+    demo_budget: jax.Array = config_keys.field("curriculum.demo_budget", jnp.int32)
 
 
 @struct.dataclass
@@ -126,26 +133,26 @@ class EarlyState:
 
 
 class Early:
+    name = "early"
+    Hparams = EarlyHparams
+    LEARNERS = {"awac": awac, "sac": sac}  # ``early.learner``: AWAC, or EARLY's own SAC-v1
+
     def __init__(self, cfg: Config, env):
         self.cfg, self.env = cfg, env
+        self.demonstrator = demonstrators.make(cfg, env, demo_pool.closest_start)
 
-    def learner(self) -> Learner | None:
-        """EARLY's own SAC-v1 with ``early.learner=sac``; None (the Trainer's AWAC) otherwise."""
-        return sac_learner(self.cfg) if self.cfg.early.learner == "sac" else None
+    @classmethod
+    def config_keys(cls, cfg: Config) -> tuple[str, ...]:
+        return ("early", "curriculum.demo_budget", *demonstrators.config_keys(cfg), *cls.LEARNERS[cfg.early.learner].KEYS)
+
+    def learner(self) -> Learner:
+        return self.LEARNERS[self.cfg.early.learner].learner(self.cfg)
 
     def hparams(self) -> EarlyHparams:
-        return EarlyHparams(rho=jnp.asarray(self.cfg.early.rho, jnp.float32),
-                            demo_budget=jnp.asarray(self.cfg.curriculum.demo_budget, jnp.int32))
+        return config_keys.from_config(EarlyHparams, self.cfg)
 
     def max_demos(self) -> int:
         return 1 + self.cfg.curriculum.demo_budget  # the initial demo and every queried one
-
-    def demonstrate(self, demos: Trajectory, start: jax.Array, key: jax.Array) -> Trajectory:
-        """The in-graph demonstrator's answer to a query at ``start`` (``human``: the initial
-        demo only, from the pool; queries are answered on the host through ``answer_queries``)."""
-        if self.cfg.curriculum.demonstrator in ("pool", "human"):
-            return demo_pool.closest_start(demos, start)
-        return queries.oracle_answer(self.env, self.cfg, start, key)
 
     def init(self, key: jax.Array, pool: Trajectory) -> tuple[EarlyState, Trajectory]:
         """An empty uncertainty pool; D gets the pool demo starting closest to the line's centre."""
@@ -163,12 +170,12 @@ class Early:
         s = jax.device_get(state.strategy)
         return {"queries": queries.as_list(s.query_starts, s.query_env_steps)}
 
-    def iteration(self, trainer, state, hp):
+    def iteration(self, steps, state, hp):
         h, n_eps = hp.method, self.cfg.train.episodes_per_iteration
         key, k_starts, k_u, k_demo = jax.random.split(state.key, 4)
         starts = jax.vmap(self.env.sample_start)(jax.random.split(k_starts, n_eps))
-        state, metrics, traj = trainer.train_episodes(state.replace(key=key), starts, hp)
-        u = jax.vmap(lambda t, k: episode_uncertainty(state.learner, t, k, hp.learner, trainer.learner))(
+        state, metrics, traj = steps.train_episodes(state.replace(key=key), starts, hp)
+        u = jax.vmap(lambda t, k: episode_uncertainty(state.learner, t, k, hp.learner, steps.learner))(
             traj, jax.random.split(k_u, n_eps))
         s: EarlyState = state.strategy
 
@@ -183,29 +190,29 @@ class Early:
         (pool, _), (want, q_starts, thr) = jax.lax.scan(decide, (s.uncertainty, jnp.zeros((), jnp.int32)), (u, starts))
         metrics.update(uncertainty=jnp.mean(u), uncertainty_max=jnp.max(u), threshold=thr[-1])
         state = state.replace(strategy=s.replace(uncertainty=pool))
-        if self.cfg.curriculum.demonstrator == "human":  # answered on the host (clfd_jax.human.live)
+        if not self.demonstrator.in_graph:  # answered on the host (clfd_jax.human.live)
             metrics.update(queried=jnp.zeros((), jnp.int32), n_queried=s.n_queried, demo_steps=jnp.zeros((), jnp.int32),
                            human_query=want, human_query_start=q_starts)
             return state, metrics
-        demos = jax.vmap(lambda q, k: self.demonstrate(s.demos, q, k))(q_starts, jax.random.split(k_demo, n_eps))
-        return self.answer_queries(trainer, state, q_starts, demos, want, hp, metrics)
+        demos = jax.vmap(lambda q, k: self.demonstrator(s.demos, q, k))(q_starts, jax.random.split(k_demo, n_eps))
+        return self.answer_queries(steps, state, q_starts, demos, want, hp, metrics)
 
-    def answer_queries(self, trainer, state, q_starts, demos: Trajectory, want, hp, metrics):
+    def answer_queries(self, steps, state, q_starts, demos: Trajectory, want, hp, metrics):
         """Applies the demos [n] answering the queries at ``q_starts`` [n] where ``want``: the
         successful ones go to D and the trace, their steps count and are trained on (the in-graph
         demonstrators call it inside ``iteration``, a person's answers come through it from the host)."""
         s: EarlyState = state.strategy
         accept = want & demos.success
         demo_buffer = buffers.add_trajectories(state.demo_buffer, demos.replace(valid=demos.valid & accept[:, None]))
-        steps = jnp.where(accept, demos.length, 0).astype(jnp.int32)
-        answered_at = state.env_steps + jnp.cumsum(steps) - steps
+        lengths = jnp.where(accept, demos.length, 0).astype(jnp.int32)
+        answered_at = state.env_steps + jnp.cumsum(lengths) - lengths
         trace = queries.record(s.query_starts, s.query_env_steps, s.n_queried, q_starts, accept, answered_at)
         s = s.replace(
             n_queried=s.n_queried + jnp.sum(accept).astype(jnp.int32),
             query_starts=trace[0], query_env_steps=trace[1],
         )
-        n_demo_steps = jnp.sum(steps)
+        n_demo_steps = jnp.sum(lengths)
         state = state.replace(strategy=s, demo_buffer=demo_buffer, env_steps=state.env_steps + n_demo_steps)
-        state, metrics = trainer.extra_updates(state, n_demo_steps * self.cfg.learner.utd, hp, metrics)
+        state, metrics = steps.extra_updates(state, n_demo_steps * self.cfg.learner.utd, hp, metrics)
         metrics.update(queried=jnp.sum(accept).astype(jnp.int32), n_queried=s.n_queried, demo_steps=n_demo_steps)
         return state, metrics

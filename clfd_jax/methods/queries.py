@@ -1,20 +1,10 @@
-"""What the active methods (clfd, EARLY) share about queries: the oracle's answer and the
-query trace (queried starts in order, with the env step each was answered at)."""
+"""What the active methods (clfd, EARLY) share about queries: the query trace (queried starts in
+order, with the env step each was answered at)."""
 
 from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
-
-from clfd_jax.config import Config
-from envs import oracle
-from envs.trajectory import Trajectory
-
-
-def oracle_answer(env, cfg: Config, start: jax.Array, key: jax.Array) -> Trajectory:
-    """The scripted expert's demo from exactly ``start``, at the run's (human-like) noise and speed."""
-    noise, speed = oracle.human_like(env, cfg.demos.noise, cfg.demos.speed)
-    return oracle.demonstrate(env, start, key, noise, speed)
 
 
 def empty_trace(budget: int, start_size: int) -> tuple[jax.Array, jax.Array]:

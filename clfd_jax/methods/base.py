@@ -1,0 +1,79 @@
+"""The interfaces of a method: what the Trainer calls (``Method``) and what a method's
+iteration calls back (``Steps``, the Trainer's shared pieces, passed in as an argument, so no
+method imports the Trainer), and the config keys every run reads whatever its method.
+"""
+
+from __future__ import annotations
+
+import pathlib
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
+
+import jax
+
+if TYPE_CHECKING:
+    from clfd_jax.agents import Learner
+    from clfd_jax.config import Config
+    from envs.trajectory import Trajectory
+
+# Read by the Trainer and the host loop for every method (a method's own may name a whole section).
+SHARED_KEYS: tuple[str, ...] = (
+    "run.name", "run.seed", "run.out_dir", "run.total_env_steps", "run.eval_every", "run.eval_episodes",
+    "run.checkpoint_every", "env.task", "method.name", "method.protocol",
+    "train.episodes_per_iteration", "train.rollout_chunk",
+    "demos.pool_size", "demos.noise", "demos.speed", "demos.pool_path",  # the demo pool
+    "learner.batch_size", "learner.demo_fraction", "learner.utd", "learner.buffer_capacity",  # updates and R
+)
+
+
+class Steps(Protocol):
+    """The Trainer's pieces an iteration runs through, so that roll-outs, updates and step
+    accounting are the same for every method (``clfd_jax.trainer.Trainer`` has them)."""
+
+    learner: Learner
+
+    def rollouts(self, learner: Any, starts: jax.Array, key: jax.Array, deterministic: bool,
+                 active: jax.Array | None = None) -> Trajectory:
+        """One episode per start; only the ``active`` ones are simulated."""
+
+    def train_on(self, state: Any, starts: jax.Array, hp: Any) -> tuple[Any, dict[str, jax.Array]]:
+        """Training episodes from ``starts`` and their updates."""
+
+    def train_episodes(self, state: Any, starts: jax.Array, hp: Any) -> tuple[Any, dict[str, jax.Array], Trajectory]:
+        """``train_on``, also returning the episodes."""
+
+    def extra_updates(self, state: Any, n_updates: jax.Array, hp: Any,
+                      metrics: dict[str, jax.Array]) -> tuple[Any, dict[str, jax.Array]]:
+        """More updates, folded into ``metrics``."""
+
+
+class Method(Protocol):
+    """A learning method: where training episodes start and which demos enter D.
+
+    ``hparams()`` is a pytree of traced values (a dataclass whose fields declare their config keys,
+    ``clfd_jax.config_keys``; the class is ``Hparams``, None when the method has no traced knob);
+    ``init`` returns the method's state and the demos [N, T] that go into D before training;
+    ``iteration`` is one jitted training iteration; ``artifacts`` runs at the end of a run and
+    returns facts for the summary (and writes its plots).
+    """
+
+    name: ClassVar[str]  # its ``method.name``
+    Hparams: ClassVar[type | None]
+
+    def __init__(self, cfg: Config, env: Any) -> None: ...
+
+    @classmethod
+    def config_keys(cls, cfg: Config) -> tuple[str, ...]:
+        """The config keys it and its learner read, beyond ``SHARED_KEYS``."""
+
+    def learner(self) -> Learner: ...
+
+    def hparams(self) -> Any: ...
+
+    def max_demos(self) -> int:
+        """Demo-buffer capacity, in episodes (static)."""
+
+    def init(self, key: jax.Array, pool: Trajectory) -> tuple[Any, Trajectory]: ...
+
+    def iteration(self, steps: Steps, state: Any, hp: Any) -> tuple[Any, dict[str, jax.Array]]: ...
+
+    def artifacts(self, state: Any, out_dir: pathlib.Path) -> dict: ...
