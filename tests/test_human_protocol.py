@@ -4,6 +4,7 @@ disconnect mid-demo discarding that attempt only."""
 
 from __future__ import annotations
 
+import concurrent.futures
 import json
 import time
 import urllib.error
@@ -15,7 +16,7 @@ from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
 from clfd_jax.human import study
-from clfd_jax.human.teleop import ProtocolError, Teleop, TeleopError, parse_message, validate_answers
+from clfd_jax.human.teleop import STALE_INPUT_S, ProtocolError, Teleop, TeleopError, parse_message, validate_answers
 
 TASK = "ReachWithObstacleV0"
 
@@ -89,9 +90,10 @@ def test_only_control_input_and_asked_answers_are_accepted(fns):
             assert json.loads(ws.recv(timeout=5))["type"] == "error"
             assert len(t.rejected) == len(bad)
             ws.send(json.dumps({"type": "control", "axes": [0.5, -0.25, 1]}))
-            time.sleep(0.1)
+            ws.send("sync")  # answered with an error once the control before it is handled (in order)
+            assert json.loads(ws.recv(timeout=5))["type"] == "error"
             np.testing.assert_allclose(t._input()[0], [0.5, -0.25, 1.0])
-            time.sleep(0.6)  # stale input counts as zero (a frozen tab cannot keep pushing)
+            time.sleep(STALE_INPUT_S + 0.1)  # stale input counts as zero (a frozen tab cannot keep pushing)
             np.testing.assert_allclose(t._input()[0], 0.0)
     finally:
         t.close()
@@ -124,10 +126,9 @@ def test_a_disconnect_mid_demo_discards_only_that_attempt(fns, host_call):
             with connect(_ws_url(t)) as ws:
                 _recv_until(ws, lambda m: m.get("type") == "prompt" and m["mode"] == "demo")
                 _recv_until(ws, lambda m: m.get("type") == "frame" and m["phase"] == "ready")
-                for _ in range(200):  # keep pushing into the wall until the attempt ends
+                for _ in range(200):  # keep pushing into the wall, every 20 ms as the page does, until the attempt ends
                     ws.send(json.dumps({"type": "control", "axes": [-1, 0, 0]}))
-                    time.sleep(0.02)
-                    if job.done():
+                    if concurrent.futures.wait([job], timeout=0.02).done:
                         break
                 res = job.result(timeout=20)
     finally:
@@ -144,8 +145,8 @@ def test_close_releases_host_calls_waiting_for_the_teacher(fns, host_call):
     t = _teleop(fns)
     start = np.asarray(env.start_line(np.float32(0.0)))
     with host_call(t, t.demonstrate, start, "q") as demo, host_call(t, t.ask, study.form(1)) as asked:
-        time.sleep(0.5)
-        assert not demo.done() and not asked.done()  # both wait: no page is connected
+        done, _ = concurrent.futures.wait([demo, asked], timeout=0.5)
+        assert not done  # both wait: no page is connected
         t.close()
         for job in (demo, asked):
             with pytest.raises(TeleopError, match="closed while waiting"):

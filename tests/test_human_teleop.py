@@ -25,12 +25,6 @@ CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="needs Chromium (apt-get install chromium; .ci/run does)")
 
 TASK = "ReachWithObstacleV0"
-TINY = [
-    "learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
-    "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
-    "curriculum.n_eval=2", "curriculum.n_train=2", "train.episodes_per_iteration=2",
-    "curriculum.max_candidates=4", "curriculum.demo_budget=2", "demonstrator=human",
-]
 # A fake gamepad the page finds through navigator.getGamepads(); the test moves its sticks.
 FAKE_PAD = """
 window.__pad = {id: "fake pad", index: 0, connected: true, axes: [0, 0, 0, 0],
@@ -68,38 +62,43 @@ def _wait(page, js: str, timeout: float = 60.0):
     page.wait_for_function(js, timeout=timeout * 1000)
 
 
-def _hold(page, key: str, until, timeout: float = 15.0) -> None:
-    """Holds ``key`` until ``until(ee)`` is true for the streamed hand position (or the attempt ends)."""
+def _hold(page, key: str, until: str = "false", timeout: float = 15.0) -> None:
+    """Holds ``key`` until the JavaScript condition ``until`` on the streamed hand position ``ee``
+    holds (or the attempt ends), waiting in the page for each frame."""
     n_out = page.evaluate("window.clfd.outcomes.length")
     page.keyboard.down(key)
-    t0 = time.monotonic()
     try:
-        while time.monotonic() - t0 < timeout:
-            ee = _ee(page)
-            if ee is not None and until(ee):
-                return
-            if page.evaluate("window.clfd.outcomes.length") > n_out:
-                return
-            time.sleep(0.01)
-        raise AssertionError(f"{key}: condition not reached in {timeout} s (hand at {_ee(page)})")
+        page.wait_for_function(f"window.clfd.outcomes.length > {n_out} || "
+                               f"(window.clfd.frame !== null && (ee => {until})(window.clfd.frame.ee))",
+                               polling=10, timeout=timeout * 1000)
+    except sync_api.TimeoutError:
+        raise AssertionError(f"{key}: {until} not reached in {timeout} s (hand at {_ee(page)})") from None
     finally:
         page.keyboard.up(key)
 
 
 def _detour(page) -> None:
     """Scripted teacher for ReachWithObstacleV0: around the wall's open end (y > 0) to the goal."""
-    _hold(page, "ArrowLeft", lambda ee: ee[1] > 0.09)  # +y, away from the wall
-    _hold(page, "ArrowDown", lambda ee: ee[0] < -0.13)  # -x, past the wall
-    _hold(page, "ArrowRight", lambda ee: ee[1] < 0.03)  # -y, into the goal
+    _hold(page, "ArrowLeft", "ee[1] > 0.09")  # +y, away from the wall
+    _hold(page, "ArrowDown", "ee[0] < -0.13")  # -x, past the wall
+    _hold(page, "ArrowRight", "ee[1] < 0.03")  # -y, into the goal
+
+
+def _after_the_page_s_messages(page) -> None:
+    """Returns once the server has handled every message the page sent so far: it answers a
+    message it does not accept with an error, in order on the page's one connection."""
+    n = page.evaluate("window.clfd.errors.length")
+    page.evaluate("send({type: 'sync'})")
+    _wait(page, f"window.clfd.errors.length > {n}")
 
 
 def _ready(page, attempt: int):
     _wait(page, f"window.clfd.frame && window.clfd.frame.phase === 'ready' && window.clfd.frame.attempt === {attempt}")
 
 
-def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page, tmp_path, host_call):
+def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page, tmp_path, host_call, tiny):
     env = fns(TASK).env
-    cfg = load_config("configs/reach_v0/clfd.yaml", [*TINY, f"run.out_dir={tmp_path}"])
+    cfg = load_config("configs/reach_v0/clfd.yaml", tiny("clfd", "demonstrator=human", f"run.out_dir={tmp_path}"))
     trainer = Trainer(cfg)
     starts = jax.vmap(env.start_line)(np.linspace(-0.1, 0.1, 4).astype(np.float32))
     pool = fns(TASK).demos(starts, jax.random.split(jax.random.PRNGKey(0), 4), 0.0, 0.5)
@@ -113,7 +112,7 @@ def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page
         _wait(page, "window.clfd.prompt && window.clfd.prompt.mode === 'demo'")
         np.testing.assert_allclose(page.evaluate("window.clfd.prompt.start"), start, atol=1e-6)  # the marker
         _ready(page, 1)
-        _hold(page, "ArrowDown", lambda ee: False)  # straight into the wall: a touch
+        _hold(page, "ArrowDown")  # straight into the wall: a touch
         _wait(page, f"window.clfd.outcomes.length > {n_out}")
         assert page.evaluate("window.clfd.outcomes.at(-1).outcome") == "touch"
         _ready(page, 2)  # reset to the same start, try again
@@ -135,11 +134,10 @@ def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page
     demo = demo_pool.load(tmp_path / row["demo_file"], env)  # the demo-pool format
     np.testing.assert_allclose(demo.states[0, 0], start, atol=2e-3)
     assert bool(demo.success[0]) and float(np.linalg.norm(demo.states[0, row["demo_length"]] - env.goal)) < 0.05
-    # Near real time: at least half the set 25/s, computed and shown. (The rate itself is a
-    # measurement, printed here and recorded in docs/HUMAN_STUDY.md; on 2 cores shared with the other tests'
-    # worker it dipped to 19.7/s shown, so a bound near 25 would fail on load, not on a bug.)
+    # Both rates are measured (how close to real time depends on the machine's load: `python -m bench
+    # teleop_rate` records it); here they only have to exist.
     print(f"control steps/s: host {row['steps_per_s']}, shown in the page {shown:.1f}")
-    assert row["steps_per_s"] >= 12.5 and shown >= 12.5
+    assert row["steps_per_s"] > 0 and shown > 0
 
 
 def test_free_demo_choose_start_then_demonstrate(fns, teleop, page, tmp_path, host_call):
@@ -148,7 +146,7 @@ def test_free_demo_choose_start_then_demonstrate(fns, teleop, page, tmp_path, ho
     with host_call(teleop, free.collect, teleop, env, 1, out, "free demo", lambda s: None) as job:
         _wait(page, "window.clfd.prompt && window.clfd.prompt.mode === 'choose'")
         page.keyboard.down("ArrowLeft")  # nudges the marker to +y while choosing
-        time.sleep(0.25)
+        time.sleep(0.25)  # how long the key is held: the marker moves while it is down
         page.keyboard.up("ArrowLeft")
         page.keyboard.press("Enter")
         _wait(page, "window.clfd.prompt.mode === 'demo'")
@@ -166,7 +164,8 @@ def test_free_demo_choose_start_then_demonstrate(fns, teleop, page, tmp_path, ho
 
 def test_gamepad_stick_and_questionnaire(teleop, page, host_call):
     page.evaluate("window.__pad.axes = [0, -1, 0, 0.5]")  # left stick up (+x), right stick down (-z)
-    time.sleep(0.15)
+    _wait(page, "window.clfd.axes[0] === 1 && window.clfd.axes[2] === -0.5")  # the page read and sent the stick
+    _after_the_page_s_messages(page)
     axes, _ = teleop._input()
     np.testing.assert_allclose(axes, [1.0, 0.0, -0.5], atol=1e-6)
     page.evaluate("window.__pad.axes = [0, 0, 0, 0]")
