@@ -272,3 +272,24 @@ def test_resume_equals_an_uninterrupted_run(clfd, tmp_path, tiny):
     runner.run(dataclasses.replace(first, run=whole.run.__class__(**{**dataclasses.asdict(whole.run), "name": "split"})),
                progress=False, trainer=trainer, resume=True)
     assert _curve(tmp_path / "split") == _curve(tmp_path / "whole")
+
+
+def test_a_demonstrator_answers_in_the_graph_or_leaves_the_query_to_the_host():
+    """pool: the method's pool answer; oracle: the scripted expert at the run's human-like noise and
+    speed; human: outside the graph (the iteration reports its queries), the pool before training."""
+    import types
+
+    from clfd_jax.methods import demonstrators
+
+    cfg = load_config("configs/reach_v0/clfd.yaml")
+    env = types.SimpleNamespace(spec=types.SimpleNamespace(kind="reach"))
+
+    def made(name):
+        run = dataclasses.replace(cfg, curriculum=dataclasses.replace(cfg.curriculum, demonstrator=name))
+        return demonstrators.make(run, env, lambda pool, start: ("from the pool", pool, start)), demonstrators.config_keys(run)
+
+    (pool, pool_keys), (expert, _), (person, person_keys) = made("pool"), made("oracle"), made("human")
+    assert pool.in_graph and pool("P", "s", "k") == ("from the pool", "P", "s")
+    assert expert.in_graph and (expert.noise, expert.speed) == oracle.human_like(env)
+    assert not person.in_graph and person("P", "s", "k") == ("from the pool", "P", "s")
+    assert pool_keys == ("curriculum.demonstrator",) and person_keys == ("curriculum.demonstrator", "human")
