@@ -231,3 +231,16 @@ def test_train_py_sweep_reports_errors(tmp_path, capsys):
     assert train.main(["sweep", "--grid", str(write_grid(tmp_path / "g.yaml", {"env.task": ["reach_v1"]}))]) == 2
     assert "sweepable keys" in capsys.readouterr().err
     assert train.main(["--resume", str(tmp_path), "x.y=1"]) != 0
+
+
+def test_a_grid_built_for_several_methods_applies_each_override_where_it_is_read():
+    """A comparison builds one grid per method with the same overrides (``reproduce``): each point
+    takes those its method reads; a grid file is checked like a single run (above)."""
+    from clfd_jax.grid import Grid
+
+    shared = ("early.pool_size=2", "learner.batch_size=8")
+    awac, early = (Grid(name=m, config=f"configs/reach_v0/{m}.yaml", overrides=shared, axes=(("run.seed", (0, 1)),))
+                   for m in ("awac", "early"))
+    assert awac.point_overrides({"run.seed": 1}) == ["learner.batch_size=8", "run.seed=1"]
+    assert early.point_overrides({"run.seed": 1}) == [*shared, "run.seed=1"]
+    assert (awac.static_config().learner.batch_size, early.static_config().early.pool_size) == (8, 2)
