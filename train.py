@@ -8,7 +8,7 @@
     python train.py eval runs/reach_v0_clfd_s0 --view runs/view/policy.html   # a trained policy
 
 Writes runs/<run>/{config.yaml, metrics.jsonl, tb/, checkpoints/, learning_curve.png, summary.json}
-and prints a summary line. `eval` loads a run's policy (clfd_jax.policy_io): its success on the
+and prints a summary line. `eval` loads a run's policy (clfd_jax.running.policy_io): its success on the
 evaluation protocol's starts or on given ones, and its episodes as HTML/GIF. The oracle and demo
 pool have their own CLI: `python -m envs.demo_pool`, `python -m envs.view`.
 """
@@ -24,7 +24,7 @@ QUICKSTART = "configs/quickstart.yaml"
 
 
 def sweep_main(argv) -> int:
-    """``train.py sweep``: every point of a grid as one compiled, vmapped program (clfd_jax.sweep)."""
+    """``train.py sweep``: every point of a grid as one compiled, vmapped program (clfd_jax.running.sweep)."""
     p = argparse.ArgumentParser(prog="train.py sweep", description=sweep_main.__doc__)
     p.add_argument("--grid", required=True, help="grid YAML (configs/sweeps/<name>.yaml)")
     p.add_argument("--config", default=None, help="run config (default: the grid file's `config:`)")
@@ -36,7 +36,7 @@ def sweep_main(argv) -> int:
     p.add_argument("--out-dir", default=None, help="root of the sweep folder (default: the config's run.out_dir)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (e.g. for logs)")
     args = p.parse_intermixed_args(argv)
-    from clfd_jax import runner, sweep
+    from clfd_jax.running import runner, sweep
     from clfd_jax.config import ConfigError
 
     try:
@@ -53,13 +53,13 @@ def sweep_main(argv) -> int:
 
 def main(argv=None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
-    from clfd_jax import compile_cache
+    from clfd_jax.running import compile_cache
 
     compile_cache.enable()
     if argv[:1] == ["sweep"]:
         return sweep_main(argv[1:])
     if argv[:1] == ["eval"]:
-        from clfd_jax import policy_io
+        from clfd_jax.running import policy_io
 
         return policy_io.main(argv[1:])
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
@@ -94,7 +94,7 @@ def main(argv=None) -> int:
     except ConfigError as e:
         print(f"config error: {e}", file=sys.stderr)
         return 2
-    from clfd_jax import runner
+    from clfd_jax.running import runner
     from envs.demo_pool import DemoPoolError
 
     try:
@@ -119,7 +119,7 @@ def _not_a_run(run_dir: pathlib.Path) -> str | None:
 
 
 def resume_sweep(run_dir: pathlib.Path, overrides: list[str], progress: bool) -> int:
-    from clfd_jax import runner, sweep
+    from clfd_jax.running import runner, sweep
 
     if overrides:
         print(f"error: a sweep resumes exactly as it was started; drop the overrides {overrides}", file=sys.stderr)

@@ -21,8 +21,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from bench import common
-from clfd_jax import buffers
-from clfd_jax.checkpoint import RunCheckpoints
+from clfd_jax.agents import buffers
+from clfd_jax.running.checkpoint import RunCheckpoints
 
 OBS_SIZE = 10  # ReachWithObstacleV0
 

@@ -3,7 +3,7 @@
     python -m bench sweep_scaling [--config configs/reach_v0/awac.yaml] [--runs 1,10,40] [--trace 10] \
         [section.key=value ...]
 
-For each run count R, one sweep over R seeds (``clfd_jax.sweep.Sweep``, the program
+For each run count R, one sweep over R seeds (``clfd_jax.running.sweep.Sweep``, the program
 ``python -m clfd_jax.reproduce`` runs) is compiled, its first ``--warmup-points`` segments run
 untimed (from the initial state), and the next ``--segments`` segments timed (one evaluation
 point, 1,000 env steps, each). Reported per R: compile s, ms per env step of the vmapped program
@@ -29,8 +29,8 @@ import jax
 import numpy as np
 
 from bench import common
-from clfd_jax.grid import Grid
-from clfd_jax.sweep import Sweep
+from clfd_jax.core.grid import Grid
+from clfd_jax.running.sweep import Sweep
 
 
 

@@ -2,8 +2,8 @@
 
     python -m bench sweep_vs_sequential [--config configs/reach_v0/clfd.yaml] [--runs 16] [section.key=value ...]
 
-Both sides run the whole-run program (``clfd_jax.whole_run``) over N seeds: the sweep as one
-``vmap``-ed call (``clfd_jax.sweep.Sweep``, one device, the whole run in one segment), the
+Both sides run the whole-run program (``clfd_jax.core.whole_run``) over N seeds: the sweep as one
+``vmap``-ed call (``clfd_jax.running.sweep.Sweep``, one device, the whole run in one segment), the
 sequential side as the unbatched program called N times. Compile time is measured apart from
 run time. Reported: ``sequential_s / sweep_s`` (the speed-up of batching), ``sweep_s /
 single_run_s`` (what N runs cost against one), and how many runs gave the same evaluation curves
@@ -19,8 +19,8 @@ import jax.numpy as jnp
 import numpy as np
 
 from bench import common
-from clfd_jax.grid import Grid
-from clfd_jax.sweep import Sweep
+from clfd_jax.core.grid import Grid
+from clfd_jax.running.sweep import Sweep
 
 QUICK = (*common.TINY_LEARNER, "curriculum.max_candidates=2", "run.total_env_steps=200", "run.eval_every=100")
 

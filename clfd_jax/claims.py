@@ -17,7 +17,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats
 
-from clfd_jax.analysis import TRAINING_AXIS
+from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.config import METHODS
 
 # "100 %": the paper reads it off its figure's curves; a mean over seeds of >= 0.95 allows one

@@ -4,7 +4,7 @@
 
 Runs ``configs/<task>/<method>.yaml`` under ``--protocol`` (``method.protocol``; default
 ``paper``: each baseline on its own paper's learner) + the overrides, applied to every method
-alike, for seeds 0..N-1 with ``clfd_jax.curves.run_seeds`` and writes, under ``--out`` (default
+alike, for seeds 0..N-1 with ``clfd_jax.running.curves.run_seeds`` and writes, under ``--out`` (default
 ``runs/compare/<protocol>/<task>``): ``<method>.json`` (the learning-curve record, rewritten after every
 seed), ``comparison.png`` (mean success vs env steps, min-max band over seeds, one line per
 method, like the paper's Fig. 3) and ``table.md`` (final success, convergence step, first step
@@ -17,10 +17,11 @@ from __future__ import annotations
 import argparse
 import pathlib
 
-from clfd_jax import compile_cache, report
-from clfd_jax.cli import HelpFormatter
+from clfd_jax.analysis import report
+from clfd_jax.running import compile_cache
+from clfd_jax.running.cli import HelpFormatter
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
-from clfd_jax.curves import run_seeds
+from clfd_jax.running.curves import run_seeds
 
 
 def main(argv=None) -> str:

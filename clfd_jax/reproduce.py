@@ -23,7 +23,7 @@ H100). Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, succ
 steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
 step, next to the paper's numbers; the paper's claims, each with its verdict, and each sweep's time
 and cost: ``clfd_jax.claims``) and ``<task>_<method>.json`` (the raw per-seed curves and
-summaries, in ``clfd_jax.curves``' record format, which ``clfd_jax.report`` reads).
+summaries, in ``clfd_jax.running.curves``' record format, which ``clfd_jax.analysis.report`` reads).
 """
 
 from __future__ import annotations
@@ -42,12 +42,14 @@ import numpy as np
 import yaml
 from tqdm.auto import tqdm
 
-from clfd_jax import analysis, claims, compile_cache, plots, report, runner, sweep, sweep_report
-from clfd_jax.cli import HelpFormatter
+from clfd_jax import claims
+from clfd_jax.analysis import plots, report, stats, sweep_report
+from clfd_jax.running import compile_cache, runner, sweep
+from clfd_jax.running.cli import HelpFormatter
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
-from clfd_jax.analysis import TRAINING_AXIS
-from clfd_jax.curves import first_reaching
-from clfd_jax.grid import Grid
+from clfd_jax.analysis.stats import TRAINING_AXIS
+from clfd_jax.running.curves import first_reaching
+from clfd_jax.core.grid import Grid
 
 # Env-step budget per task. The paper gives none; EARLY converges at ~70k on ReachV0, which with
 # the 10k-step convergence window needs >= 80k; the authors' task code runs 0.7M (1M commented
@@ -71,12 +73,12 @@ def _on_axis(steps: list, success: list) -> dict:
     """A seed's curve on the x-axis ``steps`` and what the table reads from it there. From the
     curve, not a point's stored fields: a sweep finished under an older rule is read by today's."""
     return {"env_steps": steps[-1], "env_steps_curve": steps, "success_curve": success,
-            "convergence_step": analysis.convergence_step(steps, success),
+            "convergence_step": stats.convergence_step(steps, success),
             "first_step_at_0.95": first_reaching(steps, success, 0.95)}
 
 
 def seed_record(points: list[dict], grid: Grid, extra: dict) -> dict:
-    """A sweep's points as a learning-curve record (``clfd_jax.curves.run_seeds``' format)."""
+    """A sweep's points as a learning-curve record (``clfd_jax.running.curves.run_seeds``' format)."""
     seeds = {}
     for p in points:
         seeds[str(p["run.seed"])] = {
@@ -200,7 +202,7 @@ def record_protocol(rec: dict) -> str:
 def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, str]] = (),
                  protocol: str = "paper") -> str:
     """One row per (task, method), tasks and methods in their canonical order; convergence by the
-    paper's rule (``analysis.convergence_step``) and the first step at 95 % (``report.summary_cells``),
+    paper's rule (``stats.convergence_step``) and the first step at 95 % (``report.summary_cells``),
     the mean success at the task's ``CHECKPOINTS``; the sweeps in ``not_run`` (``--report-only``'s
     unfinished, under ``protocol``) as rows that say so."""
     lines = ["| task | method | protocol | seeds | final success (mean ± std) | converged | median convergence step | reached 95 % "

@@ -16,7 +16,7 @@ os.environ["XLA_FLAGS"] = (os.environ.get("XLA_FLAGS", "") + " --xla_force_host_
 # Persistent compilation cache (environment, so subprocesses such as `train.py` runs share it): a
 # second run of the suite on the same machine, and a subprocess compiling a program this process
 # already compiled, skip the compile.
-from clfd_jax.compile_cache import default_dir  # noqa: E402  (imports no JAX)
+from clfd_jax.running.compile_cache import default_dir  # noqa: E402  (imports no JAX)
 
 os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", default_dir())
 os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "1")

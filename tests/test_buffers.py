@@ -7,8 +7,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clfd_jax import buffers
-from clfd_jax.buffers import ReplayBuffer, Transitions
+from clfd_jax.agents import buffers
+from clfd_jax.agents.buffers import ReplayBuffer, Transitions
 from envs.trajectory import Trajectory
 
 OBS = 4

@@ -256,7 +256,8 @@ def test_every_key_is_read_by_some_run():
 
 
 def test_the_lists_of_names_come_from_the_code_that_defines_them():
-    from clfd_jax import grid, methods
+    from clfd_jax import methods
+    from clfd_jax.core import grid
     from clfd_jax.agents import LEARNERS, awac
     from clfd_jax.methods import demonstrators
     from clfd_jax.methods.early import Early

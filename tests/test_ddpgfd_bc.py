@@ -14,7 +14,7 @@ import pytest
 from clfd_jax.agents import networks
 from clfd_jax.agents import ddpgfd_bc as G
 from clfd_jax.config import load_config
-from clfd_jax.trainer import Trainer
+from clfd_jax.core.trainer import Trainer
 from envs import demo_pool
 
 OBS, ACT, B = 5, 3, 8

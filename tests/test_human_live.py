@@ -10,7 +10,7 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax import metrics_log, runner
+from clfd_jax.running import metrics_log, runner
 from clfd_jax.config import load_config
 from clfd_jax.human.live import ReplayTeacher, demos_of
 

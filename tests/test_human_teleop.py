@@ -17,7 +17,7 @@ from clfd_jax.human import free
 from clfd_jax.human.live import LiveQueries
 from clfd_jax.human.study import form
 from clfd_jax.human.teleop import Teleop
-from clfd_jax.trainer import Trainer
+from clfd_jax.core.trainer import Trainer
 from envs import demo_pool
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="pip install -e '.[test]' installs playwright")

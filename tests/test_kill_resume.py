@@ -17,8 +17,8 @@ import jax.numpy as jnp
 import pytest
 
 import train
-from clfd_jax import metrics_log
-from clfd_jax.checkpoint import ResumeError, RunCheckpoints
+from clfd_jax.running import metrics_log
+from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 
 ARGS = [
     "--config", "configs/reach_v0/awac.yaml", "learner.policy_hidden=[32]", "learner.critic_hidden=[32]",

@@ -13,9 +13,9 @@ import pytest
 
 import train
 from clfd_jax.methods import curriculum as C
-from clfd_jax import metrics_log
+from clfd_jax.running import metrics_log
 from clfd_jax.config import METHODS, load_config
-from clfd_jax.trainer import Trainer
+from clfd_jax.core.trainer import Trainer
 from envs import demo_pool, oracle
 
 @pytest.fixture(scope="module")
@@ -173,7 +173,7 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
     demo length per query; strict JSON metrics; a final checkpoint that holds the final evaluation."""
     import orbax.checkpoint as ocp
 
-    from clfd_jax import runner
+    from clfd_jax.running import runner
 
     trainer, _ = clfd
     compiled_before = trainer.iteration._cache_size() > 0
@@ -217,7 +217,7 @@ def _curve(run_dir):
 def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path, tiny):
     """Losses that become NaN/inf end the run with a message naming the knobs to change; the
     metrics written so far stay. (The learning rates are traced: no recompile.)"""
-    from clfd_jax import runner
+    from clfd_jax.running import runner
 
     trainer, _ = clfd
     cfg = load_config("configs/reach_v0/clfd.yaml", [*tiny("clfd"), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
@@ -239,7 +239,8 @@ def test_a_divergence_message_says_whether_the_replay_data_went_bad_first():
 
     import jax.numpy as jnp
 
-    from clfd_jax import buffers, runner
+    from clfd_jax.agents import buffers
+    from clfd_jax.running import runner
 
     def state(insert, env_steps, nan_row=None):
         buf = buffers.ReplayBuffer.create(32, 4)
@@ -256,7 +257,7 @@ def test_a_divergence_message_says_whether_the_replay_data_went_bad_first():
 
 @pytest.mark.slow  # (~1.5 min) the default suite has tests/test_kill_resume.py and the sweep's resume
 def test_resume_equals_an_uninterrupted_run(clfd, tmp_path, tiny):
-    from clfd_jax import runner
+    from clfd_jax.running import runner
 
     trainer, _ = clfd
     common = [*tiny("clfd"), "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"]

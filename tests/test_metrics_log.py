@@ -9,7 +9,7 @@ import json
 import numpy as np
 import pytest
 
-from clfd_jax import metrics_log
+from clfd_jax.running import metrics_log
 
 
 class _Recorder:

@@ -10,7 +10,7 @@ import sys
 import pytest
 
 from clfd_jax import reproduce
-from clfd_jax.grid import Grid
+from clfd_jax.core.grid import Grid
 
 
 STEPS = list(range(0, 60_001, 1000))
@@ -130,7 +130,7 @@ def test_with_workers_this_process_starts_no_jax_backend_before_them(tmp_path):
 
 
 def test_a_run_flat_at_zero_success_does_not_count_as_converged():
-    from clfd_jax.analysis import convergence_step
+    from clfd_jax.analysis.stats import convergence_step
 
     assert convergence_step(STEPS, [0.0] * len(STEPS)) is None  # it would "settle" at step 0
     assert convergence_step(STEPS, [p["success_curve"] for p in _points([1.0])][0]) == 20_000

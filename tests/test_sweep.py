@@ -19,10 +19,10 @@ import pytest
 import yaml
 
 import train
-from clfd_jax import metrics_log, runner, sweep
+from clfd_jax.running import metrics_log, runner, sweep
 from clfd_jax.config import load_config
-from clfd_jax.grid import GridError, load_grid
-from clfd_jax.sweep_report import read_points
+from clfd_jax.core.grid import GridError, load_grid
+from clfd_jax.analysis.sweep_report import read_points
 from conftest import tiny_overrides
 
 RUN = ["run.total_env_steps=1000", "run.eval_every=250", "run.eval_episodes=4"]
@@ -107,7 +107,7 @@ def test_a_run_whose_losses_became_nan_is_flagged(tmp_path):
     """A diverged run cannot stop inside its batch; its point and the table say where it diverged."""
     from types import SimpleNamespace
 
-    from clfd_jax import sweep_report
+    from clfd_jax.analysis import sweep_report
 
     fake = SimpleNamespace(targets=[0, 1000, 2000, 3000, 4000], points=[{"run.seed": 0}, {"run.seed": 1}])
     # Point 2000 was jumped over by the iteration that reached 2100 and fell in a segment of its
@@ -236,7 +236,7 @@ def test_train_py_sweep_reports_errors(tmp_path, capsys):
 def test_a_grid_built_for_several_methods_applies_each_override_where_it_is_read():
     """A comparison builds one grid per method with the same overrides (``reproduce``): each point
     takes those its method reads; a grid file is checked like a single run (above)."""
-    from clfd_jax.grid import Grid
+    from clfd_jax.core.grid import Grid
 
     shared = ("early.pool_size=2", "learner.batch_size=8")
     awac, early = (Grid(name=m, config=f"configs/reach_v0/{m}.yaml", overrides=shared, axes=(("run.seed", (0, 1)),))

@@ -60,7 +60,7 @@ def collect(teacher, env, n: int, out: str | pathlib.Path, label: str = "free de
 
 def main(argv=None) -> int:
     import envs
-    from clfd_jax import compile_cache
+    from clfd_jax.running import compile_cache
     from clfd_jax.config import TASK_ALIASES
     from clfd_jax.human.teleop import Teleop, TeleopError
 

@@ -156,7 +156,7 @@ def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callab
     """Goes through the phases not done yet; ``teacher_for(env)`` gives the interface for a task
     (one ``Teleop`` per task; the page reconnects by itself)."""
     import envs
-    from clfd_jax import runner
+    from clfd_jax.running import runner
     from clfd_jax.human import free
 
     meta = session.meta()
@@ -209,7 +209,7 @@ def train_policies(session: Session, env_steps: int, phase_learner: str = "group
                    log: Callable[[str], None] = print, phases=(1, 2, 3, 4)) -> dict[str, float]:
     """The per-phase policies of a finished session; writes and returns ``results.json``."""
     import envs
-    from clfd_jax import runner
+    from clfd_jax.running import runner
     from clfd_jax.config import load_config
     from clfd_jax.human.live import ReplayTeacher
     from envs import demo_pool
@@ -245,7 +245,7 @@ def train_policies(session: Session, env_steps: int, phase_learner: str = "group
 
 
 def main(argv=None) -> int:
-    from clfd_jax import compile_cache
+    from clfd_jax.running import compile_cache
     from clfd_jax.config import ConfigError
     from clfd_jax.human.teleop import Teleop, TeleopError
 

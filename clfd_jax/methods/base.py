@@ -27,7 +27,7 @@ SHARED_KEYS: tuple[str, ...] = (
 
 class Steps(Protocol):
     """The Trainer's pieces an iteration runs through, so that roll-outs, updates and step
-    accounting are the same for every method (``clfd_jax.trainer.Trainer`` has them)."""
+    accounting are the same for every method (``clfd_jax.core.trainer.Trainer`` has them)."""
 
     learner: Learner
 

@@ -46,7 +46,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from clfd_jax import buffers, config_keys
+from clfd_jax import config_keys
+from clfd_jax.agents import buffers
 from clfd_jax.agents import awac
 from clfd_jax.methods import curriculum as C
 from clfd_jax.methods import demonstrators, queries
@@ -145,7 +146,7 @@ class CLfD:
 
     def artifacts(self, state, out_dir) -> dict:
         """The query trace plot of a finished run and the queried starts as JSON-ready lists."""
-        from clfd_jax import plots
+        from clfd_jax.analysis import plots
 
         s = jax.device_get(state.strategy)
         plots.query_trace(self.env.spec, s.base_states, s.base_length, s.query_starts, out_dir / "query_trace.png")

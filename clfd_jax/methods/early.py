@@ -34,7 +34,8 @@ import jax
 import jax.numpy as jnp
 from flax import struct
 
-from clfd_jax import buffers, config_keys
+from clfd_jax import config_keys
+from clfd_jax.agents import buffers
 from clfd_jax.agents import awac, sac
 from clfd_jax.methods import demonstrators, queries
 from envs import demo_pool

@@ -17,11 +17,12 @@ from typing import Any
 import jax
 import numpy as np
 
-from clfd_jax import analysis, compile_cache
-from clfd_jax.checkpoint import ResumeError, RunCheckpoints
+from clfd_jax.analysis import stats
+from clfd_jax.running import compile_cache
+from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
-from clfd_jax.metrics_log import MetricsLog, read as read_metrics
-from clfd_jax.trainer import Trainer, TrainState
+from clfd_jax.running.metrics_log import MetricsLog, read as read_metrics
+from clfd_jax.core.trainer import Trainer, TrainState
 from envs import demo_pool
 from envs.trajectory import Trajectory
 
@@ -228,11 +229,11 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         if human is not None:
             human.close()
     steps, success = [e["env_steps"] for e in evals], [e["success_rate"] for e in evals]
-    converged = analysis.convergence_step(steps, success)
+    converged = stats.convergence_step(steps, success)
     ran = int(state.env_steps)
     if ran > total:
         say(f"ran {ran} env steps for run.total_env_steps={total}: the iteration that crosses the budget runs whole")
-    from clfd_jax import plots
+    from clfd_jax.analysis import plots
 
     plots.run_curve(steps, success, out_dir / "learning_curve.png", f"{cfg.env.task} / {cfg.method.name}, seed {cfg.run.seed}",
                     converged, total)
@@ -240,7 +241,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         "run": run_name(cfg), "task": cfg.env.task, "method": cfg.method.name, "seed": cfg.run.seed,
         "env_steps": ran, "budget_env_steps": total, "final_success": success[-1], "best_success": max(success),
         "convergence_step": converged,
-        **({"convergence_note": analysis.convergence_note(steps, success)} if converged is None else {}),
+        **({"convergence_note": stats.convergence_note(steps, success)} if converged is None else {}),
         "wall_s": round(time.perf_counter() - t0, 1),
         "out_dir": str(out_dir), "learning_curve": str(out_dir / "learning_curve.png"),
         **trainer.method.artifacts(state, out_dir),

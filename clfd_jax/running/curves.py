@@ -3,7 +3,7 @@
 Seeds share one compiled ``Trainer`` (the first run's wall time includes compilation). The
 record (JSON-ready dict) holds, per seed, the evaluation curve (env steps, success rate, wall
 time), the run summary and the first env step at which the success rate reached ``target``;
-``clfd_jax.report`` turns records into figures and tables.
+``clfd_jax.analysis.report`` turns records into figures and tables.
 """
 
 from __future__ import annotations
@@ -15,9 +15,9 @@ import time
 
 import jax
 
-from clfd_jax import metrics_log, runner
+from clfd_jax.running import metrics_log, runner
 from clfd_jax.config import load_config, run_name
-from clfd_jax.trainer import Trainer
+from clfd_jax.core.trainer import Trainer
 
 
 def first_reaching(steps, success, target: float):

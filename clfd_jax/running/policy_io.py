@@ -29,8 +29,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from clfd_jax.checkpoint import ResumeError, RunCheckpoints
-from clfd_jax.cli import HelpFormatter
+from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
+from clfd_jax.running.cli import HelpFormatter
 from clfd_jax.config import Config, ConfigError, load_config
 
 
@@ -100,7 +100,7 @@ def _rollouts(trainer):
 
 def load_policy(run_dir: str | pathlib.Path) -> Policy:
     """The policy of the newest checkpoint in ``run_dir`` (a ``train.py`` run folder)."""
-    from clfd_jax.trainer import Trainer
+    from clfd_jax.core.trainer import Trainer
 
     run_dir = pathlib.Path(run_dir)
     check_run_dir(run_dir)
@@ -174,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
                         ".gif or .mp4; several starts: OUT_<i>)")
     p.add_argument("--seed", type=int, default=0, help="key of the --start episodes (the env's reset noise)")
     args = p.parse_args(argv)
-    from clfd_jax import compile_cache
+    from clfd_jax.running import compile_cache
     from envs import view
 
     compile_cache.enable()

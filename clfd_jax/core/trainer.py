@@ -34,10 +34,11 @@ import jax.numpy as jnp
 from flax import struct
 
 import envs
-from clfd_jax import buffers, methods
+from clfd_jax import methods
+from clfd_jax.agents import buffers
 from clfd_jax.agents import Learner
 from clfd_jax.config import Config
-from clfd_jax.grid import program_key
+from clfd_jax.core.grid import program_key
 from envs.rollout import run_episodes
 from envs.trajectory import Trajectory
 

@@ -1,11 +1,11 @@
-"""Learning-curve figures and tables from learning-curve records (``clfd_jax.curves``' JSON format).
+"""Learning-curve figures and tables from learning-curve records (``clfd_jax.running.curves``' JSON format).
 
-    python -m clfd_jax.report --title "ReachWithObstacleV0, AWAC" --out runs/awac.png \\
+    python -m clfd_jax.analysis.report --title "ReachWithObstacleV0, AWAC" --out runs/awac.png \\
         shared=docs/data/awac-vanilla-reach_v0-cpu/awac.json paper=docs/data/awac-vanilla-reach_v0-cpu/awac_vanilla.json
 
 Plots the mean success rate vs env steps (min-max band over seeds) per label and prints a
 Markdown table: final success (mean +- std over seeds), seeds converged and the median
-convergence step (``clfd_jax.analysis.convergence_step``), first step at >= 95 %.
+convergence step (``clfd_jax.analysis.stats.convergence_step``), first step at >= 95 %.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pathlib
 
 import numpy as np
 
-from clfd_jax import analysis, plots
+from clfd_jax.analysis import plots, stats
 
 
 def load(path: str | pathlib.Path) -> dict:
@@ -24,7 +24,7 @@ def load(path: str | pathlib.Path) -> dict:
 
 
 def per_seed_curves(result: dict, grid: np.ndarray) -> np.ndarray:
-    return np.stack([analysis.success_at(r["env_steps_curve"], r["success_curve"], grid) for r in result["seeds"].values()])
+    return np.stack([stats.success_at(r["env_steps_curve"], r["success_curve"], grid) for r in result["seeds"].values()])
 
 
 def summary_cells(result: dict) -> list[str]:

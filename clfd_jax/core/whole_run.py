@@ -12,7 +12,7 @@ the later points repeat the same evaluation (evaluation never changes training).
 
 Every knob in ``trainer.Hparams`` is traced and the state has fixed shapes, so
 ``jax.vmap(segment)`` runs a grid of runs (seeds x w x delta_g x ...) as one program
-(``clfd_jax.sweep``), and ``segment`` over a slice of the points lets the host show progress
+(``clfd_jax.running.sweep``), and ``segment`` over a slice of the points lets the host show progress
 and checkpoint between slices without changing any result.
 """
 
@@ -24,7 +24,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from clfd_jax.trainer import Hparams, Trainer, TrainState
+from clfd_jax.core.trainer import Hparams, Trainer, TrainState
 
 
 def eval_points(total_env_steps: int, eval_every: int) -> np.ndarray:

@@ -17,7 +17,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from clfd_jax import analysis
+from clfd_jax.analysis import stats
 
 SEED = "run.seed"
 
@@ -74,7 +74,7 @@ def write_tables(out: pathlib.Path, grid, points: list[dict]) -> str:
 
 def write_knob_plots(out: pathlib.Path, grid, points: list[dict]) -> list[pathlib.Path]:
     """Final success and convergence step vs each swept (non-seed) knob."""
-    from clfd_jax.plots import plt
+    from clfd_jax.analysis.plots import plt
 
     keys = [k for k in _knobs(grid) if k != SEED]
     groups = settings(grid, points)
@@ -102,8 +102,8 @@ def write_knob_plots(out: pathlib.Path, grid, points: list[dict]) -> list[pathli
         ax_s.set_ylim(-0.02, 1.02)
         ax_c.set_ylabel("convergence step (median over converged seeds)")
         if not any(p["convergence_step"] is not None for g in groups.values() for p in g):
-            ax_c.text(0.5, 0.5, f"no run converged\n(success within {analysis.CONVERGENCE_TOLERANCE:g} over "
-                      f"{analysis.CONVERGENCE_WINDOW} env steps\nup to the end of the run)",
+            ax_c.text(0.5, 0.5, f"no run converged\n(success within {stats.CONVERGENCE_TOLERANCE:g} over "
+                      f"{stats.CONVERGENCE_WINDOW} env steps\nup to the end of the run)",
                       transform=ax_c.transAxes, ha="center", va="center", color="0.4")
             ax_c.set_ylim(0, max([p["env_steps"] for p in points if p.get("env_steps")] or [1]))
         for ax in (ax_s, ax_c):
@@ -124,14 +124,14 @@ def write_knob_plots(out: pathlib.Path, grid, points: list[dict]) -> list[pathli
 
 
 def write_curves(out: pathlib.Path, grid, points: list[dict]) -> pathlib.Path:
-    from clfd_jax.plots import learning_curves
+    from clfd_jax.analysis.plots import learning_curves
 
     keys = [k for k in _knobs(grid) if k != SEED]
     step_grid = np.unique(np.concatenate([p["env_steps_curve"] for p in points]))
     curves = {}
     for setting, group in settings(grid, points).items():
         label = ", ".join(f"{k.split('.')[-1]}={v}" for k, v in zip(keys, setting)) or "all"
-        per_seed = np.stack([analysis.success_at(p["env_steps_curve"], p["success_curve"], step_grid) for p in group])
+        per_seed = np.stack([stats.success_at(p["env_steps_curve"], p["success_curve"], step_grid) for p in group])
         curves[label] = (step_grid, per_seed)
     path = out / "curves.png"
     learning_curves(curves, path, f"sweep {grid.name}")

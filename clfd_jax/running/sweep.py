@@ -1,4 +1,4 @@
-"""A sweep: every point of a grid (``clfd_jax.grid``) as one vmapped, compiled program.
+"""A sweep: every point of a grid (``clfd_jax.core.grid``) as one vmapped, compiled program.
 
     python train.py sweep --config configs/reach_v0/clfd.yaml --grid configs/sweeps/reach_v0_w_delta_g.yaml
     python train.py --resume runs/<sweep>          # continues an interrupted sweep
@@ -41,13 +41,14 @@ import yaml
 from jax.sharding import Mesh, NamedSharding
 from jax.sharding import PartitionSpec as P
 
-from clfd_jax import analysis, compile_cache, runner, sweep_report
-from clfd_jax.checkpoint import RunCheckpoints
+from clfd_jax.analysis import stats, sweep_report
+from clfd_jax.running import compile_cache, runner
+from clfd_jax.running.checkpoint import RunCheckpoints
 from clfd_jax.config import BARE_ALIASES, config_to_dict, load_config
-from clfd_jax import grid as grid_file
-from clfd_jax.grid import Grid, GridError
-from clfd_jax.trainer import Trainer
-from clfd_jax.whole_run import WholeRun, dedupe_evaluations, eval_points
+from clfd_jax.core import grid as grid_file
+from clfd_jax.core.grid import Grid, GridError
+from clfd_jax.core.trainer import Trainer
+from clfd_jax.core.whole_run import WholeRun, dedupe_evaluations, eval_points
 
 MEMORY_FRACTION = 0.6  # of a device's memory a batch may plan to use (XLA needs headroom)
 
@@ -241,7 +242,7 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
         out.append({
             "name": _point_name(point), **point,
             "final_success": succ[-1], "best_success": max(succ),
-            "convergence_step": analysis.convergence_step(steps, succ), "env_steps": steps[-1],
+            "convergence_step": stats.convergence_step(steps, succ), "env_steps": steps[-1],
             "diverged_at_step": _diverged_at(mine), "env_steps_curve": steps, "success_curve": succ,
             "eval_length_curve": mine["eval_length"].astype(float).tolist(), "last_iteration": last,
             **({"curriculum_eval_steps_curve": mine["iter/curriculum_eval_steps"].tolist()}  # clfd: see CLfDState
