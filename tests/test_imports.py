@@ -1,7 +1,8 @@
 """No import circle in ``clfd_jax/`` or ``envs/``: every import of a project module, at the top of a
 file or inside a function, read from the source (imports under ``if TYPE_CHECKING:`` never run
 and are left out). A circle means two modules that cannot be understood, or loaded, one
-without the other."""
+without the other. And the imports go one way through the layers (``LAYERS``, lowest first): no
+module imports from a layer above its own."""
 
 from __future__ import annotations
 
@@ -103,3 +104,67 @@ def test_no_import_circle():
 def test_the_check_finds_a_circle():
     assert circles({"a": {"b"}, "b": {"c"}, "c": {"a"}, "d": {"a"}}) == [["a", "b", "c"]]
     assert circles({"a": {"b"}, "b": set()}) == []
+
+
+# The layers, lowest first. A module may import from its own layer or a lower one, never from a
+# higher one. An entry names a module, or a package with everything under it ("pkg.*"); a module's
+# layer is its most specific entry. ``human/`` spans two layers: the teacher's side (the page's
+# server and the query answering a run calls) sits below the drivers, its commands (free demos,
+# the study, the study's statistics) drive runs and sit on top.
+LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
+    ("envs", ("envs", "envs.*")),
+    ("config keys", ("clfd_jax.config_keys",)),
+    ("analysis", ("clfd_jax.analysis", "clfd_jax.analysis.*")),
+    ("agents", ("clfd_jax.agents", "clfd_jax.agents.*")),
+    ("methods", ("clfd_jax.methods", "clfd_jax.methods.*")),
+    ("config", ("clfd_jax.config",)),
+    ("core", ("clfd_jax.core", "clfd_jax.core.*")),
+    ("human interface", ("clfd_jax.human", "clfd_jax.human.*")),
+    ("running", ("clfd_jax.running", "clfd_jax.running.*")),
+    ("commands", ("clfd_jax", "clfd_jax.compare", "clfd_jax.reproduce", "clfd_jax.claims",
+                  "clfd_jax.human.free", "clfd_jax.human.study", "clfd_jax.human.analysis")),
+)
+
+
+def layer_of(module: str) -> int | None:
+    """The index in ``LAYERS`` of the most specific entry naming ``module`` (None: no entry)."""
+    best = None  # (specificity, layer)
+    for i, (_, entries) in enumerate(LAYERS):
+        for entry in entries:
+            if entry.endswith(".*"):
+                pkg = entry[:-2]
+                hit = module == pkg or module.startswith(pkg + ".")
+                rank = len(pkg)
+            else:
+                hit, rank = module == entry, len(entry) + 1
+            if hit and (best is None or rank > best[0]):
+                best = (rank, i)
+    return None if best is None else best[1]
+
+
+def upward_imports(graph: dict[str, set[str]]) -> list[str]:
+    """Each import of a module from a higher layer, as 'importer (layer) -> imported (layer)'."""
+    found = []
+    for mod in sorted(graph):
+        for dep in sorted(graph[mod]):
+            a, b = layer_of(mod), layer_of(dep)
+            if a is not None and b is not None and b > a:
+                found.append(f"{mod} ({LAYERS[a][0]}) -> {dep} ({LAYERS[b][0]})")
+    return found
+
+
+def test_every_module_has_a_layer():
+    missing = sorted(m for m in import_graph() if layer_of(m) is None)
+    assert not missing, f"modules in no layer of LAYERS: {missing}"
+
+
+def test_imports_go_down_the_layers():
+    found = upward_imports(import_graph())
+    assert not found, ("imports from a higher layer (order, lowest first: "
+                       + " < ".join(name for name, _ in LAYERS) + "):\n" + "\n".join(found))
+
+
+def test_the_check_finds_an_upward_import():
+    graph = {"clfd_jax.methods.clfd": {"clfd_jax.core.trainer"}, "clfd_jax.core.trainer": {"clfd_jax.methods"}}
+    assert upward_imports(graph) == ["clfd_jax.methods.clfd (methods) -> clfd_jax.core.trainer (core)"]
+    assert layer_of("clfd_jax.human.study") > layer_of("clfd_jax.running.runner") > layer_of("clfd_jax.human.live")
