@@ -84,6 +84,13 @@ def _early_learners() -> tuple[str, ...]:
     return tuple(Early.LEARNERS)
 
 
+def _physics() -> tuple[str, ...]:
+    """Physics settings a task may be built with: ``envs.PHYSICS``."""
+    import envs
+
+    return tuple(envs.PHYSICS)
+
+
 def _weightings() -> tuple[str, ...]:
     """How AWAC turns advantages into policy weights: ``clfd_jax.agents.awac.WEIGHTINGS``."""
     from clfd_jax.agents import awac
@@ -124,6 +131,9 @@ class RunConfig:
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
     task: str = _f("task: an env name (envs.names()) or its short name (reach_v0, ...)")
+    physics: str = _f("physics preset (envs.PHYSICS): default, what the tasks are tuned and tested with; lean and "
+                      "fast trade solver accuracy for speed, which Reach tolerates and Push does not "
+                      "(docs/PERFORMANCE.md)", choices=_physics)
 
 
 @dataclasses.dataclass(frozen=True)

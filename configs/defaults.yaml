@@ -13,6 +13,7 @@ run:
 
 env:
   task: ReachWithObstacleV0  # an envs.names() entry or its short name (reach_v0, ...)
+  physics: default         # envs.PHYSICS preset: default | lean | fast (fast: Reach only; Push needs default)
 
 method:
   name: awac               # one of clfd_jax.config.METHODS

@@ -143,6 +143,13 @@ def test_unknown_task_lists_the_tasks():
         assert name in msg
 
 
+def test_physics_preset_is_a_checked_choice():
+    assert C.load_config(None, ["env.physics=fast"]).env.physics == "fast"
+    assert C.load_config(None, []).env.physics == "default"
+    msg = _err(["env.physics=quick"])
+    assert "env.physics" in msg and all(f"'{p}'" in msg for p in envs.PHYSICS)
+
+
 def test_unknown_method_lists_the_methods():
     msg = _err(["method.name=dagger"])
     assert "method.name" in msg and all(f"'{m}'" in msg for m in C.METHODS)

@@ -73,7 +73,7 @@ class Trainer:
 
     def __init__(self, cfg: Config):
         self.cfg = cfg
-        self.env = envs.make(cfg.env.task)
+        self.env = envs.make(cfg.env.task, physics=cfg.env.physics)
         self.method = methods.make(cfg, self.env)
         self.learner: Learner = self.method.learner()
         self._metric_names = tuple(f.name for f in dataclasses.fields(self.learner.metrics))

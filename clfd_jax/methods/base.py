@@ -18,7 +18,7 @@ if TYPE_CHECKING:
 # Read by the Trainer and the host loop for every method (a method's own may name a whole section).
 SHARED_KEYS: tuple[str, ...] = (
     "run.name", "run.seed", "run.out_dir", "run.total_env_steps", "run.eval_every", "run.eval_episodes",
-    "run.checkpoint_every", "env.task", "method.name", "method.protocol",
+    "run.checkpoint_every", "env.task", "env.physics", "method.name", "method.protocol",
     "train.episodes_per_iteration", "train.rollout_chunk",
     "demos.pool_size", "demos.noise", "demos.speed", "demos.pool_path",  # the demo pool
     "learner.batch_size", "learner.demo_fraction", "learner.utd", "learner.buffer_capacity",  # updates and R
