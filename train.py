@@ -1,6 +1,6 @@
 """clfd-jax command line: one training run from a YAML config plus `section.key=value` overrides.
 
-    python train.py                                        # quick clfd run on ReachWithObstacleV0 (~4 min, CPU)
+    python train.py                                        # quick clfd run on ReachWithObstacleV0 (~6 min, CPU)
     python train.py --config configs/push_v1/awac.yaml run.seed=3 learner.utd=2
     python train.py --resume runs/reach_v0_clfd_s0 [run.total_env_steps=100000]
     python train.py sweep --config configs/reach_v0/clfd.yaml --grid configs/sweeps/reach_v0_w_delta_g.yaml
