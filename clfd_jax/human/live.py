@@ -5,8 +5,8 @@ demonstrator=human``) the jitted iteration only *decides* its queries (metrics `
 and ``human_query_start``, see ``methods/clfd.py`` and ``methods/early.py``). Between
 iterations the runner calls ``LiveQueries.answer``: each wanted query is presented to the
 teacher (``Teleop.demonstrate``: the scene reset to the queried start), the finished demo is
-applied with the method's own jitted function (clfd: ``CLfD.answer_query``; EARLY:
-``Early.answer_queries``, the same code the in-graph demonstrators go through), and the runner
+applied with the method's own jitted ``answer_queries`` (``methods.base.AsksQueries``: the
+code the in-graph demonstrators go through), and the runner
 checkpoints right away, so an interrupted session resumes with every finished demo kept.
 
 Per query a row goes to ``<run>/human_queries.jsonl`` (human time, failed attempts, every
@@ -31,6 +31,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from clfd_jax.human.teleop import DemoResult, Teleop
+from clfd_jax.methods.base import answered_on_host
 from envs import demo_pool
 from envs.trajectory import Trajectory
 
@@ -83,7 +84,7 @@ class LiveQueries:
 
     def __init__(self, cfg, trainer, out_dir: pathlib.Path, teacher=None, stop_after_budget: bool = False,
                  log: Callable[[str], None] = print):
-        if cfg.method.name not in ("clfd", "early"):
+        if not answered_on_host(trainer.method):
             raise ValueError(f"demonstrator=human needs an active method (clfd or early), not {cfg.method.name!r}")
         self.cfg, self.trainer, self.env, self.method = cfg, trainer, trainer.env, trainer.method
         self.out_dir = pathlib.Path(out_dir)
@@ -94,11 +95,8 @@ class LiveQueries:
         self.log_path = self.out_dir / LOG_NAME
         (self.out_dir / DEMO_DIR).mkdir(parents=True, exist_ok=True)
         method = self.method
-        if cfg.method.name == "clfd":
-            self._apply = jax.jit(lambda st, start, demo, hp: method.answer_query(st, start, demo, jnp.bool_(True), hp.method))
-        else:
-            self._apply = jax.jit(
-                lambda st, starts, demos, want, hp, m: method.answer_queries(trainer, st, starts, demos, want, hp, m))
+        self._apply = jax.jit(
+            lambda st, starts, demos, want, hp, m: method.answer_queries(trainer, st, starts, demos, want, hp, m))
 
     # ------------------------------------------------------------------ resume
     def rows(self) -> list[dict[str, Any]]:
@@ -148,36 +146,23 @@ class LiveQueries:
             return state, m, 0
         rows, human_s, failed = [], 0.0, 0
         n0 = int(state.strategy.n_queried)
-        if self.cfg.method.name == "clfd":
-            before = int(state.env_steps)
-            res = self._ask(starts[0], n0 + 1, state, before)
-            if res.demo is not None:
-                state = self._apply(state, jnp.asarray(res.start), jax.tree.map(jnp.asarray, res.demo), self.trainer.hp)
-            n1 = int(state.strategy.n_queried)
-            rows.append(self._record(res, n0 + 1, before, int(state.env_steps), n1))
-            m.update(queried=n1 > n0, n_queried=n1, query_stage=int(state.strategy.query_stage),
-                     candidates=int(jnp.sum(state.strategy.candidates.active)))
-            results = [res]
-        else:
-            results, demos, q_starts = [], [], starts.copy()
-            k = 0
-            for i in np.flatnonzero(want):
-                res = self._ask(starts[i], n0 + k + 1, state, int(state.env_steps))
-                k += res.success
-                results.append(res)
-                q_starts[i] = res.start
-            it = iter(results)
-            demos = [next(it).demo if w else None for w in want]
-            demos = [d if d is not None else _blank(self.env) for d in demos]
-            stacked = jax.tree.map(lambda *xs: jnp.asarray(np.stack(xs)), *demos)
-            before = int(state.env_steps)
-            state, m2 = self._apply(state, jnp.asarray(q_starts), stacked, jnp.asarray(want), self.trainer.hp,
-                                    {k: jnp.asarray(v) for k, v in m.items() if not isinstance(v, (list, str))})
-            m.update(jax.device_get(m2))
-            n = n0
-            for res in results:
-                n += res.success
-                rows.append(self._record(res, n0 + len(rows) + 1, before, int(state.env_steps), n))
+        results, q_starts = [], starts.copy()
+        for i in np.flatnonzero(want):  # asked in order; a demo given up on is not counted
+            res = self._ask(starts[i], n0 + sum(r.success for r in results) + 1, state, int(state.env_steps))
+            results.append(res)
+            q_starts[i] = res.start
+        it = iter(results)
+        demos = [next(it).demo if w else None for w in want]
+        demos = [d if d is not None else _blank(self.env) for d in demos]  # (a blank demo has success false)
+        stacked = jax.tree.map(lambda *xs: jnp.asarray(np.stack(xs)), *demos)
+        before = int(state.env_steps)
+        state, m2 = self._apply(state, jnp.asarray(q_starts), stacked, jnp.asarray(want), self.trainer.hp,
+                                {k: jnp.asarray(v) for k, v in m.items() if not isinstance(v, (list, str))})
+        m.update(jax.device_get(m2))
+        n = n0
+        for res in results:
+            n += res.success
+            rows.append(self._record(res, n0 + len(rows) + 1, before, int(state.env_steps), n))
         m["env_steps"] = state.env_steps
         for res in results:
             human_s += res.human_s

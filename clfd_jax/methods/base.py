@@ -6,7 +6,7 @@ method imports the Trainer), and the config keys every run reads whatever its me
 from __future__ import annotations
 
 import pathlib
-from typing import TYPE_CHECKING, Any, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol, runtime_checkable
 
 import jax
 
@@ -77,3 +77,23 @@ class Method(Protocol):
     def iteration(self, steps: Steps, state: Any, hp: Any) -> tuple[Any, dict[str, jax.Array]]: ...
 
     def artifacts(self, state: Any, out_dir: pathlib.Path) -> dict: ...
+
+
+@runtime_checkable
+class AsksQueries(Protocol):
+    """An active method (clfd, EARLY): it asks its ``demonstrator`` for demos. When that is a
+    person (``demonstrator.in_graph`` false) an iteration only reports its queries (metrics
+    ``human_query`` [Q] and ``human_query_start`` [Q, d]) and the host answers them between
+    iterations through ``answer_queries``, the code the in-graph demonstrators go through."""
+
+    demonstrator: Any  # ``clfd_jax.methods.demonstrators.Demonstrator``
+
+    def answer_queries(self, steps: Steps, state: Any, starts: jax.Array, demos: Trajectory, want: jax.Array,
+                       hp: Any, metrics: dict[str, jax.Array]) -> tuple[Any, dict[str, jax.Array]]:
+        """Applies the demos [Q] answering the queries at ``starts`` [Q] where ``want`` (and the
+        demo succeeded); returns the state and ``metrics`` updated with what changed."""
+
+
+def answered_on_host(method: Method) -> bool:
+    """Whether the run's queries go to a person between iterations (``clfd_jax.human.live``)."""
+    return isinstance(method, AsksQueries) and not method.demonstrator.in_graph

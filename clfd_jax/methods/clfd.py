@@ -177,6 +177,15 @@ class CLfD:
         steps = jnp.where(accept, demo.length, 0).astype(jnp.int32)
         return state.replace(strategy=s, demo_buffer=demo_buffer, env_steps=state.env_steps + steps)
 
+    def answer_queries(self, steps, state, starts: jax.Array, demos: Trajectory, want: jax.Array, hp, metrics):
+        """``answer_query`` for the one query [1] an iteration asks (``AsksQueries``: a person's
+        answer, from the host)."""
+        before = state.strategy.n_queried
+        state = self.answer_query(state, starts[0], jax.tree.map(lambda x: x[0], demos), want[0], hp.method)
+        s = state.strategy
+        return state, {**metrics, "queried": s.n_queried > before, "n_queried": s.n_queried,
+                       "query_stage": s.query_stage, "candidates": jnp.sum(s.candidates.active)}
+
     def wants_query(self, s: CLfDState, any_active: jax.Array, hp: CLfDHparams) -> jax.Array:
         return any_active & (s.iteration % hp.query_every == 0) & (s.n_queried < hp.demo_budget)
 

@@ -23,6 +23,7 @@ from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
 from clfd_jax.running.metrics_log import MetricsLog, read as read_metrics
 from clfd_jax.core.trainer import Trainer, TrainState
+from clfd_jax.methods.base import answered_on_host
 from envs import demo_pool
 from envs.trajectory import Trajectory
 
@@ -155,7 +156,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         next_eval, evals, wall0 = meta["next_eval"], meta["evals"], meta["wall_s"]
         _truncate_lines(out_dir / "metrics.jsonl", meta["metric_rows"])
     human = None
-    if cfg.curriculum.demonstrator == "human":  # a person answers the queries (clfd_jax/human/live.py)
+    if answered_on_host(trainer.method):  # a person answers the queries (clfd_jax/human/live.py)
         from clfd_jax.human.live import LiveQueries
 
         human = LiveQueries(cfg, trainer, out_dir, teacher, stop_after_budget)

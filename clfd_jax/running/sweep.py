@@ -49,6 +49,7 @@ from clfd_jax.core import grid as grid_file
 from clfd_jax.core.grid import Grid, GridError
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.core.whole_run import WholeRun, dedupe_evaluations, eval_points
+from clfd_jax.methods.base import answered_on_host
 
 MEMORY_FRACTION = 0.6  # of a device's memory a batch may plan to use (XLA needs headroom)
 
@@ -94,10 +95,10 @@ class Sweep:
                  max_batch: int | None = None):
         self.grid = grid
         self.cfg = grid.static_config()
-        if self.cfg.curriculum.demonstrator == "human" and self.cfg.method.name in ("clfd", "early"):
+        self.trainer = Trainer(self.cfg)
+        if answered_on_host(self.trainer.method):
             raise GridError("a sweep runs without pauses, so its queries cannot go to a person (demonstrator=human); "
                             "sweep with demonstrator=pool or oracle, or run human sessions with train.py one by one")
-        self.trainer = Trainer(self.cfg)
         self.whole = WholeRun(self.trainer)
         self.points = grid.points()
         self.point_cfgs = [load_config(grid.config, grid.point_overrides(p)) for p in self.points]
