@@ -1,6 +1,6 @@
 grid:
   name: reach_v0_clfd
-  config: /work/main/.gpu/snap/configs/reach_v0/clfd.yaml
+  config: /work/main/configs/reach_v0/clfd.yaml
   overrides:
   - run.total_env_steps=20000
   - method.protocol=paper
