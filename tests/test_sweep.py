@@ -103,6 +103,22 @@ def test_clfd_points_carry_their_curriculum_evaluation_steps():
     assert sweep._point_records(fake, rows)[0]["curriculum_eval_steps_curve"] == [0, 600, 900]
 
 
+def test_points_are_strict_json_with_undefined_values_as_null(tmp_path):
+    """A metric that is NaN by design in the last iteration (clfd's ``selected_success`` when no
+    candidate was selected) is written as null, so points.jsonl is JSON any reader takes."""
+    from types import SimpleNamespace
+
+    from clfd_jax.analysis import sweep_report
+
+    fake = SimpleNamespace(targets=[0, 1000], points=[{"run.seed": 0}])
+    rows = {"env_steps": np.array([[0, 1100]]), "success_rate": np.zeros((1, 2)), "eval_length": np.full((1, 2), 50.0),
+            "iter/first_nonfinite_update": np.full((1, 2), -1), "iter/selected_success": np.array([[0.5, np.nan]])}
+    point, = sweep._point_records(fake, rows)
+    assert point["last_iteration"]["selected_success"] is None
+    sweep_report.write_points(tmp_path, [point])
+    json.loads((tmp_path / "points.jsonl").read_text(), parse_constant=lambda c: pytest.fail(f"{c} in points.jsonl"))
+
+
 def test_a_run_whose_losses_became_nan_is_flagged(tmp_path):
     """A diverged run cannot stop inside its batch; its point and the table say where it diverged."""
     from types import SimpleNamespace
@@ -136,7 +152,11 @@ def test_sharding_over_four_devices_gives_the_numbers_of_one_device(sharded, tmp
     for pa, pb in zip(a, b):
         assert pa["env_steps_curve"] == pb["env_steps_curve"] and pa["success_curve"] == pb["success_curve"], pa["name"]
         for k, v in pa["last_iteration"].items():
-            np.testing.assert_allclose(v, pb["last_iteration"][k], rtol=1e-4, atol=1e-4, err_msg=f"{pa['name']} {k}")
+            w = pb["last_iteration"][k]
+            if v is None or w is None:  # undefined (NaN) in the run's last iteration: on both sides
+                assert v == w, f"{pa['name']} {k}"
+            else:
+                np.testing.assert_allclose(v, w, rtol=1e-4, atol=1e-4, err_msg=f"{pa['name']} {k}")
 
 
 @pytest.mark.slow  # (~1.5 min: the program is traced again)

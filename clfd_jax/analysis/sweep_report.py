@@ -25,7 +25,7 @@ SEED = "run.seed"
 def write_points(out: pathlib.Path, points: list[dict]) -> None:
     with open(out / "points.jsonl", "w") as f:
         for p in points:
-            f.write(json.dumps(p) + "\n")
+            f.write(json.dumps(p, allow_nan=False) + "\n")  # strict JSON: an undefined value is null
 
 
 def read_points(out: pathlib.Path) -> list[dict]:

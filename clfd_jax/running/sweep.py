@@ -44,6 +44,7 @@ from jax.sharding import PartitionSpec as P
 from clfd_jax.analysis import stats, sweep_report
 from clfd_jax.running import compile_cache, runner
 from clfd_jax.running.checkpoint import RunCheckpoints
+from clfd_jax.running.metrics_log import to_python
 from clfd_jax.config import BARE_ALIASES, config_to_dict, load_config
 from clfd_jax.core import grid as grid_file
 from clfd_jax.core.grid import Grid, GridError
@@ -239,7 +240,7 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
     for i, point in enumerate(sweep.points):
         mine = dedupe_evaluations({k: v[i, :n_points] for k, v in rows.items()})
         steps, succ = mine["env_steps"].tolist(), mine["success_rate"].astype(float).tolist()
-        last = {k.removeprefix("iter/"): v[-1].tolist() for k, v in mine.items() if k.startswith("iter/")}
+        last = {k.removeprefix("iter/"): to_python(v[-1]) for k, v in mine.items() if k.startswith("iter/")}  # NaN: null
         out.append({
             "name": _point_name(point), **point,
             "final_success": succ[-1], "best_success": max(succ),
