@@ -10,7 +10,7 @@ programs' learning curves (mean success over the evaluations) is equivalent to z
 Measured (2-core CPU): per-seed differences up to 0.31 either way, 90 % CI [-0.158, 0.078]: a
 sweep point is another draw of the run, not the same one, and its mean over seeds agrees.
 A real disagreement (a knob the sweep reads differently, a schedule off by an iteration)
-shifts every seed the same way and leaves the interval. About 6-12 min on 2 cores: -m slow."""
+shifts every seed the same way and leaves the interval. 4.5 min (warm compile cache) to 12 min on 2 cores: -m slow."""
 
 from __future__ import annotations
 
