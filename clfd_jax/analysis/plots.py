@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import pathlib
-import warnings
 from collections.abc import Mapping, Sequence
 
 import matplotlib
@@ -84,9 +83,9 @@ def _draw_curves(ax, curves: Mapping[str, tuple[Sequence[float], np.ndarray]]) -
     drawn: list[tuple[str, np.ndarray, np.ndarray]] = []
     for j, (label, (grid, per_seed)) in enumerate(curves.items()):
         per_seed = np.asarray(per_seed, float)
-        with warnings.catch_warnings():  # grid points past every seed's end are all-NaN: drawn as gaps
-            warnings.simplefilter("ignore", RuntimeWarning)
-            mean, lo, hi = np.nanmean(per_seed, axis=0), np.nanmin(per_seed, axis=0), np.nanmax(per_seed, axis=0)
+        # a grid point past any seed's end is NaN, drawn as a gap: a mean over the seeds still
+        # running would pass for a mean over all of them (as the tables' "mean success at")
+        mean, lo, hi = per_seed.mean(axis=0), per_seed.min(axis=0), per_seed.max(axis=0)
         n = per_seed.shape[0]
         text = f"{label} ({n} seed{'' if n == 1 else 's'})"
         same = [other for other, g, m in drawn
