@@ -134,4 +134,6 @@ def resume_sweep(run_dir: pathlib.Path, overrides: list[str], progress: bool) ->
 
 
 if __name__ == "__main__":
-    sys.exit(main())
+    from clfd_jax.running.cli import run_main
+
+    run_main(main)

@@ -19,7 +19,7 @@ import pathlib
 
 from clfd_jax.analysis import report
 from clfd_jax.running import compile_cache
-from clfd_jax.running.cli import HelpFormatter
+from clfd_jax.running.cli import HelpFormatter, run_main
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
 from clfd_jax.running.curves import run_seeds
 
@@ -57,4 +57,4 @@ def main(argv=None) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

@@ -45,7 +45,7 @@ from tqdm.auto import tqdm
 from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.running import compile_cache, runner, sweep
-from clfd_jax.running.cli import HelpFormatter
+from clfd_jax.running.cli import HelpFormatter, run_main
 from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
 from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.running.curves import first_reaching
@@ -340,4 +340,4 @@ def main(argv=None) -> str:
 
 
 if __name__ == "__main__":
-    main()
+    run_main(main)

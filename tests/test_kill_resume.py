@@ -1,12 +1,14 @@
 """A training run killed with SIGKILL at any moment, also in the middle of writing a checkpoint,
-resumes from its last complete checkpoint and ends with the metrics of an uninterrupted run
-(bitwise, CPU); a checkpoint damaged afterwards (a truncated array file, an emptied metadata file)
-is moved aside and the next older one restored; a resume with another config is refused with the
-reason."""
+or stopped with SIGTERM (it saves where it stands first), resumes from its last complete
+checkpoint and ends with the metrics of an uninterrupted run (bitwise, CPU); a checkpoint damaged
+afterwards (a truncated array file, an emptied metadata file) is moved aside and the next older
+one restored; a resume with another config is refused with the reason."""
 
 from __future__ import annotations
 
 import os
+import pathlib
+import re
 import shutil
 import signal
 import subprocess
@@ -85,6 +87,27 @@ def test_killed_mid_run_resumes_to_the_uninterrupted_metrics(uninterrupted, tmp_
     proc.send_signal(signal.SIGKILL)
     proc.wait()
     _resume_and_compare(tmp_path / "reach_v0_awac_s0", uninterrupted, capsys)
+
+
+def test_sigterm_saves_the_last_complete_iteration_and_resumes_to_the_uninterrupted_metrics(uninterrupted, tmp_path,
+                                                                                           capsys):
+    """A scheduler's SIGTERM stops a run as Ctrl-C does: it checkpoints where it stands, says so
+    and how to continue, and exits 130."""
+    proc = subprocess.Popen([sys.executable, "train.py", *ARGS, f"run.out_dir={tmp_path}"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
+    run_dir = tmp_path / "reach_v0_awac_s0"
+    deadline = time.time() + 300
+    while time.time() < deadline and proc.poll() is None and not _steps(run_dir / "checkpoints"):
+        time.sleep(0.02)
+    assert proc.poll() is None, "the run ended before it could be stopped: " + proc.stderr.read().decode()[-2000:]
+    proc.send_signal(signal.SIGTERM)
+    err = proc.communicate()[1].decode()
+    assert proc.returncode == 130, err[-2000:]
+    assert "Traceback" not in err, err[-2000:]
+    said = re.search(r"interrupted at env step (\d+), saved there; continue with `python train.py --resume (.+)`", err)
+    assert said and pathlib.Path(said[2]) == run_dir, err[-2000:]
+    assert int(said[1]) in _steps(run_dir / "checkpoints")
+    _resume_and_compare(run_dir, uninterrupted, capsys)
 
 
 def test_killed_during_a_checkpoint_save_resumes_from_the_last_complete_one(uninterrupted, tmp_path, capsys):

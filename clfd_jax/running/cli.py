@@ -1,8 +1,12 @@
-"""What the command-line tools share: their help layout."""
+"""What the command-line tools share: their help layout and how they stop."""
 
 from __future__ import annotations
 
 import argparse
+import signal
+import sys
+import threading
+from typing import Any, Callable
 
 
 class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefaultsHelpFormatter):
@@ -13,3 +17,24 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefau
         if action.default in (None, False, []) or action.default is argparse.SUPPRESS:
             return action.help or ""
         return super()._get_help_string(action)
+
+
+def run_main(main: Callable[[], Any]) -> None:
+    """Runs a command's ``main`` as the process. SIGTERM (a scheduler's preemption, ``timeout``,
+    ``kill``) stops it as Ctrl-C does, so the run in progress saves its last complete iteration
+    first (Python's default ends at once, and the run resumes from its last periodic checkpoint);
+    a handler someone else installed is left alone. An interrupt ends the process with exit status
+    130 and no traceback (the run or sweep has said what it saved and how to continue); an int
+    that ``main`` returns is the exit status, anything else means 0."""
+    if threading.current_thread() is threading.main_thread() and signal.getsignal(signal.SIGTERM) == signal.SIG_DFL:
+        signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        rc = main()
+    except KeyboardInterrupt:
+        sys.exit(130)
+    sys.exit(rc if isinstance(rc, int) else 0)
+
+
+def _raise_interrupt(signum, frame):
+    signal.signal(signum, signal.SIG_IGN)  # a second SIGTERM must not cut the checkpoint save short
+    raise KeyboardInterrupt(f"stopped by signal {signal.Signals(signum).name}")

@@ -222,6 +222,8 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         checkpoint(final=True)
     except KeyboardInterrupt:
         checkpoint()  # ``state`` is always the last complete iteration's
+        say(f"interrupted at env step {int(state.env_steps)}, saved there; continue with "
+            f"`python train.py --resume {out_dir}`")
         raise
     finally:
         bar.close()

@@ -321,6 +321,10 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                 ckpts.save(b * sweep.n_segments + s + 1, {"state": state, "rows": rows}, meta)
             s0 = 0
             sweep_report.write_points(out, _point_records(sweep, rows)[: min((b + 1) * batch, len(sweep.points))])
+    except KeyboardInterrupt:
+        runner.say(f"interrupted; the sweep continues from its last finished segment with "
+                   f"`python train.py --resume {out}`")
+        raise
     finally:
         bar.close()
         ckpts.close()
