@@ -468,6 +468,12 @@ def protocol_layer(method: str, protocol: str) -> pathlib.Path | None:
     return path if path.is_file() else None
 
 
+def protocol_free(method: str) -> bool:
+    """Whether no protocol changes ``method``'s config (clfd): its runs are then the same under
+    every protocol, and one run serves the tables of all of them."""
+    return all(protocol_layer(method, p) is None for p in PROTOCOLS)
+
+
 def load_config(
     path: str | pathlib.Path | None = None, overrides: list[str] | tuple[str, ...] = (),
     defaults: str | pathlib.Path = DEFAULTS_PATH, unread: str = "refuse",
@@ -611,6 +617,7 @@ __all__ = [
     "config_to_dict",
     "load_config",
     "parse_override",
+    "protocol_free",
     "protocol_layer",
     "run_name",
     "save_config",

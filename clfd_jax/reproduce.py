@@ -14,7 +14,8 @@ steps only (``curriculum.count_eval_steps=false``); the baselines simulate no ot
 for them both axes are one. Rerunning the command continues: a finished sweep (its
 ``summary.json``) is kept, an interrupted one resumes from its checkpoint; ``--report-only``
 runs nothing and tables the finished sweeps (the others as "not run yet"), for a comparison
-run in several sittings. On a GPU the next sweeps' programs compile in threads while one runs
+run in several sittings. clfd's config is the same under both protocols, so its finished sweep
+under the other protocol is used, not run again (``finished_root``). On a GPU the next sweeps' programs compile in threads while one runs
 (``--compile-ahead``), so most of the 16 compilations are hidden behind device work; with
 ``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
 method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On one GPU it does
@@ -46,7 +47,7 @@ from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.running import compile_cache, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, run_main
-from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
+from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, protocol_free
 from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.running.curves import first_reaching
 from clfd_jax.core.grid import Grid
@@ -128,6 +129,31 @@ def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: 
     return Grid(name=f"{task}_{method}", config=str(CONFIG_DIR / task / f"{method}.yaml"),
                 overrides=(f"run.total_env_steps={budget}", f"method.protocol={protocol}", *axis, *overrides),
                 axes=(("run.seed", tuple(seeds)),))
+
+
+def finished_root(out: pathlib.Path, grid: Grid, method: str, protocol: str) -> pathlib.Path:
+    """Where the (task, method) sweep of ``grid`` is, or is to be run: ``out``, except for a
+    method no protocol changes (``protocol_free``: clfd) that has not finished there but has
+    under another protocol, in ``out`` with that protocol's name in place of ``protocol``'s
+    (``runs/reproduce/shared`` -> ``runs/reproduce/paper``) and with the same budget, seeds and
+    overrides: the same runs, not run twice."""
+    if (out / grid.name / "summary.json").is_file() or not protocol_free(method) or protocol not in str(out):
+        return out
+    for other in PROTOCOLS:
+        there = pathlib.Path(str(out).replace(protocol, other))
+        if other != protocol and (there / grid.name / "summary.json").is_file() and _same_runs(there / grid.name, grid):
+            return there
+    return out
+
+
+def _same_runs(folder: pathlib.Path, grid: Grid) -> bool:
+    """Whether the sweep in ``folder`` ran ``grid``'s runs, its protocol aside."""
+    saved = Grid.from_dict(yaml.safe_load((folder / "sweep.yaml").read_text())["grid"])
+
+    def runs(g: Grid):
+        return (g.name, pathlib.Path(g.config).parts[-2:], g.axes,
+                tuple(o for o in g.overrides if not o.startswith("method.protocol=")))
+    return runs(saved) == runs(grid)
 
 
 def planned(grid: Grid, log) -> sweep.Sweep:
@@ -220,7 +246,9 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
                        for v, s in zip(report.mean_success_at(rec, checkpoints), checkpoints))
         diverged = sum(r.get("diverged_at_step") is not None for r in rec["seeds"].values())
         paper = PAPER[task].get(method, "")
-        cells = [TASK_ALIASES[task], method, record_protocol(rec), *report.summary_cells(rec), at, str(diverged), paper]
+        same = protocol_free("clfd" if method == TRAINING_AXIS else method)  # (clfd's other axis: its runs)
+        shown_as = " = ".join(PROTOCOLS) if same else record_protocol(rec)
+        cells = [TASK_ALIASES[task], method, shown_as, *report.summary_cells(rec), at, str(diverged), paper]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -280,7 +308,11 @@ def main(argv=None) -> str:
         ahead = a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
     grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides, a.protocol, a.budget_axis)
              for t in tasks for m in methods}
-    todo = [job for job, g in grids.items() if not (out / g.name / "summary.json").is_file()]
+    roots = {job: finished_root(out, g, job[1], a.protocol) for job, g in grids.items()}
+    for job, root in roots.items():
+        if root != out:
+            print(f"{job[0]} {job[1]}: the finished sweep under {root} (its config is the same under every protocol)")
+    todo = [job for job, g in grids.items() if not (roots[job] / g.name / "summary.json").is_file()]
     not_run = todo if a.report_only else []
     if a.report_only:
         if len(todo) == len(grids):
@@ -308,8 +340,8 @@ def main(argv=None) -> str:
                     if nxt not in futures:  # (setdefault would submit, and so compile, a second time)
                         futures[nxt] = pool.submit(planned, grids[nxt], log)
             prepared = futures.pop(job).result() if job in futures else None
-            rec = run_one(grid, out, not a.no_progress, prepared)
-            if rec.get("protocol", a.protocol) != a.protocol:  # one table, one protocol: never mixed silently
+            rec = run_one(grid, roots[job], not a.no_progress, prepared)
+            if rec.get("protocol", a.protocol) != a.protocol and not protocol_free(job[1]):  # never mixed silently
                 raise SystemExit(f"error: the finished sweep {out / grid.name} ran under protocol "
                                  f"{record_protocol(rec)!r}, not {a.protocol!r}; pass --protocol "
                                  f"{record_protocol(rec)} or another --out")

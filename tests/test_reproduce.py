@@ -30,8 +30,8 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
     rows = [[c.strip() for c in line.split("|")[1:-1]] for line in table.strip().splitlines()[2:]]
     # the unfinished sweep first (awac precedes clfd in METHODS), saying so
     assert rows[0][:4] == ["ReachWithObstacleV0", "awac", "paper", "not run yet"]
-    # a record whose overrides name no protocol ran before the key existed: the shared learner
-    assert rows[1] == ["ReachWithObstacleV0", "clfd", "shared", "3", "0.67 ± 0.47", "2/3", "20,000", "2/3", "20,000",
+    # no protocol changes clfd's config: its row holds for both
+    assert rows[1] == ["ReachWithObstacleV0", "clfd", "paper = shared", "3", "0.67 ± 0.47", "2/3", "20,000", "2/3", "20,000",
                        "0.67 (20k), 0.67 (50k)", "1", reproduce.PAPER["reach_v0"]["clfd"]]
 
 
@@ -173,6 +173,23 @@ def test_a_finished_sweep_of_another_protocol_is_refused_not_mixed(tmp_path):
     table = reproduce.main(["--report-only", "--protocol", "shared", "--tasks", "reach_v0", "--methods", "awac",
                             "--seeds", "1", "--no-progress", "--out", str(out), "--docs", str(tmp_path / "d")])
     assert "| ReachWithObstacleV0 | awac | shared | 1 |" in table
+
+
+def test_clfd_finished_under_the_other_protocol_is_tabled_not_run_again(tmp_path):
+    """clfd's runs are the same under both protocols; a baseline's are not."""
+    paper, shared = tmp_path / "paper", tmp_path / "shared"
+    for method in ("clfd", "awac"):
+        _finished_sweep(paper, f"reach_v0_{method}", [1.0])
+        grid = reproduce.task_grid("reach_v0", method, [0], 60_000, [], protocol="paper")
+        static = {"method": {"name": method, "protocol": "paper"}}
+        (paper / f"reach_v0_{method}" / "sweep.yaml").write_text(json.dumps({"grid": grid.to_dict(), "static_config": static}))
+    table = reproduce.main(["--report-only", "--protocol", "shared", "--tasks", "reach_v0", "--methods", "clfd,awac",
+                            "--seeds", "1", "--budget", "reach_v0=60000", "--no-progress", "--out", str(shared),
+                            "--docs", str(tmp_path / "d")])
+    assert "| ReachWithObstacleV0 | clfd | paper = shared | 1 |" in table
+    assert "| ReachWithObstacleV0 | awac | shared | not run yet |" in table
+    other_budget = reproduce.task_grid("reach_v0", "clfd", [0], 20_000, [], protocol="shared")
+    assert reproduce.finished_root(shared, other_budget, "clfd", "shared") == shared  # not the same runs: run anew
 
 
 def test_a_sweep_that_counted_no_evaluation_steps_gets_no_second_axis():
