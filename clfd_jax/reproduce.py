@@ -6,25 +6,27 @@
     python -m clfd_jax.reproduce --budget push_v1=300000 --budget-axis training learner.batch_size=512
     python -m clfd_jax.reproduce --report-only --out runs/reproduce/paper --docs docs/reproduction/paper
 
-Each (task, method) is ``train.py sweep`` over ``run.seed`` with ``configs/<task>/<method>.yaml``
-under ``--protocol`` (``method.protocol``: ``paper``, each baseline on its own paper's learner,
-or ``shared``, every method on clfd's) and the task's env-step budget (``BUDGETS``), so its seeds
-run as one vmapped program. ``--budget-axis training`` counts clfd's budget in training and demo
-steps only (``curriculum.count_eval_steps=false``); the baselines simulate no other steps, so
-for them both axes are one. Rerunning the command continues: a finished sweep (its
-``summary.json``) is kept, an interrupted one resumes from its checkpoint; ``--report-only``
-runs nothing and tables the finished sweeps (the others as "not run yet"), for a comparison
-run in several sittings. clfd's config is the same under both protocols, so its finished sweep
-under the other protocol is used, not run again (``finished_root``). On a GPU the next sweeps' programs compile in threads while one runs
-(``--compile-ahead``), so most of the 16 compilations are hidden behind device work; with
-``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
+Each (task, method) is ``train.py sweep`` over ``run.seed`` with
+``configs/<task>/<method>.yaml`` under ``--protocol`` (``method.protocol``: ``paper``, each
+baseline on its own paper's learner, or ``shared``, every method on clfd's) and the task's
+env-step budget (``BUDGETS``), so its seeds run as one vmapped program. ``--budget-axis
+training`` counts clfd's budget in training and demo steps only
+(``curriculum.count_eval_steps=false``); the baselines simulate no other steps, so for them both
+axes are one. Rerunning the command continues: a finished sweep (its ``summary.json``) is kept,
+an interrupted one resumes from its checkpoint; ``--report-only`` runs nothing and tables the
+finished sweeps (the others as "not run yet"), for a comparison run in several sittings. clfd's
+config is the same under both protocols, so its finished sweep under the other protocol is used,
+not run again (``finished_root``). On a GPU the next sweeps' programs compile in threads while
+one runs (``--compile-ahead``), so most of the 16 compilations are hidden behind device work;
+with ``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
 method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On one GPU it does
 not pay: the processes take turns on the card (7 at once made each sweep 7.4x slower on an
-H100). Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env
-steps per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence
-step, next to the paper's numbers; the paper's claims, each with its verdict, and each sweep's time
+H100). Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env steps
+per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence step,
+next to the paper's numbers; the paper's claims, each with its verdict, and each sweep's time
 and cost: ``clfd_jax.claims``) and ``<task>_<method>.json`` (the raw per-seed curves and
-summaries, in ``clfd_jax.running.curves``' record format, which ``clfd_jax.analysis.report`` reads).
+summaries, in ``clfd_jax.running.curves``' record format, which ``clfd_jax.analysis.report``
+reads).
 """
 
 from __future__ import annotations
