@@ -9,18 +9,21 @@ alike, for seeds 0..N-1 with ``clfd_jax.running.curves.run_seeds`` and writes, u
 seed), ``comparison.png`` (mean success vs env steps, min-max band over seeds, one line per
 method, like the paper's Fig. 3) and ``table.md`` (final success, convergence step, first step
 at 95 %). Seeds already recorded are not rerun and an interrupted run resumes from its
-checkpoint, so rerunning the same command continues an interrupted comparison.
+checkpoint, so rerunning the same command continues an interrupted comparison. clfd's config is
+the same under both protocols: its record of the same runs under the other protocol is tabled,
+not run again (``recorded_elsewhere``).
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import pathlib
 
 from clfd_jax.analysis import report
 from clfd_jax.running import compile_cache
 from clfd_jax.running.cli import HelpFormatter, run_main
-from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES
+from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, under_other_protocols
 from clfd_jax.running.curves import run_seeds
 
 
@@ -45,15 +48,39 @@ def main(argv=None) -> str:
         raise SystemExit(f"error: unknown methods {unknown}; valid methods: {', '.join(METHODS)}")
     out = pathlib.Path(a.out or f"runs/compare/{a.protocol}/{a.task}")
     seeds = list(range(a.seeds))
+    records = {}
     for method in methods:
-        path = out / f"{method}.json"
-        config = CONFIG_DIR / a.task / f"{method}.yaml"
-        run_seeds(str(config), seeds, [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"],
-                  path, progress=not a.no_progress)
+        config = str(CONFIG_DIR / a.task / f"{method}.yaml")
+        overrides = [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"]
+        records[method] = recorded_elsewhere(out, method, a.protocol, config, overrides, seeds) or out / f"{method}.json"
+        if records[method] != out / f"{method}.json":
+            print(f"{method}: the record {records[method]} (its config is the same under every protocol)")
+            continue
+        run_seeds(config, seeds, overrides, records[method], progress=not a.no_progress)
     title = f"{TASK_ALIASES[a.task]}, {a.seeds} seeds, protocol {a.protocol}"
-    table = report.main([f"{m}={out / f'{m}.json'}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
+    table = report.main([f"{m}={records[m]}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
     (out / "table.md").write_text(f"Protocol: {a.protocol}.\n\n{table}\n")
     return table
+
+
+def recorded_elsewhere(out: pathlib.Path, method: str, protocol: str, config: str, overrides: list[str],
+                       seeds: list[int]) -> pathlib.Path | None:
+    """For a method no protocol changes (``protocol_free``: clfd) not yet recorded in ``out``: its
+    record under another protocol (``out`` with that protocol's name in place of ``protocol``'s),
+    when that one holds these seeds of the same config and overrides; else None."""
+    if (out / f"{method}.json").exists():
+        return None
+
+    def runs(overrides: list[str]) -> list[str]:  # what the runs depend on: not their label or folder
+        return [o for o in overrides if not o.startswith(("method.protocol=", "run.out_dir="))]
+    for there in under_other_protocols(out, method, protocol):
+        path = there / f"{method}.json"
+        if not path.is_file():
+            continue
+        rec = json.loads(path.read_text())
+        if (rec["config"], runs(rec["overrides"])) == (config, runs(overrides)) and {str(s) for s in seeds} <= set(rec["seeds"]):
+            return path
+    return None
 
 
 if __name__ == "__main__":

@@ -474,6 +474,15 @@ def protocol_free(method: str) -> bool:
     return all(protocol_layer(method, p) is None for p in PROTOCOLS)
 
 
+def under_other_protocols(path: pathlib.Path, method: str, protocol: str) -> list[pathlib.Path]:
+    """Where a method no protocol changes (``protocol_free``) may already have run under the other
+    protocols: ``path`` with each one's name in place of ``protocol``'s (``runs/reproduce/shared``
+    -> ``runs/reproduce/paper``); none for a method that a protocol changes."""
+    if not protocol_free(method) or protocol not in str(path):
+        return []
+    return [pathlib.Path(str(path).replace(protocol, other)) for other in PROTOCOLS if other != protocol]
+
+
 def load_config(
     path: str | pathlib.Path | None = None, overrides: list[str] | tuple[str, ...] = (),
     defaults: str | pathlib.Path = DEFAULTS_PATH, unread: str = "refuse",
@@ -619,6 +628,7 @@ __all__ = [
     "parse_override",
     "protocol_free",
     "protocol_layer",
+    "under_other_protocols",
     "run_name",
     "save_config",
 ]

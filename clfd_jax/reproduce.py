@@ -49,7 +49,7 @@ from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.running import compile_cache, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, run_main
-from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, protocol_free
+from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, protocol_free, under_other_protocols
 from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.running.curves import first_reaching
 from clfd_jax.core.grid import Grid
@@ -139,11 +139,10 @@ def finished_root(out: pathlib.Path, grid: Grid, method: str, protocol: str) -> 
     under another protocol, in ``out`` with that protocol's name in place of ``protocol``'s
     (``runs/reproduce/shared`` -> ``runs/reproduce/paper``) and with the same budget, seeds and
     overrides: the same runs, not run twice."""
-    if (out / grid.name / "summary.json").is_file() or not protocol_free(method) or protocol not in str(out):
+    if (out / grid.name / "summary.json").is_file():
         return out
-    for other in PROTOCOLS:
-        there = pathlib.Path(str(out).replace(protocol, other))
-        if other != protocol and (there / grid.name / "summary.json").is_file() and _same_runs(there / grid.name, grid):
+    for there in under_other_protocols(out, method, protocol):
+        if (there / grid.name / "summary.json").is_file() and _same_runs(there / grid.name, grid):
             return there
     return out
 
