@@ -23,7 +23,7 @@ import pathlib
 from clfd_jax.analysis import report
 from clfd_jax.running import compile_cache
 from clfd_jax.running.cli import HelpFormatter, run_main
-from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, under_other_protocols
+from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, runs_of, under_other_protocols
 from clfd_jax.running.curves import run_seeds
 
 
@@ -52,11 +52,12 @@ def main(argv=None) -> str:
     for method in methods:
         config = str(CONFIG_DIR / a.task / f"{method}.yaml")
         overrides = [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"]
-        records[method] = recorded_elsewhere(out, method, a.protocol, config, overrides, seeds) or out / f"{method}.json"
-        if records[method] != out / f"{method}.json":
-            print(f"{method}: the record {records[method]} (its config is the same under every protocol)")
-            continue
-        run_seeds(config, seeds, overrides, records[method], progress=not a.no_progress)
+        elsewhere = recorded_elsewhere(out, method, a.protocol, config, overrides, seeds)
+        if elsewhere is not None:
+            print(f"{method}: the record {elsewhere} (its config is the same under every protocol)")
+        else:
+            run_seeds(config, seeds, overrides, out / f"{method}.json", progress=not a.no_progress)
+        records[method] = elsewhere or out / f"{method}.json"
     title = f"{TASK_ALIASES[a.task]}, {a.seeds} seeds, protocol {a.protocol}"
     table = report.main([f"{m}={records[m]}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
     (out / "table.md").write_text(f"Protocol: {a.protocol}.\n\n{table}\n")
@@ -70,15 +71,12 @@ def recorded_elsewhere(out: pathlib.Path, method: str, protocol: str, config: st
     when that one holds these seeds of the same config and overrides; else None."""
     if (out / f"{method}.json").exists():
         return None
-
-    def runs(overrides: list[str]) -> list[str]:  # what the runs depend on: not their label or folder
-        return [o for o in overrides if not o.startswith(("method.protocol=", "run.out_dir="))]
     for there in under_other_protocols(out, method, protocol):
         path = there / f"{method}.json"
         if not path.is_file():
             continue
         rec = json.loads(path.read_text())
-        if (rec["config"], runs(rec["overrides"])) == (config, runs(overrides)) and {str(s) for s in seeds} <= set(rec["seeds"]):
+        if (rec["config"], runs_of(rec["overrides"])) == (config, runs_of(overrides)) and {str(s) for s in seeds} <= set(rec["seeds"]):
             return path
     return None
 

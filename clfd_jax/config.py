@@ -483,6 +483,12 @@ def under_other_protocols(path: pathlib.Path, method: str, protocol: str) -> lis
     return [pathlib.Path(str(path).replace(protocol, other)) for other in PROTOCOLS if other != protocol]
 
 
+def runs_of(overrides: list[str] | tuple[str, ...]) -> tuple[str, ...]:
+    """The overrides a protocol-free method's runs depend on: all but the protocol's label and the
+    runs' folder, so that two records of the same runs under two protocols compare equal."""
+    return tuple(o for o in overrides if not o.startswith(("method.protocol=", "run.out_dir=")))
+
+
 def load_config(
     path: str | pathlib.Path | None = None, overrides: list[str] | tuple[str, ...] = (),
     defaults: str | pathlib.Path = DEFAULTS_PATH, unread: str = "refuse",
@@ -630,5 +636,6 @@ __all__ = [
     "protocol_layer",
     "under_other_protocols",
     "run_name",
+    "runs_of",
     "save_config",
 ]

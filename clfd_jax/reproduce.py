@@ -49,7 +49,7 @@ from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.running import compile_cache, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, run_main
-from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, protocol_free, under_other_protocols
+from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, protocol_free, runs_of, under_other_protocols
 from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.running.curves import first_reaching
 from clfd_jax.core.grid import Grid
@@ -152,8 +152,7 @@ def _same_runs(folder: pathlib.Path, grid: Grid) -> bool:
     saved = Grid.from_dict(yaml.safe_load((folder / "sweep.yaml").read_text())["grid"])
 
     def runs(g: Grid):
-        return (g.name, pathlib.Path(g.config).parts[-2:], g.axes,
-                tuple(o for o in g.overrides if not o.startswith("method.protocol=")))
+        return g.name, pathlib.Path(g.config).parts[-2:], g.axes, runs_of(g.overrides)
     return runs(saved) == runs(grid)
 
 
