@@ -239,6 +239,10 @@ class DDPGfDBCConfig:
                            "(HER baselines, which Nair et al. built on: 0.3)", check="unit")
     action_l2: float = _f("DDPGfD-BC: weight of the action penalty mean(pi(s)^2) in the actor loss, times lambda1 "
                           "(HER baselines: 1.0)", check="nonnegative")
+    target_low: Optional[float] = _f("DDPGfD-BC: lower clip of the critic's TD targets (the HER baselines' clip_return: "
+                                     "-1/(1-gamma) for their -1/0 rewards); null: none")
+    target_high: Optional[float] = _f("DDPGfD-BC: upper clip of the critic's TD targets (HER baselines: 0, their "
+                                      "largest return; these tasks: 1000, the success reward); null: none")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -79,6 +79,8 @@ ddpgfd_bc:                 # method ddpgfd_bc (DDPGfD-BC, Nair et al. 2018); net
   exploration_std: 0.1
   random_eps: 0.0          # probability of a uniform random training action (HER baselines: 0.3)
   action_l2: 0.0           # actor loss + lambda1 * action_l2 * mean(pi^2) (HER baselines: 1.0)
+  target_low: null         # TD targets clipped to [target_low, target_high]; null: unbounded
+  target_high: null        # (HER baselines: [-1/(1-gamma), 0]; these tasks' return range: about [-1120, 1000])
 
 human:                     # demonstrator=human: the teleoperation interface (clfd_jax/human, docs/HUMAN_STUDY.md)
   host: 127.0.0.1          # localhost only; reach it from a laptop with `ssh -L 8765:localhost:8765 server`

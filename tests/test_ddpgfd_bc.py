@@ -189,3 +189,22 @@ def test_action_l2_adds_lambda1_times_its_weight_times_the_mean_square_action():
     grad_bc = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, G.DDPGfDBCHparams.create(
         lambda1=0.0), CFG)[0])(s.actor_params)
     jax.tree.map(np.testing.assert_array_equal, grad, grad_bc)
+
+
+def test_td_targets_are_clipped_to_the_configured_range_and_unbounded_by_default():
+    s, batch = _state(), _batch(jax.random.key(5))
+    next_pi = G.policy(s.target_actor_params, batch.next_obs, CFG)
+    next_q = np.asarray(G.min_q(s.target_critic_params, batch.next_obs, next_pi, CFG))
+    y = np.asarray(batch.reward) + 0.9 * (1 - np.asarray(batch.done)) * next_q
+    lo, hi = np.quantile(y, [0.25, 0.75])  # so that both bounds bite on some rows
+    clipped = G.td_target(s.target_actor_params, s.target_critic_params, batch,
+                          G.DDPGfDBCHparams.create(discount=0.9, target_low=lo, target_high=hi), CFG)
+    np.testing.assert_allclose(clipped, np.clip(y, lo, hi), rtol=1e-5, atol=1e-6)
+    assert (y < lo).any() and (y > hi).any()
+    free = G.td_target(s.target_actor_params, s.target_critic_params, batch, G.DDPGfDBCHparams.create(discount=0.9), CFG)
+    np.testing.assert_allclose(free, y, rtol=1e-5, atol=1e-6)
+    # from a run config: null is no clip, a number is the bound (a traced value: no recompile)
+    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml")
+    assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-np.inf, np.inf)
+    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", ["ddpgfd_bc.target_low=-1120", "ddpgfd_bc.target_high=1000"])
+    assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-1120.0, 1000.0)

@@ -9,7 +9,8 @@ Pure functions, like ``awac``, on the shared ``networks`` and ``optim``:
 
   * actor: deterministic ``tanh(MLP(s))``; twin critics (``networks.CriticEnsemble``, LayerNorm),
     a target actor and target critics, both Polyak-averaged;
-  * critic: y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s'));
+  * critic: y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s')), clipped to
+    [target_low, target_high] (the HER code's ``clip_return``; unbounded by default);
   * actor loss = -lambda1 * mean_B Q(s, pi(s)) + lambda1 * action_l2 * mean_{B, A} pi(s)^2
     + lambda2 * sum_{demo rows} m_i ||pi(s_i) - a_i||^2, lambda2 = 1 / N_D (N_D demo rows in the batch),
     Q-filter m_i = 1[Q(s_i, a_i) > Q(s_i, pi(s_i))]; the action penalty is the one of Nair et al.'s code
@@ -78,14 +79,17 @@ class DDPGfDBCHparams:
     lambda1: jax.Array = config_keys.field("ddpgfd_bc.lambda1", jnp.float32)  # weight of the actor loss's Q term
     # weight of the action penalty, relative to lambda1
     action_l2: jax.Array = config_keys.field("ddpgfd_bc.action_l2", jnp.float32)
+    # TD targets are clipped to [target_low, target_high]; -inf / inf: no clip
+    target_low: jax.Array = config_keys.field("ddpgfd_bc.target_low", jnp.float32)
+    target_high: jax.Array = config_keys.field("ddpgfd_bc.target_high", jnp.float32)
 
     @classmethod
     def create(
         cls, actor_lr: float = 1e-3, critic_lr: float = 1e-3, discount: float = 0.99, tau: float = 0.005,
-        lambda1: float = 1e-3, action_l2: float = 0.0,
+        lambda1: float = 1e-3, action_l2: float = 0.0, target_low: float = -jnp.inf, target_high: float = jnp.inf,
     ) -> DDPGfDBCHparams:
         values = dict(actor_lr=actor_lr, critic_lr=critic_lr, discount=discount, tau=tau, lambda1=lambda1,
-                      action_l2=action_l2)
+                      action_l2=action_l2, target_low=target_low, target_high=target_high)
         return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
 
 
@@ -145,9 +149,11 @@ def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCConfig) -
 
 
 def td_target(target_actor_params, target_critic_params, batch, hp, cfg):
-    """y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s')), a constant [B]."""
+    """y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s')) clipped to
+    [target_low, target_high], a constant [B]."""
     next_q = min_q(target_critic_params, batch.next_obs, policy(target_actor_params, batch.next_obs, cfg), cfg)
-    return jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - batch.done.astype(next_q.dtype)) * next_q)
+    y = batch.reward + hp.discount * (1.0 - batch.done.astype(next_q.dtype)) * next_q
+    return jax.lax.stop_gradient(jnp.clip(y, hp.target_low, hp.target_high))
 
 
 def critic_loss(critic_params, target_actor_params, target_critic_params, batch, hp, cfg):
@@ -252,5 +258,9 @@ def learner(cfg) -> Bound:
     """DDPGfD-BC with the run's shared ``[learner]`` settings (actor = ``policy_hidden``; AWAC's lam,
     weighting, max_weight, policy_weight_decay do not apply) and ``[ddpgfd_bc]``: the learner of
     method ddpgfd_bc."""
-    return Bound(init, update, act, td_error, config_keys.from_config(DDPGfDBCConfig, cfg), config_keys.from_config(DDPGfDBCHparams, cfg),
+    bounds = {"target_low": cfg.ddpgfd_bc.target_low, "target_high": cfg.ddpgfd_bc.target_high}
+    unbounded = {"target_low": -jnp.inf, "target_high": jnp.inf}  # null in the config: no clip
+    given = {k: unbounded[k] if v is None else v for k, v in bounds.items()}
+    return Bound(init, update, act, td_error, config_keys.from_config(DDPGfDBCConfig, cfg),
+                 config_keys.from_config(DDPGfDBCHparams, cfg, **given),
                  DDPGfDBCMetrics)
