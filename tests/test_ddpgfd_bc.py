@@ -208,3 +208,5 @@ def test_td_targets_are_clipped_to_the_configured_range_and_unbounded_by_default
     assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-np.inf, np.inf)
     cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", ["ddpgfd_bc.target_low=-1120", "ddpgfd_bc.target_high=1000"])
     assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-1120.0, 1000.0)
+    with pytest.raises(ValueError, match="target_low must be below"):
+        G.learner(load_config("configs/reach_v0/ddpgfd_bc.yaml", ["ddpgfd_bc.target_low=5", "ddpgfd_bc.target_high=5"]))
