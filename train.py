@@ -38,9 +38,10 @@ def sweep_main(argv) -> int:
     args = p.parse_intermixed_args(argv)
     from clfd_jax.running import runner, sweep
     from clfd_jax.config import ConfigError
+    from clfd_jax.core.grid import load_grid
 
     try:
-        grid = sweep.load_grid(args.grid, args.config, tuple(args.overrides))
+        grid = load_grid(args.grid, args.config, tuple(args.overrides))
         summary = sweep.run_sweep(grid, args.out_dir and pathlib.Path(args.out_dir), args.devices, args.segment_points,
                                   args.max_batch, progress=not args.no_progress)
     except (sweep.GridError, ConfigError, runner.ResumeError) as e:

@@ -1,22 +1,28 @@
-"""How fast is an AWAC update: updates/s of ``clfd_jax.agents.awac`` against a matmul floor.
+"""How fast is an AWAC update on the Trainer's path: updates/s of its update loop against a matmul floor.
 
     python -m bench awac_update                    # batch 1024, UTD 20, 16 vmapped runs, best of 3
     python -m bench awac_update --batch 256,1024,4096 --runs 4
 
-What is measured, in one process, with obs size 10 and action size 3:
+What is measured, in one process, on the ``Trainer`` of ``CONFIG`` (clfd's AWAC learner on
+ReachWithObstacleV0: obs size 10, action size 3) with ``learner.batch_size`` set to each ``--batch``:
   * matmul floor: GFLOP/s of a jitted chain of 200 dependent 1024x256 @ 256x256 float32 matmuls
     (one ``lax.fori_loop``, orthogonal right factor so values stay bounded);
-  * FLOPs of one ``update`` at each ``--batch``: XLA's ``compile().cost_analysis()["flops"]``
+  * FLOPs of one ``Learner.update`` at each ``--batch``: XLA's ``compile().cost_analysis()["flops"]``
     where the backend reports it, and an analytic count of the Dense-layer matmuls (forward,
     weight and input gradients); floor updates/s = matmul GFLOP/s / update GFLOP;
-  * for two learners (``--learners``), ``policy2x256`` (policy and critics 2x256) and ``paper`` (``AWACConfig()``,
-    policy 4x256), updates/s and fraction of the floor of
-      - ``utd1``: ``--utd`` host-side calls of ``jit(update)`` (state donated), blocked at the end;
-      - ``utdN``: one ``jit(update_many)`` call doing ``--utd`` updates in a ``lax.scan``;
-      - ``vmapN``: ``jit(vmap(update_many))`` over ``--runs`` independent learner states, batch
-        sets and hyperparameters (a stacked ``AWACHparams``): aggregate updates/s.
+  * for two learners (``--learners``), ``policy2x256`` (``learner.policy_hidden=[256, 256]``: policy
+    and critics 2x256) and ``paper`` (the config's own: policy 4x256, critics 2x256, LayerNorm),
+    updates/s and fraction of the floor of
+      - ``utdN``: one jitted call of ``Trainer._updates``, the update loop ``train_on`` runs after each
+        batch of roll-outs: a ``fori_loop`` of ``--utd`` ``Learner.update`` calls, each on a batch it
+        samples from D and R (``learner.demo_fraction``), metrics tallied; its trip count is traced,
+        as in a run;
+      - ``vmapN``: that loop under ``jax.vmap`` over ``--runs`` independent learner states, buffers and
+        hyperparameters (``Trainer.hparams_for`` of configs differing in learner.lam and the learning
+        rates, as a sweep's points), the trip count one per run, as in a sweep: aggregate updates/s.
 
-Data is random: obs / next_obs ~ N(0, 1), actions ~ U(-1, 1), rewards -1, 5% of done = 1.
+Data is random: D holds ``DEMO_ROWS`` transitions, R ``ROLLOUT_ROWS`` (at most
+``learner.buffer_capacity``); obs / next_obs ~ N(0, 1), actions ~ U(-1, 1), rewards -1, 5% of done = 1.
 Timing: ``bench.common.timed`` (one call with compilation, then the best of ``--repeats``). On a
 GPU the float32 matmuls (floor and networks alike) run at JAX's default precision (TF32 on
 recent NVIDIA cards).
@@ -32,11 +38,16 @@ import jax.numpy as jnp
 import numpy as np
 
 from bench import common
-from clfd_jax.agents.awac import AWACConfig, AWACHparams, Batch, init, update, update_many
+from clfd_jax.agents import buffers
+from clfd_jax.agents.awac import AWACConfig
+from clfd_jax.config import load_config
+from clfd_jax.core.trainer import Trainer
 
-OBS_SIZE, ACTION_SIZE = 10, 3
-CONFIGS = {"policy2x256": AWACConfig(policy_hidden=(256, 256)), "paper": AWACConfig()}
+CONFIG = "configs/reach_v0/clfd.yaml"
+CONFIGS = {"policy2x256": ("learner.policy_hidden=[256, 256]",), "paper": ()}  # the learners' overrides
+QUICK = ("learner.buffer_capacity=2000",)
 MATMUL_M, MATMUL_K, MATMUL_ITERS = 1024, 256, 200
+DEMO_ROWS, ROLLOUT_ROWS = 1_200, 100_000  # D: 10 demos of 120 steps; R: half of a 200k-step run's roll-outs
 DONE_FRACTION = 0.05
 
 
@@ -60,10 +71,10 @@ def _dense_flops(sizes: list[int], batch: int) -> tuple[int, int]:
     return fwd, fwd + sum(2 * batch * i * o for i, o in layers[1:])
 
 
-def analytic_update_flops(cfg: AWACConfig, batch: int) -> int:
+def analytic_update_flops(cfg: AWACConfig, batch: int, obs_size: int, action_size: int) -> int:
     """Dense-layer matmul FLOPs of one ``update`` (LayerNorm, activations and Adam left out)."""
-    p_fwd, p_bwd = _dense_flops([OBS_SIZE, *cfg.policy_hidden, ACTION_SIZE], batch)
-    c_fwd, c_bwd = _dense_flops([OBS_SIZE + ACTION_SIZE, *cfg.critic_hidden, 1], batch)
+    p_fwd, p_bwd = _dense_flops([obs_size, *cfg.policy_hidden, action_size], batch)
+    c_fwd, c_bwd = _dense_flops([obs_size + action_size, *cfg.critic_hidden, 1], batch)
     n, k = cfg.num_critics, cfg.value_samples
     critic = p_fwd + n * c_fwd + n * (c_fwd + c_bwd)  # pi(s'), target Q(s', a'), online Q(s, a) + grad
     policy = p_fwd + p_bwd + n * (k + 1) * c_fwd  # pi(s) + grad, Q at the dataset and k sampled actions
@@ -81,24 +92,29 @@ def xla_flops(compiled) -> float | None:
     return float(cost["flops"]) if cost and "flops" in cost else None
 
 
-def random_batches(key: jax.Array, lead: tuple[int, ...]) -> Batch:
-    """Random transitions with leading shape ``lead`` (e.g. (U, B) or (runs, U, B))."""
+@functools.partial(jax.jit, static_argnums=(1, 2, 3))
+def random_buffer(key: jax.Array, rows: int, obs_size: int, action_size: int) -> buffers.ReplayBuffer:
+    """A replay buffer of ``rows`` random transitions, full."""
     k_obs, k_next, k_act, k_done = jax.random.split(key, 4)
-    return Batch(
-        obs=jax.random.normal(k_obs, (*lead, OBS_SIZE), jnp.float32),
-        action=jax.random.uniform(k_act, (*lead, ACTION_SIZE), jnp.float32, -1.0, 1.0),
-        reward=-jnp.ones(lead, jnp.float32),
-        next_obs=jax.random.normal(k_next, (*lead, OBS_SIZE), jnp.float32),
-        done=(jax.random.uniform(k_done, lead) < DONE_FRACTION).astype(jnp.float32),
+    steps = buffers.Transitions(
+        obs=jax.random.normal(k_obs, (rows, obs_size), jnp.float32),
+        action=jax.random.uniform(k_act, (rows, action_size), jnp.float32, -1.0, 1.0),
+        reward=-jnp.ones((rows,), jnp.float32),
+        next_obs=jax.random.normal(k_next, (rows, obs_size), jnp.float32),
+        done=(jax.random.uniform(k_done, (rows,)) < DONE_FRACTION).astype(jnp.float32),
     )
+    empty = buffers.ReplayBuffer.create(rows, obs_size, action_size)
+    return buffers.add_transitions(empty, steps, jnp.ones((rows,), bool))
 
 
-def sweep_hparams(runs: int) -> AWACHparams:
-    """``runs`` stacked hyperparameter sets (lambda and learning rates differ per run)."""
+def sweep_hparams(trainer: Trainer, overrides: list[str], runs: int):
+    """``runs`` stacked ``Trainer.hparams_for`` of sweep points (lambda and learning rates differ per run)."""
     lams = np.linspace(0.1, 1.0, runs)
     lrs = np.geomspace(1e-4, 1e-3, runs)
-    sets = [AWACHparams.create(lam=lam, actor_lr=lr, critic_lr=lr) for lam, lr in zip(lams, lrs)]
-    return jax.tree.map(lambda *xs: jnp.stack(xs), *sets)
+    points = [trainer.hparams_for(load_config(CONFIG, [*overrides, f"learner.lam={lam}", f"learner.actor_lr={lr}",
+                                                       f"learner.critic_lr={lr}"]))
+              for lam, lr in zip(lams.tolist(), lrs.tolist())]
+    return jax.tree.map(lambda *xs: jnp.stack(xs), *points)
 
 
 def _row(updates: int, t: dict, update_gflop: float, floor: float, finite) -> dict:
@@ -107,55 +123,64 @@ def _row(updates: int, t: dict, update_gflop: float, floor: float, finite) -> di
             "achieved_gflops": ups * update_gflop, "fraction_of_floor": ups / floor, "finite": bool(jnp.all(finite))}
 
 
-def bench_config(cfg: AWACConfig, batch: int, utd: int, runs: int, repeats: int, floor_gflops: float,
+def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_gflops: float,
                  seed: int = 0, log=print) -> dict:
+    trainer = Trainer(load_config(CONFIG, overrides))
+    cfg, env, batch = trainer.learner.static, trainer.env, trainer.cfg.learner.batch_size
+    obs_size, action_size = env.observation_size, env.action_size
+    log(f"  policy {cfg.policy_hidden}, critics {cfg.num_critics} x {cfg.critic_hidden}, layer norm "
+        f"{cfg.critic_layer_norm}, demo fraction {trainer.cfg.learner.demo_fraction}")
     k_init, k_data, k_update = jax.random.split(jax.random.PRNGKey(seed), 3)
-    fresh = jax.jit(functools.partial(init, obs_size=OBS_SIZE, action_size=ACTION_SIZE, cfg=cfg))
-    hp = AWACHparams.default()
-    batches = jax.block_until_ready(random_batches(k_data, (utd, batch)))
-    keys = list(jax.random.split(k_update, utd))
+    fresh = jax.jit(lambda k: trainer.learner.init(k, obs_size, action_size))
+    rollout_rows = min(trainer.cfg.learner.buffer_capacity, ROLLOUT_ROWS)
 
-    state0, one = fresh(k_init), jax.tree.map(lambda x: x[0], batches)
+    def data(key):
+        k_demo, k_roll = jax.random.split(key)
+        return (random_buffer(k_demo, DEMO_ROWS, obs_size, action_size),
+                random_buffer(k_roll, rollout_rows, obs_size, action_size))
+
+    demo, rollout = jax.block_until_ready(data(k_data))
+    state0 = fresh(k_init)
+    one, is_demo = buffers.sample_balanced_tagged(demo, rollout, k_data, batch, 0.5)
     t = time.perf_counter()
-    compiled = jax.jit(update, static_argnames="cfg").lower(state0, one, keys[0], hp, cfg=cfg).compile()
+    compiled = jax.jit(trainer.learner.update).lower(state0, one, is_demo, k_update, trainer.hp.learner).compile()
     aot_compile_s = time.perf_counter() - t
     flops_xla = xla_flops(compiled)
-    flops_analytic = analytic_update_flops(cfg, batch)
+    flops_analytic = analytic_update_flops(cfg, batch, obs_size, action_size)
     update_gflop = (flops_xla or flops_analytic) / 1e9
     floor = floor_gflops / update_gflop
     xla_text = f"{flops_xla / 1e9:.3f}" if flops_xla else "n/a"
     log(f"  update: XLA {xla_text} GFLOP, analytic {flops_analytic / 1e9:.3f} GFLOP, floor {floor:.1f} updates/s")
 
-    step = jax.jit(update, static_argnames="cfg", donate_argnums=0)
-    singles = [jax.tree.map(lambda x, i=i: x[i], batches) for i in range(utd)]
+    def loop(learner, demo, rollout, n_updates, key, hp):
+        return trainer._updates(learner, demo, rollout, n_updates, key, hp, trainer._new_tally())
 
-    def host_loop(carry):
-        state = carry[0]
-        for b, k in zip(singles, keys):
-            state, metrics = step(state, b, k, hp, cfg=cfg)
-        return state, metrics
-
-    many = jax.jit(update_many, static_argnames="cfg", donate_argnums=0)
-    vmany = jax.jit(jax.vmap(functools.partial(update_many, cfg=cfg)), donate_argnums=0)
-    v_batches = random_batches(jax.random.fold_in(k_data, 1), (runs, utd, batch))
+    single = jax.jit(loop, donate_argnums=0)
+    vmapped = jax.jit(jax.vmap(loop), donate_argnums=0)
+    v_demo, v_rollout = jax.vmap(data)(jax.random.split(jax.random.fold_in(k_data, 1), runs))
     v_keys = jax.random.split(k_update, runs)
-    v_hp = sweep_hparams(runs)
+    v_hp = sweep_hparams(trainer, overrides, runs)
+    n_updates, v_n_updates = jnp.int32(utd), jnp.full((runs,), utd, jnp.int32)
     programs = {
-        "utd1": (utd, host_loop, (state0, None)),
-        f"utd{utd}": (utd, lambda c: many(c[0], batches, k_update, hp, cfg=cfg), (fresh(k_init), None)),
-        f"vmap{runs}": (runs * utd, lambda c: vmany(c[0], v_batches, v_keys, v_hp),
+        f"utd{utd}": (utd, lambda c: single(c[0], demo, rollout, n_updates, k_update, trainer.hp), (state0, None)),
+        f"vmap{runs}": (runs * utd, lambda c: vmapped(c[0], v_demo, v_rollout, v_n_updates, v_keys, v_hp),
                         (jax.jit(jax.vmap(fresh))(jax.random.split(k_init, runs)), None)),
     }
     rows = {}
     for name, (updates, run, carry) in programs.items():
-        t, (_, metrics) = common.timed(run, carry, repeats=repeats, chain=True)
-        rows[name] = _row(updates, t, update_gflop, floor, metrics.finite)
+        t, (_, tally) = common.timed(run, carry, repeats=repeats, chain=True)
+        rows[name] = _row(updates, t, update_gflop, floor, tally["first_nonfinite_update"] < 0)
         log(f"  {name:<8} {rows[name]['updates_per_s']:8.1f} updates/s  "
             f"({rows[name]['fraction_of_floor']:.2f} of floor, compile {rows[name]['compile_s']:.1f}s)")
     return {
         "policy_hidden": list(cfg.policy_hidden),
         "critic_hidden": list(cfg.critic_hidden),
         "num_critics": cfg.num_critics,
+        "critic_layer_norm": cfg.critic_layer_norm,
+        "demo_fraction": trainer.cfg.learner.demo_fraction,
+        "obs_size": obs_size,
+        "action_size": action_size,
+        "rollout_rows": rollout_rows,
         "update_flops_xla": flops_xla,
         "update_flops_analytic": flops_analytic,
         "update_gflop": update_gflop,
@@ -183,29 +208,30 @@ def print_table(results: dict) -> None:
 
 def main(argv: list[str]) -> dict:
     p = common.parser(__name__, __doc__)
-    p.add_argument("--batch", default="1024", help="comma-separated batch sizes")
-    p.add_argument("--utd", type=int, default=20, help="updates per call (and host calls of the utd1 loop)")
+    p.add_argument("--batch", default="1024", help="comma-separated batch sizes (learner.batch_size)")
+    p.add_argument("--utd", type=int, default=20, help="updates per call")
     p.add_argument("--runs", type=int, default=16, help="independent learners of the vmapped program")
     p.add_argument("--repeats", type=int, default=3, help="timed calls after the first; the best is kept")
     p.add_argument("--learners", default=",".join(CONFIGS), help=f"comma-separated, from {', '.join(CONFIGS)}")
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
+    extra = ()
     if a.quick:
-        a.batch, a.runs, a.utd, a.repeats, a.learners = "32", 2, 2, 1, "policy2x256"
+        a.batch, a.runs, a.utd, a.repeats, a.learners, extra = "32", 2, 2, 1, "policy2x256", QUICK
     batches = [int(b) for b in a.batch.split(",")]
     learners = {n: CONFIGS[n] for n in a.learners.split(",")}
-    rec = common.Record(__name__, argv, {"batch": batches, "learners": list(learners), "utd": a.utd, "runs": a.runs,
-                                         "repeats": a.repeats, "obs_size": OBS_SIZE, "action_size": ACTION_SIZE,
+    rec = common.Record(__name__, argv, {"config": CONFIG, "batch": batches,
+                                         "learners": {n: list(o) for n, o in learners.items()}, "overrides": list(extra),
+                                         "utd": a.utd, "runs": a.runs, "repeats": a.repeats, "demo_rows": DEMO_ROWS,
                                          "seed": a.seed}, a.out)
     results = {"matmul": matmul_floor(a.repeats), "batches": {}}
     print(f"matmul floor: {results['matmul']['gflops']:.1f} GFLOP/s", flush=True)
     for batch in batches:
         results["batches"][str(batch)] = configs = {}
-        for name, cfg in learners.items():
-            print(f"[batch {batch}, {name}] policy {cfg.policy_hidden}, critics {cfg.num_critics} x {cfg.critic_hidden}",
-                  flush=True)
-            configs[name] = bench_config(cfg, batch, a.utd, a.runs, a.repeats, results["matmul"]["gflops"], a.seed,
-                                         log=lambda s: print(s, flush=True))
+        for name, overrides in learners.items():
+            print(f"[batch {batch}, {name}]", flush=True)
+            configs[name] = bench_config([*overrides, f"learner.batch_size={batch}", *extra], a.utd, a.runs, a.repeats,
+                                         results["matmul"]["gflops"], a.seed, log=lambda s: print(s, flush=True))
             rec.save(results)
     print_table(results)
     print(f"wrote {rec.path}")

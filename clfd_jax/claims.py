@@ -18,7 +18,7 @@ import numpy as np
 from scipy import stats
 
 from clfd_jax.analysis.stats import TRAINING_AXIS
-from clfd_jax.config import METHODS
+from clfd_jax import methods
 
 # "100 %": the paper reads it off its figure's curves; a mean over seeds of >= 0.95 allows one
 # evaluation episode in 20 missed per seed on average.
@@ -32,12 +32,13 @@ BAND = 0.15
 ONLY_SOLVES = 0.90
 # Significance level of every one-sided Mann-Whitney U test across seeds.
 ALPHA = 0.05
-# ../shared/REFERENCE.md, "Figures of peer systems": "The original stack measured on this 2-core
-# machine: ... training loop ~14 env steps/s".
+# The authors' original stack (PyTorch, panda-gym) measured on a 2-core CPU: its training loop
+# runs ~14 env steps/s.
 ORIGINAL_STACK_ENV_STEPS_PER_S = 14
 
 REPRODUCED, NOT_REPRODUCED, NOT_RUN = "reproduced", "not reproduced", "not yet run"
-BASELINES = tuple(m for m in METHODS if m != "clfd")
+# The methods the paper compares clfd with: those that declare themselves so (``Method.baseline``).
+BASELINES = tuple(name for name, m in methods.REGISTRY.items() if m.baseline)
 
 
 class Band(NamedTuple):

@@ -2,7 +2,7 @@
 
     python -m clfd_jax.compare --task reach_v0 --seeds 3 [--methods clfd,awac] [--protocol shared] [section.key=value ...]
 
-Runs ``configs/<task>/<method>.yaml`` under ``--protocol`` (``method.protocol``; default
+Runs the task's ``configs/<task>/<method>.yaml`` (``clfd_jax.tasks``) under ``--protocol`` (``method.protocol``; default
 ``paper``: each baseline on its own paper's learner) + the overrides, applied to every method
 alike, for seeds 0..N-1 with ``clfd_jax.running.curves.run_seeds`` and writes, under ``--out`` (default
 ``runs/compare/<protocol>/<task>``): ``<method>.json`` (the learning-curve record, rewritten after every
@@ -23,16 +23,18 @@ import pathlib
 from clfd_jax.analysis import report
 from clfd_jax.running import compile_cache
 from clfd_jax.running.cli import HelpFormatter, run_main
-from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, runs_of, under_other_protocols
+from clfd_jax import tasks
+from clfd_jax import config
+from clfd_jax.config import PROTOCOLS, runs_of, under_other_protocols
 from clfd_jax.running.curves import run_seeds
 
 
 def main(argv=None) -> str:
     p = argparse.ArgumentParser(prog="python -m clfd_jax.compare", description=__doc__.split("\n\n", 2)[0] + "\n\n"
                                 + __doc__.split("\n\n", 2)[1], formatter_class=HelpFormatter)
-    p.add_argument("--task", required=True, choices=list(TASK_ALIASES), help="short task name")
+    p.add_argument("--task", required=True, choices=list(tasks.TASKS), help="short task name")
     p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 for every method")
-    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated methods")
+    p.add_argument("--methods", default=",".join(config.METHODS), help="comma-separated methods")
     p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
                    help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
     p.add_argument("--out", default=None,
@@ -43,22 +45,22 @@ def main(argv=None) -> str:
     a = p.parse_args(argv)
     compile_cache.enable()
     methods = [m for m in a.methods.split(",") if m]
-    unknown = [m for m in methods if m not in METHODS]
+    unknown = [m for m in methods if m not in config.METHODS]
     if unknown:
-        raise SystemExit(f"error: unknown methods {unknown}; valid methods: {', '.join(METHODS)}")
+        raise SystemExit(f"error: unknown methods {unknown}; valid methods: {', '.join(config.METHODS)}")
     out = pathlib.Path(a.out or f"runs/compare/{a.protocol}/{a.task}")
     seeds = list(range(a.seeds))
     records = {}
     for method in methods:
-        config = str(CONFIG_DIR / a.task / f"{method}.yaml")
+        path = str(tasks.TASKS[a.task].config(method))
         overrides = [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"]
-        elsewhere = recorded_elsewhere(out, method, a.protocol, config, overrides, seeds)
+        elsewhere = recorded_elsewhere(out, method, a.protocol, path, overrides, seeds)
         if elsewhere is not None:
             print(f"{method}: the record {elsewhere} (its config is the same under every protocol)")
         else:
-            run_seeds(config, seeds, overrides, out / f"{method}.json", progress=not a.no_progress)
+            run_seeds(path, seeds, overrides, out / f"{method}.json", progress=not a.no_progress)
         records[method] = elsewhere or out / f"{method}.json"
-    title = f"{TASK_ALIASES[a.task]}, {a.seeds} seeds, protocol {a.protocol}"
+    title = f"{tasks.TASKS[a.task].env}, {a.seeds} seeds, protocol {a.protocol}"
     table = report.main([f"{m}={records[m]}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
     (out / "table.md").write_text(f"Protocol: {a.protocol}.\n\n{table}\n")
     return table

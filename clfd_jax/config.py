@@ -1,66 +1,38 @@
-"""Run configuration: YAML files loaded into typed, frozen, validated dataclasses.
+"""Run configuration: YAML files loaded into the schema's typed, frozen, validated settings.
 
     cfg = load_config("configs/push_v1/awac.yaml", ["learner.utd=2", "run.seed=3"])
     cfg.learner.batch_size        # 1024 (int), cfg.learner.policy_hidden -> (256, 256, 256, 256)
     save_config(cfg, "runs/x/config.yaml")   # the fully resolved config, loadable again
 
-Layering (keep it simple): ``configs/defaults.yaml`` holds every key; any other file is merged
-over it, section by section, and holds only what differs (``configs/<task>/<method>.yaml``);
-``section.key=value`` overrides come last, each value parsed with ``yaml.safe_load`` (so
-``learner.policy_hidden=[128,128]`` is a list and ``demos.noise=null`` is None).
+Layering (keep it simple): ``configs/defaults.yaml`` holds every key; the protocol layer of the
+chosen method (``configs/protocols/<protocol>/<method>.yaml``, where one exists) comes next; any
+other file is merged over them, section by section, and holds only what differs
+(``configs/<task>/<method>.yaml``); ``section.key=value`` overrides come last, each value parsed
+with ``yaml.safe_load`` (so ``learner.policy_hidden=[128,128]`` is a list and ``demos.noise=null``
+is None).
 
-Every key is checked: an unknown section or key, a value of the wrong type, a choice outside
-its allowed values, a non-positive size, an unknown task or method all raise ``ConfigError``
-with a message that names the key, where it came from (file or override) and what is allowed.
-No key is silently ignored: a key that the run's method does not read (``learner.lam`` under
-``ddpgfd_bc``), set to another value than the defaults give it, is refused too (``unread``).
-Which keys a method reads is declared where they are read (``clfd_jax.methods.config_keys``,
-from the fields of its and its learner's settings, ``clfd_jax.config_keys``). Lists become
-tuples, so a ``Config`` is hashable and can be a static argument to ``jax.jit``.
-
-The names a key may take that code defines (``METHODS``, ``DEMONSTRATORS``, ``EARLY_LEARNERS``,
-``WEIGHTINGS``) are read from that code, the one list of them, on first use: it imports JAX and
-the envs, so this module imports it only then.
-
-Tasks may be given by env name (``ReachWithObstacleV0``) or by the short name used for the
-config folders (``reach_v0``); ``env.task`` always holds the env name after loading.
+The schema (``clfd_jax.schema``) types and checks each key; this loader adds what needs the
+plug-ins' code and the other keys: the names a key may take that code defines (``METHODS``,
+``DEMONSTRATORS``, ``EARLY_LEARNERS``, ``WEIGHTINGS``, the physics presets), the task (an env
+name or a short name of ``clfd_jax.tasks.TASKS``; ``env.task`` always holds the env name after
+loading), the checks across keys, and the keys a run would ignore: a key that the run's method
+does not read (``learner.lam`` under ``ddpgfd_bc``), set to another value than the defaults give
+it, is refused (``unread``). Which keys a method reads is declared where they are read
+(``clfd_jax.methods.config_keys``). Every error is a ``ConfigError`` raised here, before a run
+writes anything. The plug-ins are imported on first use (they import JAX and the envs), so
+importing this module stays cheap.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
 import pathlib
-import types
-import typing
-from typing import Any, Optional, Union
 
-import yaml
-
-CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
-DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
-
-# Which learner each baseline trains (``method.protocol``): ``paper`` gives every baseline its own
-# paper's learner and hyperparameters (``configs/protocols/paper/<method>.yaml``, merged over the
-# defaults before the task file), as the paper ran its comparison; ``shared`` runs every method on
-# clfd's stabilised learner (``configs/defaults.yaml [learner]``: LayerNorm critics, 50/50 demo /
-# roll-out batches), the ablation that separates the curriculum from the learner. clfd itself
-# runs the same learner under both.
-PROTOCOLS: tuple[str, ...] = ("paper", "shared")
-PROTOCOL_DIR = CONFIG_DIR / "protocols"
-# Bare overrides (``key=value``, no section) accepted as aliases of ``section.key=value``.
-BARE_ALIASES: dict[str, str] = {"demonstrator": "curriculum.demonstrator"}
-# Config-folder names -> env names (envs.names()).
-TASK_ALIASES: dict[str, str] = {
-    "reach_v0": "ReachWithObstacleV0",
-    "reach_v1": "ReachWithObstacleV1",
-    "push_v0": "PushWithObstacleV0",
-    "push_v1": "PushWithObstacleV1",
-}
-
-
-class ConfigError(ValueError):
-    """A config file, override or value that is malformed or not allowed."""
+from clfd_jax import tasks
+from clfd_jax.schema import (
+    CONFIG_DIR, DEFAULTS_PATH, PROTOCOLS, Config, ConfigError, build, config_to_dict, merge,
+    parse_override, protocol_free, protocol_layer, read_yaml, runs_of, save_config, under_other_protocols,
+)
 
 
 def _methods() -> tuple[str, ...]:
@@ -102,6 +74,12 @@ _DERIVED = {"METHODS": _methods, "DEMONSTRATORS": _demonstrators, "EARLY_LEARNER
             "WEIGHTINGS": _weightings}
 
 
+def _names() -> dict[str, tuple[str, ...]]:
+    """The allowed values of the schema's ``REGISTRIES``, from the code that defines them."""
+    return {"methods": _methods(), "demonstrators": _demonstrators(), "early_learners": _early_learners(),
+            "weightings": _weightings(), "physics": _physics()}
+
+
 def __getattr__(name: str):
     """``METHODS``, ``DEMONSTRATORS``, ``EARLY_LEARNERS``, ``WEIGHTINGS``, from the code that defines them."""
     if name in _DERIVED:
@@ -109,394 +87,36 @@ def __getattr__(name: str):
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
-# ------------------------------------------------------------------------------------ schema
-def _f(help: str, *, check: str | None = None, choices=None):
-    """A field with a help string, an optional range check ("positive", "nonnegative",
-    "unit" = in [0, 1], "unit_open" = in (0, 1]) and optional allowed values (a tuple, or a
-    function returning them)."""
-    return dataclasses.field(metadata={"help": help, "check": check, "choices": choices})
-
-
-@dataclasses.dataclass(frozen=True)
-class RunConfig:
-    name: Optional[str] = _f("run name (output folder under out_dir); null: <task>_<method>_s<seed>")
-    seed: int = _f("PRNG seed of the run", check="nonnegative")
-    out_dir: str = _f("root folder for run outputs")
-    total_env_steps: int = _f("stop after this many simulated env steps (all of them counted)", check="positive")
-    eval_every: int = _f("evaluate every this many env steps", check="positive")
-    eval_episodes: int = _f("evaluation episodes from the task's start distribution", check="positive")
-    checkpoint_every: int = _f("write a checkpoint every this many env steps", check="positive")
-
-
-@dataclasses.dataclass(frozen=True)
-class EnvConfig:
-    task: str = _f("task: an env name (envs.names()) or its short name (reach_v0, ...)")
-    physics: str = _f("physics preset (envs.PHYSICS): default, what the tasks are tuned and tested with; lean and "
-                      "fast trade solver accuracy for speed, which Reach tolerates and Push does not "
-                      "(docs/PERFORMANCE.md)", choices=_physics)
-
-
-@dataclasses.dataclass(frozen=True)
-class MethodConfig:
-    name: str = _f("learning method", choices=_methods)
-    protocol: str = _f("paper: each baseline on its own paper's learner and hyperparameters (configs/protocols/paper/); "
-                       "shared: every method on clfd's learner ([learner])", choices=PROTOCOLS)
-
-
-@dataclasses.dataclass(frozen=True)
-class DemosConfig:
-    pool_size: int = _f("demos in the task's demo pool", check="positive")
-    num_offline_demos: int = _f("pool demos given to the learner up front", check="nonnegative")
-    noise: Optional[float] = _f("oracle noise; null: the task's human-like default", check="nonnegative")
-    speed: Optional[float] = _f("oracle speed cap; null: the task's human-like default", check="positive")
-    pool_path: Optional[str] = _f("load the demo pool from this .npz; null: build it with the oracle")
-
-
-@dataclasses.dataclass(frozen=True)
-class LearnerConfig:
-    policy_hidden: tuple[int, ...] = _f("policy MLP hidden widths", check="positive")
-    critic_hidden: tuple[int, ...] = _f("critic MLP hidden widths", check="positive")
-    num_critics: int = _f("critics in the ensemble (min over them for targets)", check="positive")
-    layer_norm: bool = _f("LayerNorm after each hidden layer of the critics")
-    weighting: str = _f("advantage weighting of the AWAC policy loss", choices=_weightings)
-    max_weight: float = _f("clip of the advantage weights", check="positive")
-    lam: float = _f("AWAC temperature lambda", check="positive")
-    actor_lr: float = _f("policy learning rate", check="positive")
-    critic_lr: float = _f("critic learning rate", check="positive")
-    discount: float = _f("discount gamma", check="unit_open")
-    tau: float = _f("Polyak rate of the target critics", check="unit_open")
-    policy_weight_decay: float = _f("weight decay of the policy optimiser", check="nonnegative")
-    batch_size: int = _f("transitions per gradient update", check="positive")
-    demo_fraction: Optional[float] = _f(
-        "share of each batch drawn from the demo buffer; null: uniform over D and R together (vanilla AWAC)",
-        check="unit",
-    )
-    utd: int = _f("gradient updates per env step of training roll-outs", check="positive")
-    buffer_capacity: int = _f("roll-out replay buffer capacity (transitions)", check="positive")
-    offline_updates: int = _f("AWAC: updates on the demo buffer alone before the first roll-out (the AWAC paper's offline "
-                              "phase; no env step counts for it); 0: learning starts online", check="nonnegative")
-
-
-@dataclasses.dataclass(frozen=True)
-class TrainConfig:
-    episodes_per_iteration: int = _f(
-        "training episodes rolled out in one vmapped call before their updates (awac, early, ddpgfd_bc: one "
-        "such call per iteration)",
-        check="positive",
-    )
-    rollout_chunk: int = _f(
-        "0: every roll-out simulates the whole horizon; k > 0: it stops after the first k-step chunk at whose end "
-        "every episode of its batch is over. Same results; on a GPU it skips the steps of finished episodes",
-        check="nonnegative",
-    )
-
-
-@dataclasses.dataclass(frozen=True)
-class CurriculumConfig:
-    n_eval: int = _f("N_eval: episodes per candidate curriculum evaluation", check="positive")
-    n_train: int = _f("N_train: training episodes from the selected curriculum per iteration", check="positive")
-    w: float = _f("success-rate threshold of the reachability score and of removal", check="unit_open")
-    delta_g: int = _f("stage update size of the base-demo and query-demo stages (steps)", check="positive")
-    demo_budget: int = _f("N_d: online demos the method may query", check="nonnegative")
-    query_every: int = _f("iterations between queries: n of the text's N_q = n N_train episodes (N_train = 20 episodes "
-                          "per iteration; the prototype's n = 5 is a query every 100 episodes); Algorithm 1's line "
-                          "k % N_train == 0 over iterations reads as query_every = 20", check="positive")
-    radius: Optional[float] = _f("curriculum disk radius (m); null: 0.10 for Reach (EE), 0.05 for Push (cube)", check="positive")
-    max_candidates: int = _f("capacity of the candidate curricula list (fixed shapes)", check="positive")
-    arc_samples: Optional[int] = _f("proposals on the arc per query (query_rule); null: 64 for uniform, 10 for farthest "
-                                    "(curriculum.ARC_SAMPLES)", check="positive")
-    query_rule: str = _f("query start on the arc: uniform over its valid part (the paper) | farthest: of arc_samples "
-                         "proposals within +-90 degrees, the valid one farthest from the base state (the prototype)",
-                         choices=("uniform", "farthest"))
-    push_hand: str = _f("Push curriculum disks and arc queries: behind: the hand behind each sampled cube, away from the goal, just clear "
-                        "of it | offset: the centre's hand-cube offset (invalid around a pushing-contact centre) | "
-                        "centre: the centre's offset where that start is valid, else behind",
-                        choices=("behind", "offset", "centre"))
-    base_start: str = _f("base demo start: random: from rho_0 (the paper) | centre: the centre of the start line (the "
-                         "prototype)", choices=("random", "centre"))
-    demonstrator: str = _f("who answers queries", choices=_demonstrators)
-    max_stage: Optional[int] = _f("clfd: the base-demo stage g never passes this (steps back from the base demo's end); "
-                                  "null: T_b, Algorithm 1. 1 keeps the curriculum at its easiest stage (a diagnostic)",
-                                  check="positive")
-    count_eval_steps: bool = _f("clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
-                                "env-step axis (the paper does not say; false counts training and demo steps only)")
-
-
-@dataclasses.dataclass(frozen=True)
-class EarlyConfig:
-    rho: float = _f("EARLY: query when the episode's TD error is in the top rho of the pool", check="unit_open")
-    pool_size: int = _f("EARLY: FIFO pool of the last (TD error, start) pairs", check="positive")
-    learner: str = _f("EARLY: which learner it trains; sac = EARLY's own SAC-v1 ([sac]; networks and rates: "
-                      "[learner])", choices=_early_learners)
-
-
-@dataclasses.dataclass(frozen=True)
-class SACSectionConfig:
-    alpha: float = _f("SAC (early.learner=sac): fixed entropy weight alpha (EARLY: 1.0)", check="nonnegative")
-    policy_reg: float = _f("SAC: weight of the policy's mean^2 and log_std^2 penalties (SAC-v1: 1e-3)",
-                           check="nonnegative")
-
-
-@dataclasses.dataclass(frozen=True)
-class DDPGfDBCConfig:
-    lambda1: float = _f("DDPGfD-BC: weight of the Q term of the actor loss", check="nonnegative")
-    exploration_std: float = _f("DDPGfD-BC: std of the Gaussian action noise in training roll-outs", check="nonnegative")
-    random_eps: float = _f("DDPGfD-BC: probability that a training roll-out action is uniform random in [-1, 1]^3 "
-                           "(HER baselines, which Nair et al. built on: 0.3)", check="unit")
-    action_l2: float = _f("DDPGfD-BC: weight of the action penalty mean(pi(s)^2) in the actor loss, times lambda1 "
-                          "(HER baselines: 1.0)", check="nonnegative")
-    target_low: Optional[float] = _f("DDPGfD-BC: lower clip of the critic's TD targets (the HER baselines' clip_return: "
-                                     "-1/(1-gamma) for their -1/0 rewards); null: none")
-    target_high: Optional[float] = _f("DDPGfD-BC: upper clip of the critic's TD targets (HER baselines: 0, their "
-                                      "largest return; these tasks: 1000, the success reward); null: none")
-
-
-@dataclasses.dataclass(frozen=True)
-class HumanConfig:
-    host: str = _f("demonstrator=human: interface address; anything but localhost needs token (or a generated one)")
-    port: int = _f("demonstrator=human: interface port (0: any free port)", check="nonnegative")
-    token: Optional[str] = _f("demonstrator=human: per-session token; null: none on localhost, generated otherwise")
-    rate: float = _f("demonstrator=human: control steps per second shown to the teacher (real time: 25)", check="positive")
-    max_attempts: int = _f("demonstrator=human: attempts per query before it is given up (skipped)", check="positive")
-
-
-@dataclasses.dataclass(frozen=True)
-class Config:
-    run: RunConfig
-    env: EnvConfig
-    method: MethodConfig
-    demos: DemosConfig
-    learner: LearnerConfig
-    train: TrainConfig
-    curriculum: CurriculumConfig
-    early: EarlyConfig
-    sac: SACSectionConfig
-    ddpgfd_bc: DDPGfDBCConfig
-    human: HumanConfig
-
-
-SECTIONS: dict[str, type] = typing.get_type_hints(Config)  # section name -> its dataclass
-
-
-def _fields(section: str) -> dict[str, dataclasses.Field]:
-    return {f.name: f for f in dataclasses.fields(SECTIONS[section])}
-
-
-def _hints(section: str) -> dict[str, Any]:
-    return typing.get_type_hints(SECTIONS[section])
-
-
-# ------------------------------------------------------------------------------------ loading
-def _suggest(name: str, allowed) -> str:
-    close = difflib.get_close_matches(name, list(allowed), n=1)
-    return f" (did you mean {close[0]!r}?)" if close else ""
-
-
-def _read_yaml(path: pathlib.Path) -> dict:
-    if not path.is_file():
-        known = sorted(str(p.relative_to(CONFIG_DIR)) for p in CONFIG_DIR.glob("**/*.yaml")) if CONFIG_DIR.is_dir() else []
-        raise ConfigError(f"config file {str(path)!r} not found; configs in {CONFIG_DIR}: {', '.join(known)}")
-    try:
-        doc = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as e:
-        raise ConfigError(f"malformed YAML in {path}: {e}; fix the syntax there") from None
-    if doc is None:
-        return {}
-    if not isinstance(doc, dict):
-        raise ConfigError(
-            f"{path}: the top level must be a mapping of sections ({', '.join(SECTIONS)}), got {type(doc).__name__}"
-        )
-    return doc
-
-
-def _merge(tree: dict, doc: dict, origin: dict, source: str) -> None:
-    """Merges ``doc`` ({section: {key: value}}) into ``tree``, recording each key's source."""
-    for section, body in doc.items():
-        if section not in SECTIONS:
-            raise ConfigError(
-                f"{source}: unknown section {section!r}{_suggest(str(section), SECTIONS)}; "
-                f"allowed sections: {', '.join(SECTIONS)}"
-            )
-        if body is None:
-            continue
-        if not isinstance(body, dict):
-            raise ConfigError(f"{source}: section {section!r} must be a mapping of keys, got {body!r}")
-        fields = _fields(section)
-        for key, value in body.items():
-            if key not in fields:
-                raise ConfigError(
-                    f"{source}: unknown key {section}.{key}{_suggest(str(key), fields)}; "
-                    f"allowed keys in [{section}]: {', '.join(fields)}"
-                )
-            tree.setdefault(section, {})[key] = value
-            origin[(section, key)] = source
-
-
-def parse_override(text: str) -> tuple[str, str, Any]:
-    """``"section.key=value"`` -> (section, key, yaml.safe_load(value)); the bare keys in
-    ``BARE_ALIASES`` (``demonstrator=human``) stand for their ``section.key``."""
-    name, eq, raw = text.partition("=")
-    if eq and name.strip() in BARE_ALIASES:
-        name = BARE_ALIASES[name.strip()]
-    elif eq and name.strip() and "." not in name:
-        raise ConfigError(
-            f"override {text!r}: {name.strip()!r} is not a section.key; bare keys allowed: "
-            f"{', '.join(BARE_ALIASES)}{_suggest(name.strip(), BARE_ALIASES)} (otherwise write section.key=value, "
-            f"e.g. learner.utd=2)"
-        )
-    parts = name.strip().split(".")
-    if not eq or len(parts) != 2 or not all(parts):
-        raise ConfigError(f"override {text!r} must look like section.key=value (e.g. learner.utd=2)")
-    try:
-        value = yaml.safe_load(raw) if raw.strip() else None
-    except yaml.YAMLError as e:
-        raise ConfigError(f"override {text!r}: its value is not valid YAML ({e})") from None
-    return parts[0], parts[1], value
-
-
-# ---------------------------------------------------------------------------------- validation
-def _type_name(tp) -> str:
-    origin, args = typing.get_origin(tp), typing.get_args(tp)
-    if origin in (Union, types.UnionType):
-        inner = [a for a in args if a is not type(None)]
-        return f"{_type_name(inner[0])} or null"
-    if origin is tuple:
-        return f"a list of {_type_name(args[0]).removeprefix('an ').removeprefix('a ')}s"
-    return {bool: "true or false", int: "an integer", float: "a number", str: "a string"}[tp]
-
-
-def _coerce(value: Any, tp, where: str):
-    origin, args = typing.get_origin(tp), typing.get_args(tp)
-    bad = ConfigError(f"{where} must be {_type_name(tp)}, got {value!r} ({type(value).__name__})")
-    if origin in (Union, types.UnionType):
-        if value is None:
-            return None
-        (inner,) = [a for a in args if a is not type(None)]
-        try:
-            return _coerce(value, inner, where)
-        except ConfigError:
-            raise bad from None
-    if origin is tuple:
-        if not isinstance(value, (list, tuple)) or not value:
-            raise ConfigError(f"{where} must be a non-empty list, e.g. [256, 256], got {value!r}")
-        return tuple(_coerce(v, args[0], f"{where}[{i}]") for i, v in enumerate(value))
-    if tp is bool:
-        if isinstance(value, bool):
-            return value
-        raise bad
-    if tp is int:
-        if isinstance(value, int) and not isinstance(value, bool):
-            return value
-        if isinstance(value, str):  # PyYAML reads 1e6 (no dot) as a string
-            try:
-                value = float(value)
-            except ValueError:
-                raise bad from None
-        if isinstance(value, float) and value.is_integer():
-            return int(value)
-        raise bad
-    if tp is float:
-        if isinstance(value, (int, float)) and not isinstance(value, bool):
-            return float(value)
-        if isinstance(value, str):  # PyYAML reads 3e-4 (no dot) as a string
-            try:
-                return float(value)
-            except ValueError:
-                pass
-        raise bad
-    if tp is str:
-        if isinstance(value, str):
-            return value
-        raise bad
-    raise TypeError(f"unsupported config type {tp}")
-
-
-_CHECKS = {
-    "positive": (lambda v: v > 0, "> 0"),
-    "nonnegative": (lambda v: v >= 0, ">= 0"),
-    "unit": (lambda v: 0 <= v <= 1, "in [0, 1]"),
-    "unit_open": (lambda v: 0 < v <= 1, "in (0, 1]"),
-}
-
-
-def _check(value: Any, field: dataclasses.Field, where: str) -> None:
-    choices = field.metadata["choices"]
-    choices = choices() if callable(choices) else choices
-    if choices is not None and value not in choices:
-        raise ConfigError(
-            f"{where} must be one of {', '.join(map(repr, choices))}, got {value!r}{_suggest(str(value), choices)}"
-        )
-    check = field.metadata["check"]
-    if check is not None and value is not None:
-        ok, text = _CHECKS[check]
-        for v in value if isinstance(value, tuple) else (value,):
-            if not ok(v):
-                raise ConfigError(f"{where} must be {text}, got {value!r}")
-
-
 def _resolve_task(task: str, where: str) -> str:
     import envs  # lazily: it pulls in MuJoCo / MJX
 
-    if task in TASK_ALIASES:
-        task = TASK_ALIASES[task]
+    if task in tasks.TASKS:
+        task = tasks.TASKS[task].env
     if task not in envs.names():
         raise ConfigError(
             f"{where}: unknown task {task!r}; valid tasks: {', '.join(envs.names())} "
-            f"(or their short names {', '.join(TASK_ALIASES)})"
+            f"(or their short names {', '.join(tasks.TASKS)})"
         )
     return task
 
 
 def _build(tree: dict, origin: dict) -> Config:
-    sections = {}
-    for section, cls in SECTIONS.items():
-        body, hints, kwargs = tree.get(section, {}), _hints(section), {}
-        for key, field in _fields(section).items():
-            if key not in body:
-                raise ConfigError(f"missing key {section}.{key} ({field.metadata['help']}); add it to {DEFAULTS_PATH}")
-            try:
-                value = _coerce(body[key], hints[key], f"{section}.{key}")
-                _check(value, field, f"{section}.{key}")
-            except ConfigError as e:
-                raise ConfigError(f"{e}; set in {origin[(section, key)]}") from None
-            kwargs[key] = value
-        sections[section] = cls(**kwargs)
-    env = sections["env"]
-    sections["env"] = dataclasses.replace(env, task=_resolve_task(env.task, f"env.task (set in {origin[('env', 'task')]})"))
-    cur, train = sections["curriculum"], sections["train"]
+    """The schema's ``build``, then the task's name and the checks across keys."""
+    cfg = build(tree, origin, _names())
+    env = dataclasses.replace(cfg.env, task=_resolve_task(cfg.env.task, f"env.task (set in {origin[('env', 'task')]})"))
+    cur, train, dd = cfg.curriculum, cfg.train, cfg.ddpgfd_bc
     if cur.n_train % train.episodes_per_iteration:
         raise ConfigError(
             f"curriculum.n_train ({cur.n_train}) must be a multiple of train.episodes_per_iteration "
             f"({train.episodes_per_iteration}): the clfd training episodes run in batches of that size"
         )
-    return Config(**sections)
-
-
-def protocol_layer(method: str, protocol: str) -> pathlib.Path | None:
-    """The file ``protocol`` merges over the defaults for ``method`` (None: the defaults stand)."""
-    path = PROTOCOL_DIR / protocol / f"{method}.yaml"
-    return path if path.is_file() else None
-
-
-def protocol_free(method: str) -> bool:
-    """Whether no protocol changes ``method``'s config (clfd): its runs are then the same under
-    every protocol, and one run serves the tables of all of them."""
-    return all(protocol_layer(method, p) is None for p in PROTOCOLS)
-
-
-def under_other_protocols(path: pathlib.Path, method: str, protocol: str) -> list[pathlib.Path]:
-    """Where a method no protocol changes (``protocol_free``) may already have run under the other
-    protocols: ``path`` with each one's name in place of ``protocol``'s (``runs/reproduce/shared``
-    -> ``runs/reproduce/paper``); none for a method that a protocol changes."""
-    if not protocol_free(method) or protocol not in str(path):
-        return []
-    return [pathlib.Path(str(path).replace(protocol, other)) for other in PROTOCOLS if other != protocol]
-
-
-def runs_of(overrides: list[str] | tuple[str, ...]) -> tuple[str, ...]:
-    """The overrides a protocol-free method's runs depend on: all but the protocol's label and the
-    runs' folder, so that two records of the same runs under two protocols compare equal."""
-    return tuple(o for o in overrides if not o.startswith(("method.protocol=", "run.out_dir=")))
+    if dd.target_low is not None and dd.target_high is not None and dd.target_low >= dd.target_high:
+        raise ConfigError(
+            f"ddpgfd_bc.target_low ({dd.target_low}) must be below ddpgfd_bc.target_high ({dd.target_high}) "
+            f"(set in {origin[('ddpgfd_bc', 'target_low')]} and {origin[('ddpgfd_bc', 'target_high')]}); "
+            f"null leaves a side unclipped"
+        )
+    return dataclasses.replace(cfg, env=env)
 
 
 def load_config(
@@ -515,26 +135,26 @@ def load_config(
     if unread not in ("refuse", "ignore"):
         raise ValueError(f"unread must be 'refuse' or 'ignore', got {unread!r}")
     defaults = pathlib.Path(defaults)
-    layers = [(str(defaults), _read_yaml(defaults))]
+    layers = [(str(defaults), read_yaml(defaults))]
     if path is not None:
         path = pathlib.Path(path)
         if not (path.is_file() and path.resolve() == defaults.resolve()):
-            layers.append((str(path), _read_yaml(path)))
+            layers.append((str(path), read_yaml(path)))
     for text in overrides:
         section, key, value = parse_override(text)
         layers.append((f"override {text!r}", {section: {key: value}}))
     tree: dict = {}
     origin: dict = {}
     for source, doc in layers:
-        _merge(tree, doc, origin, source)
+        merge(tree, doc, origin, source)
     chosen = tree.get("method", {})
     layer = protocol_layer(str(chosen.get("name")), str(chosen.get("protocol")))
     base = layers[:1]  # what the run gets without a file or an override
     if layer is not None:
-        base.append((str(layer), _read_yaml(layer)))
+        base.append((str(layer), read_yaml(layer)))
         tree, origin = {}, {}
         for source, doc in [*base, *layers[1:]]:
-            _merge(tree, doc, origin, source)
+            merge(tree, doc, origin, source)
     cfg = _build(tree, origin)
     _check_read(cfg, origin, base, unread)
     return cfg
@@ -554,7 +174,7 @@ def _check_read(cfg: Config, origin: dict, base: list[tuple[str, dict]], unread:
         return
     base_tree, base_origin = {}, {}
     for source, doc in base:
-        _merge(base_tree, doc, base_origin, source)
+        merge(base_tree, doc, base_origin, source)
     base_cfg = _build(base_tree, base_origin)
     for (section, key), source in origin.items():
         name = f"{section}.{key}"
@@ -594,58 +214,15 @@ def _readers(cfg: Config, name: str) -> list[str]:
     return sorted({f for f in found if len(f.split()) == fewest})
 
 
-def config_to_dict(cfg: Config) -> dict:
-    """Plain nested dict (tuples as lists), the form ``save_config`` writes."""
-
-    def plain(v):
-        return list(v) if isinstance(v, tuple) else v
-
-    return {s: {k: plain(v) for k, v in dataclasses.asdict(getattr(cfg, s)).items()} for s in SECTIONS}
-
-
-def save_config(cfg: Config, path: str | pathlib.Path) -> None:
-    """Writes the fully resolved config as YAML (``load_config(path)`` gives ``cfg`` back)."""
-    path = pathlib.Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False, default_flow_style=None))
-
-
 def run_name(cfg: Config) -> str:
     """``run.name``, or ``<task>_<method>_s<seed>`` when it is null."""
     if cfg.run.name:
         return cfg.run.name
-    short = {v: k for k, v in TASK_ALIASES.items()}.get(cfg.env.task, cfg.env.task)
-    return f"{short}_{cfg.method.name}_s{cfg.run.seed}"
+    return f"{tasks.short_name(cfg.env.task)}_{cfg.method.name}_s{cfg.run.seed}"
 
 
 __all__ = [
-    "CONFIG_DIR",
-    "DEFAULTS_PATH",
-    "DEMONSTRATORS",
-    "EARLY_LEARNERS",
-    "METHODS",
-    "PROTOCOLS",
-    "TASK_ALIASES",
-    "WEIGHTINGS",
-    "Config",
-    "ConfigError",
-    "CurriculumConfig",
-    "DDPGfDBCConfig",
-    "DemosConfig",
-    "EarlyConfig",
-    "EnvConfig",
-    "LearnerConfig",
-    "MethodConfig",
-    "RunConfig",
-    "SACSectionConfig",
-    "TrainConfig",
-    "config_to_dict",
-    "load_config",
-    "parse_override",
-    "protocol_free",
-    "protocol_layer",
-    "under_other_protocols",
-    "run_name",
-    "runs_of",
-    "save_config",
+    "CONFIG_DIR", "DEFAULTS_PATH", "DEMONSTRATORS", "EARLY_LEARNERS", "METHODS", "PROTOCOLS", "WEIGHTINGS",
+    "Config", "ConfigError", "config_to_dict", "load_config", "parse_override", "protocol_free", "protocol_layer",
+    "run_name", "runs_of", "save_config", "under_other_protocols",
 ]

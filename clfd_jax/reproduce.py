@@ -9,7 +9,7 @@
 Each (task, method) is ``train.py sweep`` over ``run.seed`` with
 ``configs/<task>/<method>.yaml`` under ``--protocol`` (``method.protocol``: ``paper``, each
 baseline on its own paper's learner, or ``shared``, every method on clfd's) and the task's
-env-step budget (``BUDGETS``), so its seeds run as one vmapped program. ``--budget-axis
+env-step budget (``clfd_jax.tasks``), so its seeds run as one vmapped program. ``--budget-axis
 training`` counts clfd's budget in training and demo steps only
 (``curriculum.count_eval_steps=false``); the baselines simulate no other steps, so for them both
 axes are one. Rerunning the command continues: a finished sweep (its ``summary.json``) is kept,
@@ -49,27 +49,14 @@ from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.running import compile_cache, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, run_main
-from clfd_jax.config import CONFIG_DIR, METHODS, PROTOCOLS, TASK_ALIASES, protocol_free, runs_of, under_other_protocols
+from clfd_jax import tasks as task_records
+from clfd_jax import config
+from clfd_jax.config import PROTOCOLS, protocol_free, runs_of, under_other_protocols
 from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.running.curves import first_reaching
 from clfd_jax.core.grid import Grid
 
-# Env-step budget per task. The paper gives none; EARLY converges at ~70k on ReachV0, which with
-# the 10k-step convergence window needs >= 80k; the authors' task code runs 0.7M (1M commented
-# out) env steps for push tasks.
-BUDGETS = {"reach_v0": 100_000, "reach_v1": 100_000, "push_v0": 1_000_000, "push_v1": 1_000_000}
 BUDGET_AXES = ("all", "training")  # --budget-axis: what clfd's budget counts (curriculum.count_eval_steps)
-# Env steps at which the table gives the mean success over seeds: how fast, where all methods end at 1.00.
-CHECKPOINTS = {"reach_v0": (20_000, 50_000), "reach_v1": (20_000, 50_000), "push_v0": (100_000, 500_000),
-               "push_v1": (100_000, 500_000)}
-# The paper's reported results (REFERENCE.md, 10 seeds): final success and, where given, the
-# env step of convergence. Quoted for the side-by-side, never used as results.
-PAPER = {
-    "reach_v0": {"clfd": "100 % (~22k)", "early": "100 % (~70k)", "awac": "~40 %", "ddpgfd_bc": "~0 %"},
-    "reach_v1": {"clfd": "100 %", "early": "fails", "awac": "fails", "ddpgfd_bc": "fails"},
-    "push_v0": {"clfd": "100 %", "early": "~40 %", "awac": "~30 %", "ddpgfd_bc": "~5 %"},
-    "push_v1": {"clfd": "> 90 %", "early": "~40 %", "awac": "~70 %", "ddpgfd_bc": "fails"},
-}
 
 
 def _on_axis(steps: list, success: list) -> dict:
@@ -128,7 +115,7 @@ def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: 
     """The seed sweep of one (task, method) under ``protocol``; ``budget_axis`` ``training``
     leaves clfd's curriculum-evaluation steps out of its budget and x-axis."""
     axis = ["curriculum.count_eval_steps=false"] if budget_axis == "training" and method == "clfd" else []
-    return Grid(name=f"{task}_{method}", config=str(CONFIG_DIR / task / f"{method}.yaml"),
+    return Grid(name=f"{task}_{method}", config=str(task_records.TASKS[task].config(method)),
                 overrides=(f"run.total_env_steps={budget}", f"method.protocol={protocol}", *axis, *overrides),
                 axes=(("run.seed", tuple(seeds)),))
 
@@ -234,21 +221,22 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
     lines = ["| task | method | protocol | seeds | final success (mean ± std) | converged | median convergence step | reached 95 % "
              "| median first step at 95 % | mean success at checkpoints | diverged | paper |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
-    order = {t: i for i, t in enumerate(TASK_ALIASES)}, {m: i for i, m in enumerate(METHODS)}
+    order = {t: i for i, t in enumerate(task_records.TASKS)}, {m: i for i, m in enumerate(config.METHODS)}
     order[1][TRAINING_AXIS] = order[1]["clfd"] + 0.5  # (with_training_axis's rows, after clfd's)
     for task, method in sorted([*records, *not_run], key=lambda job: (order[0][job[0]], order[1][job[1]])):
+        record = task_records.TASKS[task]
         if (task, method) not in records:
-            lines.append(f"| {TASK_ALIASES[task]} | {method} | {protocol} | not run yet | | | | | | | | {PAPER[task][method]} |")
+            lines.append(f"| {record.env} | {method} | {protocol} | not run yet | | | | | | | | {record.paper.get(method, '')} |")
             continue
         rec = records[(task, method)]
-        checkpoints = CHECKPOINTS[task]
+        checkpoints = record.checkpoints
         at = ", ".join(f"{'-' if np.isnan(v) else f'{v:.2f}'} ({s // 1000}k)"  # -: past a seed's last step
                        for v, s in zip(report.mean_success_at(rec, checkpoints), checkpoints))
         diverged = sum(r.get("diverged_at_step") is not None for r in rec["seeds"].values())
-        paper = PAPER[task].get(method, "")
+        paper = record.paper.get(method, "")
         same = protocol_free("clfd" if method == TRAINING_AXIS else method)  # (clfd's other axis: its runs)
         shown_as = " = ".join(PROTOCOLS) if same else record_protocol(rec)
-        cells = [TASK_ALIASES[task], method, shown_as, *report.summary_cells(rec), at, str(diverged), paper]
+        cells = [record.env, method, shown_as, *report.summary_cells(rec), at, str(diverged), paper]
         lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
@@ -256,13 +244,14 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
 def main(argv=None) -> str:
     p = argparse.ArgumentParser(prog="python -m clfd_jax.reproduce", formatter_class=HelpFormatter,
                                 description="\n\n".join(__doc__.split("\n\n")[:2]))
-    p.add_argument("--tasks", default=",".join(TASK_ALIASES), help="comma-separated short task names")
-    p.add_argument("--methods", default=",".join(METHODS), help="comma-separated methods")
+    p.add_argument("--tasks", default=",".join(task_records.paper_tasks()), help="comma-separated short task names")
+    p.add_argument("--methods", default=",".join(m for m in config.METHODS if m == "clfd" or m in claims.BASELINES),
+                   help="comma-separated methods (default: clfd and the paper's baselines)")
     p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of every (task, method), one sweep each")
     p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
                    help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
     p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS",
-                   help=f"env-step budget of a task, repeatable (defaults: {', '.join(f'{t}={b}' for t, b in BUDGETS.items())})")
+                   help=f"env-step budget of a task, repeatable (defaults: {', '.join(f'{t}={b}' for t, b in ((r.short, r.budget) for r in task_records.TASKS.values()))})")
     p.add_argument("--budget-axis", choices=BUDGET_AXES, default="all",
                    help="all: clfd's budget counts every simulated step; training: its training and demo steps only")
     p.add_argument("--out", default=None, help="where the sweep folders go (default: runs/reproduce/<protocol>)")
@@ -285,10 +274,10 @@ def main(argv=None) -> str:
     a = p.parse_args(argv)
     compile_cache.enable()
     tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]
-    bad = [t for t in tasks if t not in TASK_ALIASES] + [m for m in methods if m not in METHODS]
+    bad = [t for t in tasks if t not in task_records.TASKS] + [m for m in methods if m not in config.METHODS]
     if bad:
-        raise SystemExit(f"error: unknown {bad}; tasks: {', '.join(TASK_ALIASES)}; methods: {', '.join(METHODS)}")
-    budgets = dict(BUDGETS)
+        raise SystemExit(f"error: unknown {bad}; tasks: {', '.join(task_records.TASKS)}; methods: {', '.join(config.METHODS)}")
+    budgets = {t: record.budget for t, record in task_records.TASKS.items()}
     for item in a.budget:
         task, _, steps = item.partition("=")
         if task not in budgets or not steps.isdigit():
@@ -359,7 +348,7 @@ def main(argv=None) -> str:
             continue
         end = max(max(r["env_steps"] for r in rec["seeds"].values()) for rec in mine.values())
         step_grid = np.linspace(0, end, 200)
-        panels[f"{TASK_ALIASES[task]} (protocol {a.protocol})"] = {
+        panels[f"{task_records.TASKS[task].env} (protocol {a.protocol})"] = {
             m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
     plots.learning_curve_panels(panels, docs / "reproduction.png")
     table = side_by_side(shown, not_run, a.protocol)

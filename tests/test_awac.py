@@ -18,12 +18,16 @@ import numpy as np
 import pytest
 
 from clfd_jax.agents import awac, networks
+from clfd_jax.config import load_config
 
 OBS, ACT, B = 5, 3, 16
 LN_EPS = 1e-6  # flax LayerNorm default
 ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8
 
-TINY = awac.AWACConfig(policy_hidden=(8, 8), critic_hidden=(8, 8), num_critics=2, critic_layer_norm=True)
+# clfd's learner (twin LayerNorm critics, softmax weights) with tiny networks, as a run builds it
+LEARNER = awac.learner(load_config("configs/reach_v0/awac.yaml", [
+    "method.protocol=shared", "learner.policy_hidden=[8, 8]", "learner.critic_hidden=[8, 8]"]))
+TINY, HP = LEARNER.static, LEARNER.hparams
 CFGS = {
     "softmax": TINY,
     "clip": dataclasses.replace(TINY, weighting="clip", max_weight=1.5, value_samples=2),
@@ -332,7 +336,7 @@ def test_update_does_not_recompile_on_new_data_or_hparams():
     f = jax.jit(awac.update, static_argnames="cfg")
     state = jit_init(jax.random.key(0), OBS, ACT, cfg)
     n0 = f._cache_size()
-    s1, m1 = f(state, make_batch(jax.random.key(1)), jax.random.key(2), awac.AWACHparams.default(), cfg)
+    s1, m1 = f(state, make_batch(jax.random.key(1)), jax.random.key(2), HP, cfg)
     assert f._cache_size() == n0 + 1
     hp2 = awac.AWACHparams.create(lam=1.0, actor_lr=1e-3, critic_lr=1e-4, discount=0.5, tau=0.5, policy_weight_decay=0.0)
     s2, m2 = f(s1, make_batch(jax.random.key(3)), jax.random.key(4), hp2, cfg)
@@ -340,22 +344,13 @@ def test_update_does_not_recompile_on_new_data_or_hparams():
     assert f._cache_size() == n0 + 1
     assert int(s3.step) == 3
 
-    g = jax.jit(awac.update_many, static_argnames="cfg")
-    n0 = g._cache_size()
-    stack = lambda k: jax.tree.map(lambda *x: jnp.stack(x), *[make_batch(kk) for kk in jax.random.split(k, 4)])
-    s4, m4 = g(state, stack(jax.random.key(7)), jax.random.key(8), awac.AWACHparams.default(), cfg)
-    s5, _ = g(s4, stack(jax.random.key(9)), jax.random.key(10), hp2, cfg)
-    assert g._cache_size() == n0 + 1
-    assert int(s5.step) == 8 and m4.finite.shape == () and bool(m4.finite)
-
 
 def test_hparams_are_traced_and_vmappable():
     """A sweep: two learners with different learning rates in one vmapped program."""
     cfg = TINY
     state = jit_init(jax.random.key(0), OBS, ACT, cfg)
-    hps = jax.tree.map(
-        lambda *x: jnp.stack(x), awac.AWACHparams.create(actor_lr=0.0, critic_lr=0.0), awac.AWACHparams.create()
-    )
+    frozen_hp = HP.replace(actor_lr=jnp.float32(0.0), critic_lr=jnp.float32(0.0))
+    hps = jax.tree.map(lambda *x: jnp.stack(x), frozen_hp, HP)
     states = jax.tree.map(lambda x: jnp.stack([x, x]), state)
     batch = make_batch(jax.random.key(1))
     sweep = jax.jit(jax.vmap(lambda s, h: awac.update(s, batch, jax.random.key(2), h, cfg)))
@@ -367,33 +362,16 @@ def test_hparams_are_traced_and_vmappable():
     assert metrics.critic_loss.shape == (2,)
 
 
-def test_update_many_equals_sequential_updates():
-    cfg = TINY
-    state = jit_init(jax.random.key(0), OBS, ACT, cfg)
-    hp = awac.AWACHparams.default()
-    batches = [make_batch(k) for k in jax.random.split(jax.random.key(1), 3)]
-    key = jax.random.key(2)
-    seq, losses = state, []
-    for b, k in zip(batches, jax.random.split(key, 3)):
-        seq, m = jit_update(seq, b, k, hp, cfg)
-        losses.append(m.critic_loss)
-    stacked = jax.tree.map(lambda *x: jnp.stack(x), *batches)
-    many, mm = jax.jit(awac.update_many, static_argnames="cfg")(state, stacked, key, hp, cfg)
-    assert_trees_close(many.policy_params, seq.policy_params, 1e-5, 1e-7, "policy")
-    assert_trees_close(many.target_critic_params, seq.target_critic_params, 1e-5, 1e-7, "target")
-    np.testing.assert_allclose(mm.critic_loss, np.mean(losses), rtol=1e-5)
-
-
 # --------------------------------------------------------------------------- (c) weighting
 
 
 def test_weighting_modes():
     adv = jnp.array([-3.0, -0.5, 0.0, 0.2, 1.0, 50.0, 1e4, -1e4])
-    soft = awac.advantage_weights(adv, jnp.float32(0.3), awac.AWACConfig(weighting="softmax"))
+    soft = awac.advantage_weights(adv, jnp.float32(0.3), dataclasses.replace(TINY, weighting="softmax"))
     np.testing.assert_allclose(jnp.sum(soft), adv.shape[0], rtol=1e-5)
     assert bool(jnp.all(jnp.isfinite(soft)))
 
-    cfg = awac.AWACConfig(weighting="clip", max_weight=100.0)
+    cfg = dataclasses.replace(TINY, weighting="clip", max_weight=100.0)
     clip = awac.advantage_weights(adv, jnp.float32(0.3), cfg)
     assert bool(jnp.all(jnp.isfinite(clip))) and float(clip.max()) == pytest.approx(100.0, rel=1e-6)
     small = np.abs(adv) < 1.2
@@ -401,7 +379,7 @@ def test_weighting_modes():
     np.testing.assert_allclose(clip[adv > 10], 100.0, rtol=1e-6)
 
     with pytest.raises(ValueError):
-        awac.AWACConfig(weighting="exp")
+        dataclasses.replace(TINY, weighting="exp")
 
 
 # --------------------------------------------------------------------------- (d) target network
@@ -411,7 +389,7 @@ def test_weighting_modes():
 def test_target_moves_by_tau(tau):
     cfg = TINY
     state = perturbed_state(jax.random.key(0), cfg)
-    hp = awac.AWACHparams.create(tau=tau)
+    hp = HP.replace(tau=jnp.float32(tau))
     new, _ = jit_update(state, make_batch(jax.random.key(1)), jax.random.key(2), hp, cfg)
     expected = jax.tree.map(lambda t, o: (1 - tau) * t + tau * o, state.target_critic_params, new.critic_params)
     assert_trees_close(new.target_critic_params, expected, 1e-6, 1e-7, "target")
@@ -438,5 +416,5 @@ def test_actions_and_finite_flag():
 
     bad = make_batch(jax.random.key(3))
     bad["reward"] = bad["reward"].at[0].set(jnp.nan)
-    _, m = jit_update(state, bad, jax.random.key(4), awac.AWACHparams.default(), cfg)
+    _, m = jit_update(state, bad, jax.random.key(4), HP, cfg)
     assert not bool(m.finite)

@@ -9,6 +9,7 @@ import pytest
 
 import envs
 from clfd_jax import config as C
+from clfd_jax import schema, tasks
 from clfd_jax.config import ConfigError, load_config
 
 SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "sweeps")  # (grids: test_sweep.py)
@@ -16,7 +17,7 @@ SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "s
 
 def test_defaults_load_with_the_documented_values():
     cfg = load_config(overrides=["method.protocol=shared"])  # [learner] as written (no protocol layer)
-    assert cfg.env.task == "ReachWithObstacleV0" and cfg.method == C.MethodConfig("awac", "shared")
+    assert cfg.env.task == "ReachWithObstacleV0" and cfg.method == schema.MethodConfig("awac", "shared")
     L = cfg.learner
     assert L.policy_hidden == (256, 256, 256, 256) and L.critic_hidden == (256, 256)
     assert (L.num_critics, L.layer_norm, L.weighting) == (2, True, "softmax")
@@ -36,7 +37,7 @@ def test_defaults_load_with_the_documented_values():
 
 
 def test_shipped_configs_cover_the_four_tasks():
-    assert {p.parent.name for p in SHIPPED} >= set(C.TASK_ALIASES)
+    assert {p.parent.name for p in SHIPPED} >= set(tasks.paper_tasks())
 
 
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
@@ -44,8 +45,8 @@ def test_every_shipped_config_loads(path):
     cfg = load_config(path)
     assert cfg.env.task in envs.names()
     assert cfg.method.name in C.METHODS
-    if path.parent.name in C.TASK_ALIASES:
-        assert cfg.env.task == C.TASK_ALIASES[path.parent.name]
+    if path.parent.name in tasks.TASKS:
+        assert cfg.env.task == tasks.TASKS[path.parent.name].env
         assert cfg.method.name == path.stem
     # A task file overrides only what differs: everything else is the default (and its protocol layer).
     assert cfg.learner == load_config(overrides=[f"method.name={cfg.method.name}"]).learner
@@ -88,7 +89,7 @@ def test_save_and_load_round_trip(tmp_path):
     C.save_config(cfg, out)
     assert load_config(out) == cfg
     d = C.config_to_dict(cfg)
-    assert d["learner"]["critic_hidden"] == [8] and set(d) == set(C.SECTIONS)
+    assert d["learner"]["critic_hidden"] == [8] and set(d) == set(schema.SECTIONS)
 
 
 def _err(overrides=(), path=None, **kw) -> str:
@@ -134,6 +135,18 @@ def test_bad_values():
     assert "in [0, 1]" in _err(["learner.demo_fraction=1.5"])
     assert "in (0, 1]" in _err(["learner.discount=0"])
     assert "num_offline_demos" in _err(["demos.num_offline_demos=61"])
+
+
+def test_a_bad_ddpgfd_bc_clip_is_refused_before_the_run_writes_anything(tmp_path, capsys):
+    path = C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml"
+    msg = _err(["ddpgfd_bc.target_low=1000", "ddpgfd_bc.target_high=-1120"], path)
+    assert "ddpgfd_bc.target_low (1000.0) must be below ddpgfd_bc.target_high (-1120.0)" in msg
+    import train
+
+    argv = ["--config", str(path), f"run.out_dir={tmp_path}", "ddpgfd_bc.target_low=0", "ddpgfd_bc.target_high=0"]
+    assert train.main(argv) == 2
+    assert "config error: ddpgfd_bc.target_low (0.0) must be below" in capsys.readouterr().err
+    assert not any(tmp_path.iterdir())  # no run folder, no config.yaml
 
 
 def test_unknown_task_lists_the_tasks():
@@ -191,7 +204,7 @@ def test_paper_protocol_gives_each_baseline_its_own_learner():
     paper = {m: load_config(C.CONFIG_DIR / "reach_v1" / f"{m}.yaml") for m in C.METHODS}
     assert all(c.method.protocol == "paper" for c in paper.values())  # the default
     # clfd: its stabilised learner under both; under shared every method has it.
-    assert paper["clfd"] == dataclasses.replace(shared["clfd"], method=C.MethodConfig("clfd", "paper"))
+    assert paper["clfd"] == dataclasses.replace(shared["clfd"], method=schema.MethodConfig("clfd", "paper"))
     assert all(c.learner == shared["clfd"].learner for c in shared.values())
     assert (shared["clfd"].learner.layer_norm, shared["clfd"].learner.demo_fraction) == (True, 0.5)
     # AWAC (Nair et al. 2020): no LayerNorm, uniform over D and R together, its offline phase,
@@ -257,12 +270,12 @@ def test_every_key_is_read_by_some_run():
     from clfd_jax import methods
 
     cfg = load_config()
-    variants = [dataclasses.replace(cfg, method=C.MethodConfig(m, "paper"),
+    variants = [dataclasses.replace(cfg, method=schema.MethodConfig(m, "paper"),
                                     curriculum=dataclasses.replace(cfg.curriculum, demonstrator=d),
                                     early=dataclasses.replace(cfg.early, learner=lrn))
                 for m in C.METHODS for d in C.DEMONSTRATORS for lrn in C.EARLY_LEARNERS]
     read = [methods.config_keys(v) for v in variants]
-    dead = [f"{s}.{f.name}" for s, cls in C.SECTIONS.items() for f in dataclasses.fields(cls)
+    dead = [f"{s}.{f.name}" for s, cls in schema.SECTIONS.items() for f in dataclasses.fields(cls)
             if not any(methods.reads(keys, f"{s}.{f.name}") for keys in read)]
     assert not dead
 

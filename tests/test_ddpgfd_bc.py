@@ -18,8 +18,17 @@ from clfd_jax.core.trainer import Trainer
 from envs import demo_pool
 
 OBS, ACT, B = 5, 3, 8
-CFG = G.DDPGfDBCConfig(actor_hidden=(8, 8), critic_hidden=(8,))
+# the shared protocol's DDPGfD-BC (twin LayerNorm critics, Gaussian exploration alone, unclipped
+# targets) with tiny networks, as a run builds it
+LEARNER = G.learner(load_config("configs/reach_v0/ddpgfd_bc.yaml", [
+    "method.protocol=shared", "learner.policy_hidden=[8, 8]", "learner.critic_hidden=[8]"]))
+CFG, HP = LEARNER.static, LEARNER.hparams
 IS_DEMO = jnp.arange(B) < 3
+
+
+def _hp(**values) -> G.DDPGfDBCHparams:
+    """``HP`` with ``values`` in place of its own (float32, as a run's)."""
+    return HP.replace(**{k: jnp.float32(v) for k, v in values.items()})
 
 
 def _batch(key) -> networks.Batch:
@@ -63,7 +72,7 @@ def test_bc_loss_hand_case():
 
 def test_actor_loss_composition_against_numpy():
     s, batch = _state(), _batch(jax.random.key(1))
-    hp = G.DDPGfDBCHparams.create(lambda1=0.3)
+    hp = _hp(lambda1=0.3)
     loss, (q_pi_mean, bc, keep) = G.actor_loss(s.actor_params, s.critic_params, batch, IS_DEMO, hp, CFG)
     pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
     q_all = lambda a: np.asarray(networks.make_critic(CFG).apply(s.critic_params, batch.obs, jnp.asarray(a, jnp.float32)))  # noqa: E731
@@ -80,7 +89,7 @@ def test_bc_gradient_reaches_only_filtered_demo_rows():
     """With lambda1 = 0 the actor gradient is the BC term's: changing a roll-out row's or a
     filtered-out demo row's action must not change it."""
     s, batch = _state(), _batch(jax.random.key(2))
-    hp = G.DDPGfDBCHparams.create(lambda1=0.0)
+    hp = _hp(lambda1=0.0)
     grad = lambda b: jax.grad(lambda p: G.actor_loss(p, s.critic_params, b, IS_DEMO, hp, CFG)[0])(s.actor_params)  # noqa: E731
     pi = G.policy(s.actor_params, batch.obs, CFG)
     q_pi = G.min_q(s.critic_params, batch.obs, pi, CFG)
@@ -98,7 +107,7 @@ jit_update = jax.jit(G.update, static_argnames="cfg")
 
 def test_critic_target_and_polyak():
     s, batch = _state(), _batch(jax.random.key(3))
-    hp = G.DDPGfDBCHparams.create(discount=0.9, tau=0.1)
+    hp = _hp(discount=0.9, tau=0.1)
     _, (_, q_target_mean) = G.critic_loss(s.critic_params, s.target_actor_params, s.target_critic_params, batch, hp, CFG)
     next_pi = G.policy(s.target_actor_params, batch.next_obs, CFG)
     next_q = np.asarray(G.min_q(s.target_critic_params, batch.next_obs, next_pi, CFG))
@@ -115,7 +124,7 @@ def test_critic_target_and_polyak():
 def test_update_does_not_recompile():
     s = _state()
     for i, lam in enumerate([1e-3, 0.5, 0.0]):
-        hp = G.DDPGfDBCHparams.create(lambda1=lam, actor_lr=1e-3 * (i + 1))
+        hp = _hp(lambda1=lam, actor_lr=1e-3 * (i + 1))
         s, m = jit_update(s, _batch(jax.random.key(i)), jnp.arange(B) < i + 1, jax.random.key(i), hp, CFG)
         assert bool(m.finite)
     assert jit_update._cache_size() == 1
@@ -127,7 +136,7 @@ def test_act_noise_and_determinism():
     pi = G.policy(s.actor_params, obs, CFG)
     np.testing.assert_array_equal(G.act(s, obs, jax.random.key(2), CFG, deterministic=True), pi)
     noisy = G.act(s, obs, jax.random.key(2), CFG, jnp.array(False))
-    assert float(jnp.std(noisy - pi)) == pytest.approx(0.1, rel=0.05)
+    assert float(jnp.std(noisy - pi)) == pytest.approx(CFG.exploration_std, rel=0.05)
     assert float(jnp.max(jnp.abs(noisy))) <= 1.0
 
 
@@ -179,15 +188,15 @@ def test_action_l2_adds_lambda1_times_its_weight_times_the_mean_square_action():
     s, batch = _state(), _batch(jax.random.key(4))
     loss = {}
     for w in (0.0, 1.0, 2.5):
-        hp = G.DDPGfDBCHparams.create(lambda1=0.3, action_l2=w)
+        hp = _hp(lambda1=0.3, action_l2=w)
         loss[w] = float(G.actor_loss(s.actor_params, s.critic_params, batch, IS_DEMO, hp, CFG)[0])
     pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
     for w in (1.0, 2.5):  # HER baselines: lambda1 * action_l2 * reduce_mean(square(pi / max_u)), max_u = 1
         assert loss[w] - loss[0.0] == pytest.approx(0.3 * w * np.mean(pi**2), rel=1e-4)
-    grad = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, G.DDPGfDBCHparams.create(
-        lambda1=0.0, action_l2=1.0), CFG)[0])(s.actor_params)  # lambda1 = 0 switches the penalty off too
-    grad_bc = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, G.DDPGfDBCHparams.create(
-        lambda1=0.0), CFG)[0])(s.actor_params)
+    grad = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, _hp(lambda1=0.0, action_l2=1.0),
+                                           CFG)[0])(s.actor_params)  # lambda1 = 0 switches the penalty off too
+    grad_bc = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, _hp(lambda1=0.0, action_l2=0.0),
+                                              CFG)[0])(s.actor_params)
     jax.tree.map(np.testing.assert_array_equal, grad, grad_bc)
 
 
@@ -198,10 +207,10 @@ def test_td_targets_are_clipped_to_the_configured_range_and_unbounded_under_the_
     y = np.asarray(batch.reward) + 0.9 * (1 - np.asarray(batch.done)) * next_q
     lo, hi = np.quantile(y, [0.25, 0.75])  # so that both bounds bite on some rows
     clipped = G.td_target(s.target_actor_params, s.target_critic_params, batch,
-                          G.DDPGfDBCHparams.create(discount=0.9, target_low=lo, target_high=hi), CFG)
+                          _hp(discount=0.9, target_low=lo, target_high=hi), CFG)
     np.testing.assert_allclose(clipped, np.clip(y, lo, hi), rtol=1e-5, atol=1e-6)
     assert (y < lo).any() and (y > hi).any()
-    free = G.td_target(s.target_actor_params, s.target_critic_params, batch, G.DDPGfDBCHparams.create(discount=0.9), CFG)
+    free = G.td_target(s.target_actor_params, s.target_critic_params, batch, _hp(discount=0.9), CFG)
     np.testing.assert_allclose(free, y, rtol=1e-5, atol=1e-6)
     # from a run config: null is no clip, a number is the bound (a traced value: no recompile);
     # the paper protocol clips to the tasks' return range, the shared one does not
@@ -211,5 +220,5 @@ def test_td_targets_are_clipped_to_the_configured_range_and_unbounded_under_the_
     assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-np.inf, np.inf)
     cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml")
     assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-1120.0, 1000.0)
-    with pytest.raises(ValueError, match="target_low must be below"):
+    with pytest.raises(ValueError, match=r"target_low\b.* must be below"):
         G.learner(load_config("configs/reach_v0/ddpgfd_bc.yaml", ["ddpgfd_bc.target_low=5", "ddpgfd_bc.target_high=5"]))

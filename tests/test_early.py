@@ -1,5 +1,6 @@
 """EARLY (clfd_jax/methods/early.py): the pool / threshold / query rules and the TD-error U as
-pure functions on hand-made cases, then one tiny Trainer for the in-graph iteration."""
+pure functions on hand-made cases, then one tiny Trainer for the in-graph iteration (on the point
+hand, ``conftest.POINT``: the Reach task's rules without MJX compiles)."""
 
 from __future__ import annotations
 
@@ -14,6 +15,7 @@ from clfd_jax.methods import early as E
 from clfd_jax.core.trainer import Trainer
 from envs import demo_pool
 from envs.trajectory import Trajectory
+from conftest import POINT
 
 P, D = 20, 4  # pool size, start size
 
@@ -103,7 +105,8 @@ def test_mean_abs_td_counts_real_steps_only():
 
 def test_episode_uncertainty_on_constant_critics():
     """Critics with zero output kernels are constants: online (2, 3) -> min 2, target (5, 1) -> V' = 1."""
-    cfg = awac.AWACConfig(policy_hidden=(4,), critic_hidden=(4,))
+    learner = awac.learner(load_config("configs/reach_v0/awac.yaml", ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
+    cfg = learner.static  # twin critics, discount 0.99 (configs/defaults.yaml)
     state = awac.init(jax.random.key(0), 5, 3, cfg)
 
     def constant(params, biases):
@@ -121,7 +124,7 @@ def test_episode_uncertainty_on_constant_critics():
         done=jnp.array([0.0, 0.0, 1.0, 0.0]), valid=jnp.array([True, True, True, False]),
         states=jnp.zeros((T + 1, 3)), length=jnp.int32(3), success=jnp.array(True),
     )
-    u = E.episode_uncertainty(state, traj, jax.random.key(1), awac.AWACHparams.create(discount=0.99), cfg)
+    u = E.episode_uncertainty(state, traj, jax.random.key(1), learner.hparams, cfg)
     td = [abs(-1 + 0.99 * 1 - 2), abs(-1 + 0.99 * 1 - 2), abs(1000 - 2)]
     assert float(u) == pytest.approx(np.mean(td), rel=1e-6)
 
@@ -132,7 +135,7 @@ def test_episode_uncertainty_on_constant_critics():
 @pytest.fixture(scope="module")
 def early(tiny):
     # pool of 2 = the 2 episodes of one iteration: the pool is full from the first iteration on.
-    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2"))
+    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2", POINT))
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool), pool
@@ -210,7 +213,8 @@ def test_a_speculative_iteration_simulates_and_updates_nothing(early):
 
 def test_episode_uncertainty_with_sac_uses_the_value_target():
     """SAC-v1's critic target is V'(s'): constant Q's (2, 3) -> min 2, constant V' = 1."""
-    cfg = sac.SACConfig(policy_hidden=(4,), critic_hidden=(4,))
+    learner = sac.learner(load_config("configs/reach_v0/early.yaml", ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
+    cfg = learner.static  # twin Q networks, discount 0.99 (configs/protocols/paper/early.yaml)
     state = sac.init(jax.random.key(0), 5, 3, cfg)
     q_out = state.critic_params["params"]["ensemble"]["mlp"]["out"]
     critic = {"params": {"ensemble": {"mlp": {**state.critic_params["params"]["ensemble"]["mlp"], "out": {
@@ -224,7 +228,7 @@ def test_episode_uncertainty_with_sac_uses_the_value_target():
     traj = Trajectory(obs=obs, action=jnp.tanh(action), reward=jnp.array([-1.0, -1.0, 1000.0, 0.0]), next_obs=next_obs,
                       done=jnp.array([0.0, 0.0, 1.0, 0.0]), valid=jnp.arange(T) < 3, states=jnp.zeros((T + 1, 3)),
                       length=jnp.int32(3), success=jnp.array(True))
-    u = E.episode_uncertainty(state, traj, jax.random.key(1), sac.SACHparams.create(discount=0.99), cfg)
+    u = E.episode_uncertainty(state, traj, jax.random.key(1), learner.hparams, cfg)
     assert float(u) == pytest.approx(np.mean([abs(-1 + 0.99 - 2), abs(-1 + 0.99 - 2), abs(1000 - 2)]), rel=1e-6)
 
 
@@ -232,14 +236,14 @@ def test_early_learner_picks_the_learner(early, tiny):
     trainer, _, _ = early
     picked = {}
     for name in ("awac", "sac"):
-        cfg = load_config("configs/reach_v0/early.yaml", tiny("early", f"early.learner={name}"))
+        cfg = load_config("configs/reach_v0/early.yaml", tiny("early", f"early.learner={name}", POINT))
         picked[name] = E.Early(cfg, trainer.env).learner().metrics
     assert picked == {"awac": awac.AWACMetrics, "sac": sac.SACMetrics}
 
 
 def test_an_iteration_trains_sac(early, tiny):
     trainer, _, pool = early
-    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2", "early.learner=sac"))
+    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2", "early.learner=sac", POINT))
     trainer = trainer.for_config(cfg)  # the fixture's compiled program when it already trains SAC
     state = trainer.init(jax.random.PRNGKey(1), pool)
     assert isinstance(state.learner, sac.LearnerState) and isinstance(trainer.hp.learner, sac.SACHparams)

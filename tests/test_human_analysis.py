@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from clfd_jax.human import analysis
-from clfd_jax.human.study import TLX
+from clfd_jax.study import analysis
+from clfd_jax.study.session import TLX
 
 N = 10  # guided demos per participant
 

@@ -15,7 +15,7 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from clfd_jax.human import study
+from clfd_jax.study import session as study
 from clfd_jax.human.protocol import ProtocolError, parse_message, validate_answers
 from clfd_jax.human.server import STALE_INPUT_S, TeleopError
 from clfd_jax.human.teleop import Teleop

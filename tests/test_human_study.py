@@ -12,7 +12,7 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax.human import analysis, study
+from clfd_jax.study import analysis, session as study
 from clfd_jax.human.teleop import Attempt, DemoResult
 from envs import demo_pool
 

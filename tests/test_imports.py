@@ -1,7 +1,7 @@
 """No import circle in ``clfd_jax/`` or ``envs/``: every import of a project module, at the top of a
-file or inside a function, read from the source (imports under ``if TYPE_CHECKING:`` never run
-and are left out). A circle means two modules that cannot be understood, or loaded, one
-without the other. And the imports go one way through the layers (``LAYERS``, lowest first): no
+file, inside a function or under ``if TYPE_CHECKING:`` (a type a module names is a dependency
+too, even if it is never loaded), read from the source. A circle means two modules that cannot be
+understood, or loaded, one without the other. And the imports go one way through the layers (``LAYERS``, lowest first): no
 module imports from a layer above its own."""
 
 from __future__ import annotations
@@ -22,15 +22,6 @@ def _modules() -> dict[str, pathlib.Path]:
     return found
 
 
-def _type_checking_only(tree: ast.AST) -> set[int]:
-    """ids of the import nodes under ``if TYPE_CHECKING:``."""
-    skip = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.If) and "TYPE_CHECKING" in ast.unparse(node.test):
-            skip |= {id(n) for stmt in node.body for n in ast.walk(stmt)}
-    return skip
-
-
 def import_graph() -> dict[str, set[str]]:
     """module -> the project modules it imports (``from pkg import mod`` names ``pkg.mod``)."""
     modules = _modules()
@@ -43,12 +34,9 @@ def import_graph() -> dict[str, set[str]]:
     graph = {}
     for name, path in modules.items():
         tree = ast.parse(path.read_text())
-        skip = _type_checking_only(tree)
         package = name if path.name == "__init__.py" else name.rpartition(".")[0]
         deps = set()
         for node in ast.walk(tree):
-            if id(node) in skip:
-                continue
             if isinstance(node, ast.Import):
                 deps |= {known(a.name) for a in node.names}
             elif isinstance(node, ast.ImportFrom):
@@ -113,16 +101,16 @@ def test_the_check_finds_a_circle():
 # the study, the study's statistics) drive runs and sit on top.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("envs", ("envs", "envs.*")),
-    ("config keys", ("clfd_jax.config_keys",)),
+    ("config schema", ("clfd_jax.config_keys", "clfd_jax.tasks", "clfd_jax.schema")),
     ("analysis", ("clfd_jax.analysis", "clfd_jax.analysis.*")),
     ("agents", ("clfd_jax.agents", "clfd_jax.agents.*")),
     ("methods", ("clfd_jax.methods", "clfd_jax.methods.*")),
-    ("config", ("clfd_jax.config",)),
+    ("config loader", ("clfd_jax.config",)),
     ("core", ("clfd_jax.core", "clfd_jax.core.*")),
     ("human interface", ("clfd_jax.human", "clfd_jax.human.*")),
     ("running", ("clfd_jax.running", "clfd_jax.running.*")),
-    ("commands", ("clfd_jax", "clfd_jax.compare", "clfd_jax.reproduce", "clfd_jax.claims",
-                  "clfd_jax.human.free", "clfd_jax.human.study", "clfd_jax.human.analysis")),
+    ("commands", ("clfd_jax", "clfd_jax.compare", "clfd_jax.reproduce", "clfd_jax.claims", "clfd_jax.study",
+                  "clfd_jax.study.*")),
 )
 
 
@@ -167,4 +155,4 @@ def test_imports_go_down_the_layers():
 def test_the_check_finds_an_upward_import():
     graph = {"clfd_jax.methods.clfd": {"clfd_jax.core.trainer"}, "clfd_jax.core.trainer": {"clfd_jax.methods"}}
     assert upward_imports(graph) == ["clfd_jax.methods.clfd (methods) -> clfd_jax.core.trainer (core)"]
-    assert layer_of("clfd_jax.human.study") > layer_of("clfd_jax.running.runner") > layer_of("clfd_jax.human.live")
+    assert layer_of("clfd_jax.study.session") > layer_of("clfd_jax.running.runner") > layer_of("clfd_jax.human.live")

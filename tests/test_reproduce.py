@@ -9,7 +9,7 @@ import sys
 
 import pytest
 
-from clfd_jax import reproduce
+from clfd_jax import reproduce, tasks
 from clfd_jax.core.grid import Grid
 
 
@@ -32,7 +32,7 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
     assert rows[0][:4] == ["ReachWithObstacleV0", "awac", "paper", "not run yet"]
     # no protocol changes clfd's config: its row holds for both
     assert rows[1] == ["ReachWithObstacleV0", "clfd", "paper = shared", "3", "0.67 ± 0.47", "2/3", "20,000", "2/3", "20,000",
-                       "0.67 (20k), 0.67 (50k)", "1", reproduce.PAPER["reach_v0"]["clfd"]]
+                       "0.67 (20k), 0.67 (50k)", "1", tasks.TASKS["reach_v0"].paper["clfd"]]
 
 
 def test_clfd_is_also_tabled_on_an_axis_of_training_steps_only():
@@ -149,15 +149,15 @@ def test_compiling_ahead_compiles_each_sweep_once(tmp_path, monkeypatch):
 
 
 def test_grids_name_their_protocol_and_budget_axis():
-    g = reproduce.task_grid("push_v0", "clfd", [0, 1], reproduce.BUDGETS["push_v0"], ["train.rollout_chunk=10"],
+    g = reproduce.task_grid("push_v0", "clfd", [0, 1], tasks.TASKS["push_v0"].budget, ["train.rollout_chunk=10"],
                             protocol="shared", budget_axis="training")
     assert g.overrides == ("run.total_env_steps=1000000", "method.protocol=shared", "curriculum.count_eval_steps=false",
                            "train.rollout_chunk=10")
     # a baseline simulates no curriculum evaluations: both axes are one, and a sweep refuses keys a method ignores
     assert "curriculum.count_eval_steps=false" not in reproduce.task_grid("push_v0", "awac", [0], 10, [], "paper",
                                                                           "training").overrides
-    assert min(reproduce.BUDGETS[t] for t in ("reach_v0", "reach_v1")) >= 100_000
-    assert min(reproduce.BUDGETS[t] for t in ("push_v0", "push_v1")) >= 1_000_000
+    assert min(tasks.TASKS[t].budget for t in ("reach_v0", "reach_v1")) >= 100_000
+    assert min(tasks.TASKS[t].budget for t in ("push_v0", "push_v1")) >= 1_000_000
     cfg = g.static_config()
     assert (cfg.method.protocol, cfg.curriculum.count_eval_steps, cfg.run.total_env_steps) == ("shared", False, 1_000_000)
 

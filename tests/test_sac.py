@@ -20,7 +20,9 @@ from clfd_jax.config import load_config
 from test_awac import _np_tree, make_batch, np_critic_i, np_mlp, np_policy
 
 OBS, ACT, B = 5, 3, 16
-CFG = S.SACConfig(policy_hidden=(8, 8), critic_hidden=(8, 8))
+# EARLY's SAC-v1 (protocol paper) with tiny networks and the policy regulariser on, as a run builds it
+CFG = S.learner(load_config("configs/reach_v0/early.yaml", [
+    "learner.policy_hidden=[8, 8]", "learner.critic_hidden=[8, 8]", "sac.policy_reg=1.0e-3"])).static
 HP = S.SACHparams.create(actor_lr=1e-3, critic_lr=1e-3, discount=0.9, tau=0.1, alpha=0.7)
 jit_update = jax.jit(S.update, static_argnames="cfg")
 
@@ -104,7 +106,7 @@ def test_policy_regulariser_weight_is_the_config_field():
     state, b, key = _state(), _batch(), jax.random.key(3)
     policy_loss = jax.jit(S.policy_loss, static_argnames="cfg")
     loss = {w: float(policy_loss(state.policy_params, state.critic_params, b.obs, key, HP,
-                                   S.SACConfig(CFG.policy_hidden, CFG.critic_hidden, policy_reg=w))[0]) for w in (0.0, 0.5)}
+                                   dataclasses.replace(CFG, policy_reg=w))[0]) for w in (0.0, 0.5)}
     mean, log_std = S.policy_dist(state.policy_params, b.obs, CFG)
     reg = float(jnp.mean(mean**2) + jnp.mean(log_std**2))
     assert loss[0.5] - loss[0.0] == pytest.approx(0.5 * reg, rel=1e-4)

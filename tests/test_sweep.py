@@ -1,7 +1,8 @@
 """Sweeps: a 2 x 2 x 2-seed grid as one compiled program, sharded over 4 host devices
 (tests/conftest.py forces 4 CPU devices), equal to the same runs done one by one with
 ``train.py``'s runner; bad grids are refused. With -m slow: the clfd grid (w x delta_g), one
-device vs four, a sweep interrupted (Ctrl-C) or killed (SIGKILL) mid-way resumes bitwise."""
+device vs four, a sweep interrupted (Ctrl-C) or killed (SIGKILL) mid-way resumes bitwise. The
+grids train on the point hand (``conftest.POINT``): a sweep's program is the same for every env."""
 
 from __future__ import annotations
 
@@ -23,7 +24,7 @@ from clfd_jax.running import metrics_log, runner, sweep
 from clfd_jax.config import load_config
 from clfd_jax.core.grid import GridError, load_grid
 from clfd_jax.analysis.sweep_report import read_points
-from conftest import tiny_overrides
+from conftest import POINT, tiny_overrides
 
 RUN = ["run.total_env_steps=1000", "run.eval_every=250", "run.eval_episodes=4"]
 # A 2 x 2 x 2-seed grid per method. The default suite sweeps AWAC (half the compile of clfd: two
@@ -39,7 +40,7 @@ GRID = GRIDS["clfd"]
 
 
 def write_grid(path, grid=GRID, method="clfd", **extra):
-    doc = {"config": f"configs/reach_v0/{method}.yaml", "overrides": tiny_overrides(method, *RUN, *EXTRA.get(method, [])),
+    doc = {"config": f"configs/reach_v0/{method}.yaml", "overrides": tiny_overrides(method, *RUN, *EXTRA.get(method, []), POINT),
            "grid": grid, **extra}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
@@ -246,7 +247,7 @@ def test_an_override_of_a_swept_key_is_refused(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "'curriculum.w=0.6' on the command line sets curriculum.w, which the grid sweeps over [0.5, 0.7]" in err
     with pytest.raises(GridError, match="the grid file's overrides"):
-        sweep.load_grid(write_grid(tmp_path / "h.yaml", {"curriculum.w": [0.5, 0.7]}, overrides=["curriculum.w=0.6"]))
+        load_grid(write_grid(tmp_path / "h.yaml", {"curriculum.w": [0.5, 0.7]}, overrides=["curriculum.w=0.6"]))
 
 
 def test_train_py_sweep_reports_errors(tmp_path, capsys):

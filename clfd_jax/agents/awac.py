@@ -4,8 +4,9 @@ One file, read top to bottom: configuration -> networks -> losses -> update -> a
 ``Learner`` a run trains (``learner(cfg)``). The MLP, critic ensemble and batch are
 ``networks``', the Adam step and Polyak update ``optim``'s, shared with the other learners.
 
-    cfg = AWACConfig()                      # static (hashable): shapes and modes
-    hp = AWACHparams.default()              # traced float32 scalars: vmap a sweep over them
+    bound = learner(load_config("configs/reach_v0/clfd.yaml"))   # every value from the run config
+    cfg, hp = bound.static, bound.hparams   # AWACConfig (static, hashable: shapes and modes),
+                                            # AWACHparams (traced float32 scalars: vmap a sweep over them)
     state = init(key, obs_size, action_size, cfg)
     step = jax.jit(update, static_argnames="cfg")
     state, metrics = step(state, batch, key, hp, cfg)
@@ -52,26 +53,28 @@ WEIGHTINGS = ("softmax", "clip")
 # --------------------------------------------------------------------------- configuration
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class AWACConfig:
-    """Static settings: they fix shapes or code paths (changing one recompiles)."""
+    """Static settings: they fix shapes or code paths (changing one recompiles). A field with a
+    config key has no default here: its value is the run config's (``learner(cfg)``), so its one
+    default is the YAML's; the others are AWAC's own constants."""
 
-    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden", default=(256, 256, 256, 256))
-    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden", default=(256, 256))
-    num_critics: int = config_keys.field("learner.num_critics", default=2)
+    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden")
+    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden")
+    num_critics: int = config_keys.field("learner.num_critics")
     # RLPD: LayerNorm after every hidden Dense of the critic
-    critic_layer_norm: bool = config_keys.field("learner.layer_norm", default=True)
+    critic_layer_norm: bool = config_keys.field("learner.layer_norm")
     policy_layer_norm: bool = False  # the AWAC policy has none
     # "softmax": softmax(A / lam) * B; "clip": min(exp(A / lam), max_weight)
-    weighting: str = config_keys.field("learner.weighting", default="softmax")
-    max_weight: float = config_keys.field("learner.max_weight", default=100.0)  # cap of "clip" (unused by "softmax")
+    weighting: str = config_keys.field("learner.weighting")
+    max_weight: float = config_keys.field("learner.max_weight")  # cap of "clip" (unused by "softmax")
     log_std_min: float = -6.0  # log std = min + (max - min) * sigmoid(param)
     log_std_max: float = 0.0
     value_samples: int = 1  # a' ~ pi(s) samples averaged into V(s)
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale) (rlkit init_w)
     # AWAC's offline phase: this many updates on the demo buffer alone before the first roll-out
     # (Trainer.init); the AWAC paper's code runs 25,000 on its dexterous-hand tasks
-    offline_updates: int = config_keys.field("learner.offline_updates", default=0)
+    offline_updates: int = config_keys.field("learner.offline_updates")
 
     def __post_init__(self):
         if self.offline_updates < 0:
@@ -98,8 +101,9 @@ class AWACConfig:
 @struct.dataclass
 class AWACHparams:
     """Traced hyperparameters: every field is a scalar array, so new values never recompile
-    and a sweep is ``jax.vmap`` over a stacked ``AWACHparams``. Build with ``create`` /
-    ``default`` (float32 arrays); a Python float would be weakly typed and recompile once."""
+    and a sweep is ``jax.vmap`` over a stacked ``AWACHparams``. A run's come from its config
+    (``learner(cfg).hparams``); ``create`` makes one from plain numbers, every field named, as
+    arrays of one dtype (a Python float would be weakly typed and recompile once)."""
 
     lam: jax.Array = config_keys.field("learner.lam", jnp.float32)  # AWAC temperature lambda
     actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
@@ -112,28 +116,12 @@ class AWACHparams:
 
     @classmethod
     def create(
-        cls,
-        lam: float = 0.3,
-        actor_lr: float = 3e-4,
-        critic_lr: float = 3e-4,
-        discount: float = 0.99,
-        tau: float = 0.005,
-        policy_weight_decay: float = 1e-4,
-        dtype=jnp.float32,
+        cls, *, lam: float, actor_lr: float, critic_lr: float, discount: float, tau: float,
+        policy_weight_decay: float, dtype=jnp.float32,
     ) -> AWACHparams:
-        values = dict(
-            lam=lam,
-            actor_lr=actor_lr,
-            critic_lr=critic_lr,
-            discount=discount,
-            tau=tau,
-            policy_weight_decay=policy_weight_decay,
-        )
+        values = dict(lam=lam, actor_lr=actor_lr, critic_lr=critic_lr, discount=discount, tau=tau,
+                      policy_weight_decay=policy_weight_decay)
         return cls(**{k: jnp.asarray(v, dtype) for k, v in values.items()})
-
-    @classmethod
-    def default(cls) -> AWACHparams:
-        return cls.create()
 
 
 # --------------------------------------------------------------------------- networks
@@ -147,10 +135,10 @@ class GaussianPolicy(nn.Module):
 
     hidden: tuple[int, ...]
     action_size: int
-    layer_norm: bool = False
-    log_std_min: float = -6.0
-    log_std_max: float = 0.0
-    out_init_scale: float = 3e-3
+    layer_norm: bool
+    log_std_min: float
+    log_std_max: float
+    out_init_scale: float
 
     @nn.compact
     def __call__(self, obs):
@@ -186,12 +174,9 @@ class LearnerState:
     step: jax.Array  # () int32, number of updates done
 
 
-def init(
-    key: jax.Array, obs_size: int, action_size: int, cfg: AWACConfig, hp: AWACHparams | None = None
-) -> LearnerState:
-    """Fresh learner. ``hp`` is accepted for symmetry with ``update`` but not needed: no part of
-    the state depends on hyperparameter values (learning rates are applied at update time)."""
-    del hp
+def init(key: jax.Array, obs_size: int, action_size: int, cfg: AWACConfig) -> LearnerState:
+    """Fresh learner. No part of the state depends on hyperparameter values (learning rates are
+    applied at update time)."""
     k_policy, k_critic = jax.random.split(key)
     obs = jnp.zeros((1, obs_size), jnp.float32)
     action = jnp.zeros((1, action_size), jnp.float32)
@@ -387,28 +372,6 @@ def update(
     return new_state, metrics
 
 
-def mean_metrics(stacked: AWACMetrics) -> AWACMetrics:
-    """Reduce metrics stacked over a leading axis: mean of each, ``finite`` = all finite."""
-    means = jax.tree.map(lambda x: jnp.mean(x, axis=0), stacked)
-    return means.replace(finite=jnp.all(stacked.finite, axis=0))
-
-
-def update_many(
-    state: LearnerState, batches: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
-) -> tuple[LearnerState, AWACMetrics]:
-    """``U`` sequential updates in one ``lax.scan`` (UTD = U): ``batches`` fields carry a
-    leading axis [U, B, ...]; returns the final state and ``mean_metrics`` over the U steps."""
-    batches = as_batch(batches)
-    num = batches.reward.shape[0]
-
-    def body(carry, xs):
-        batch, k = xs
-        return update(carry, batch, k, hp, cfg)
-
-    state, stacked = jax.lax.scan(body, state, (batches, jax.random.split(key, num)))
-    return state, mean_metrics(stacked)
-
-
 # --------------------------------------------------------------------------- acting
 
 
@@ -433,10 +396,14 @@ def act(
 
 KEYS = config_keys.keys(AWACConfig, AWACHparams)  # the config keys AWAC reads
 TRACED = config_keys.keys(AWACHparams)  # the traced ones (sweepable)
+# What to change when its losses become NaN/inf (``Learner.divergence_advice``): smaller steps, or
+# a larger lambda, which flattens the exp(A / lambda) weights that large advantages blow up.
+DIVERGENCE_ADVICE = "lower learner.actor_lr / learner.critic_lr or raise learner.lam"
 
 
 def learner(cfg) -> Bound:
     """AWAC with the run's ``[learner]`` settings: the learner of methods awac, clfd and
     (``early.learner=awac``) early. Its update treats rows from D and R alike."""
     return Bound(init, lambda state, batch, is_demo, key, hp, static: update(state, batch, key, hp, static), act,
-                 td_error, config_keys.from_config(AWACConfig, cfg), config_keys.from_config(AWACHparams, cfg), AWACMetrics)
+                 td_error, config_keys.from_config(AWACConfig, cfg), config_keys.from_config(AWACHparams, cfg),
+                 AWACMetrics, DIVERGENCE_ADVICE)

@@ -2,15 +2,15 @@
 
 Pure functions, like ``awac``, on the shared ``networks`` and ``optim``:
 
-    cfg = DDPGfDBCConfig()                  # static: shapes and the exploration noise
-    hp = DDPGfDBCHparams.create()           # traced float32 scalars
+    bound = learner(load_config("configs/reach_v0/ddpgfd_bc.yaml"))   # every value from the run config
+    cfg, hp = bound.static, bound.hparams   # DDPGfDBCConfig (static: shapes, exploration), DDPGfDBCHparams (traced)
     state = init(key, obs_size, action_size, cfg)
     state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: [B] bool
 
-  * actor: deterministic ``tanh(MLP(s))``; twin critics (``networks.CriticEnsemble``, LayerNorm),
+  * actor: deterministic ``tanh(MLP(s))``; ``learner.num_critics`` critics (``networks.CriticEnsemble``),
     a target actor and target critics, both Polyak-averaged;
   * critic: y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s')), clipped to
-    [target_low, target_high] (the HER code's ``clip_return``; unbounded by default);
+    [target_low, target_high] (the HER code's ``clip_return``; null in the config: unbounded);
   * actor loss = -lambda1 * mean_B Q(s, pi(s)) + lambda1 * action_l2 * mean_{B, A} pi(s)^2
     + lambda2 * sum_{demo rows} m_i ||pi(s_i) - a_i||^2, lambda2 = 1 / N_D (N_D demo rows in the batch),
     Q-filter m_i = 1[Q(s_i, a_i) > Q(s_i, pi(s_i))]; the action penalty is the one of Nair et al.'s code
@@ -38,19 +38,20 @@ from clfd_jax.agents.networks import Params
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class DDPGfDBCConfig:
-    """Static settings: they fix shapes or code paths (changing one recompiles)."""
+    """Static settings: they fix shapes or code paths (changing one recompiles). A field with a
+    config key has no default here: its value is the run config's (``learner(cfg)``)."""
 
-    actor_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden", default=(256, 256, 256))
-    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden", default=(256, 256, 256))
-    num_critics: int = config_keys.field("learner.num_critics", default=2)
-    critic_layer_norm: bool = config_keys.field("learner.layer_norm", default=True)
+    actor_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden")
+    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden")
+    num_critics: int = config_keys.field("learner.num_critics")
+    critic_layer_norm: bool = config_keys.field("learner.layer_norm")
     # Gaussian action noise of training roll-outs
-    exploration_std: float = config_keys.field("ddpgfd_bc.exploration_std", default=0.1)
+    exploration_std: float = config_keys.field("ddpgfd_bc.exploration_std")
     # probability that a training roll-out action is uniform in [-1, 1]^A
-    random_eps: float = config_keys.field("ddpgfd_bc.random_eps", default=0.0)
-    out_init_scale: float = 3e-3
+    random_eps: float = config_keys.field("ddpgfd_bc.random_eps")
+    out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale)
 
     def __post_init__(self):
         if self.num_critics < 1:
@@ -70,7 +71,8 @@ class DDPGfDBCConfig:
 
 @struct.dataclass
 class DDPGfDBCHparams:
-    """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack."""
+    """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack. A run's
+    come from its config (``learner(cfg).hparams``)."""
 
     actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
     critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)
@@ -82,15 +84,6 @@ class DDPGfDBCHparams:
     # TD targets are clipped to [target_low, target_high]; -inf / inf: no clip
     target_low: jax.Array = config_keys.field("ddpgfd_bc.target_low", jnp.float32)
     target_high: jax.Array = config_keys.field("ddpgfd_bc.target_high", jnp.float32)
-
-    @classmethod
-    def create(
-        cls, actor_lr: float = 1e-3, critic_lr: float = 1e-3, discount: float = 0.99, tau: float = 0.005,
-        lambda1: float = 1e-3, action_l2: float = 0.0, target_low: float = -jnp.inf, target_high: float = jnp.inf,
-    ) -> DDPGfDBCHparams:
-        values = dict(actor_lr=actor_lr, critic_lr=critic_lr, discount=discount, tau=tau, lambda1=lambda1,
-                      action_l2=action_l2, target_low=target_low, target_high=target_high)
-        return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
 
 
 @struct.dataclass
@@ -252,6 +245,10 @@ def act(
 
 KEYS = config_keys.keys(DDPGfDBCConfig, DDPGfDBCHparams)  # the config keys DDPGfD-BC reads
 TRACED = config_keys.keys(DDPGfDBCHparams)  # the traced ones (sweepable)
+# What to change when its losses become NaN/inf (``Learner.divergence_advice``): smaller steps, or
+# TD targets clipped to the task's return range, which bounds what the critics can chase.
+DIVERGENCE_ADVICE = ("lower learner.actor_lr / learner.critic_lr or clip the TD targets to the task's return range "
+                     "(ddpgfd_bc.target_low / ddpgfd_bc.target_high)")
 
 
 def learner(cfg) -> Bound:
@@ -266,4 +263,4 @@ def learner(cfg) -> Bound:
                          f"{given['target_high']} (null leaves a side unbounded)")
     return Bound(init, update, act, td_error, config_keys.from_config(DDPGfDBCConfig, cfg),
                  config_keys.from_config(DDPGfDBCHparams, cfg, **given),
-                 DDPGfDBCMetrics)
+                 DDPGfDBCMetrics, DIVERGENCE_ADVICE)

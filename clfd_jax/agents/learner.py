@@ -16,10 +16,13 @@ class Learner(Protocol):
     hparams: the run's traced hyperparameters (``Trainer.hp.learner``)
     metrics: the flax dataclass ``update`` returns; scalar fields, one of them ``finite``,
     averaged over updates by the Trainer (``critic_loss`` is shown on the progress bar)
+    divergence_advice: what to change when its losses become NaN/inf, a clause naming config keys
+    that this learner reads (``"lower learner.actor_lr / ..."``), for the run's error message
     """
 
     hparams: Any
     metrics: type
+    divergence_advice: str
 
     def init(self, key: jax.Array, obs_size: int, action_size: int) -> Any: ...
 
@@ -50,6 +53,7 @@ class Bound:
     static: Any
     hparams: Any
     metrics: type
+    divergence_advice: str
 
     def init(self, key, obs_size, action_size):
         return self.init_fn(key, obs_size, action_size, self.static)

@@ -2,8 +2,8 @@
 
 Like ``awac``, on the shared ``networks`` (MLP, critic ensemble) and ``optim`` (Adam step, Polyak update):
 
-    cfg = SACConfig()                       # static: shapes, log-std bounds, regulariser weight
-    hp = SACHparams.create()                # traced float32 scalars
+    bound = learner(load_config("configs/reach_v0/early.yaml"))   # every value from the run config
+    cfg, hp = bound.static, bound.hparams   # SACConfig (static: shapes, regulariser weight), SACHparams (traced)
     state = init(key, obs_size, action_size, cfg)
     state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: unused
 
@@ -41,20 +41,22 @@ from clfd_jax.agents.optim import ADAM, adam_step, polyak
 _TANH_EPS = 1e-6  # log(1 - tanh(u)^2 + eps) in log pi: EARLY's code; bounds the correction at saturation
 
 
-@dataclasses.dataclass(frozen=True)
+@dataclasses.dataclass(frozen=True, kw_only=True)
 class SACConfig:
     """Static settings: they fix shapes or code paths (changing one recompiles). The critic fields
-    are the ones ``networks.make_critic`` / ``networks.q_values`` build the Q's from."""
+    are the ones ``networks.make_critic`` / ``networks.q_values`` build the Q's from. A field with
+    a config key has no default here: its value is the run config's (``learner(cfg)``); the others
+    are SAC-v1's own constants."""
 
-    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden", default=(256, 256))
-    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden", default=(256, 256))  # the Q's and V
-    num_critics: int = config_keys.field("learner.num_critics", default=2)
+    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden")
+    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden")  # the Q's and V
+    num_critics: int = config_keys.field("learner.num_critics")
     # LayerNorm after every hidden Dense of the Q networks and V
-    critic_layer_norm: bool = config_keys.field("learner.layer_norm", default=False)
+    critic_layer_norm: bool = config_keys.field("learner.layer_norm")
     log_std_min: float = -20.0
     log_std_max: float = 2.0
     # weight of the policy's mean^2 and log_std^2 penalties
-    policy_reg: float = config_keys.field("sac.policy_reg", default=1e-3)
+    policy_reg: float = config_keys.field("sac.policy_reg")
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale) (EARLY's init_w)
 
     def __post_init__(self):
@@ -75,7 +77,8 @@ class SACConfig:
 
 @struct.dataclass
 class SACHparams:
-    """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack."""
+    """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack. A run's
+    come from its config (``learner(cfg).hparams``); ``create`` makes one from plain numbers."""
 
     actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
     critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)  # the Q networks and V
@@ -84,10 +87,7 @@ class SACHparams:
     alpha: jax.Array = config_keys.field("sac.alpha", jnp.float32)  # entropy weight
 
     @classmethod
-    def create(
-        cls, actor_lr: float = 3e-4, critic_lr: float = 3e-4, discount: float = 0.99, tau: float = 0.01,
-        alpha: float = 1.0,
-    ) -> SACHparams:
+    def create(cls, *, actor_lr: float, critic_lr: float, discount: float, tau: float, alpha: float) -> SACHparams:
         values = dict(actor_lr=actor_lr, critic_lr=critic_lr, discount=discount, tau=tau, alpha=alpha)
         return cls(**{k: jnp.asarray(v, jnp.float32) for k, v in values.items()})
 
@@ -271,6 +271,9 @@ def act(
 
 KEYS = config_keys.keys(SACConfig, SACHparams)  # the config keys SAC reads
 TRACED = config_keys.keys(SACHparams)  # the traced ones (sweepable)
+# What to change when its losses become NaN/inf (``Learner.divergence_advice``): smaller steps, or a
+# smaller entropy weight alpha (the log pi terms of the V target and the policy loss scale with it).
+DIVERGENCE_ADVICE = "lower learner.actor_lr / learner.critic_lr or sac.alpha"
 
 
 def learner(cfg) -> Bound:
@@ -278,4 +281,4 @@ def learner(cfg) -> Bound:
     at ``critic_lr``; AWAC's lam, weighting, max_weight, policy_weight_decay do not apply) and
     ``[sac]``: the learner of ``early.learner=sac``."""
     return Bound(init, update, act, td_error, config_keys.from_config(SACConfig, cfg), config_keys.from_config(SACHparams, cfg),
-                 SACMetrics)
+                 SACMetrics, DIVERGENCE_ADVICE)

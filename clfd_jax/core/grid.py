@@ -30,7 +30,8 @@ import yaml
 
 from clfd_jax import config_keys, methods
 from clfd_jax.agents import LEARNERS
-from clfd_jax.config import Config, ConfigError, config_to_dict, load_config, parse_override
+from clfd_jax.config import load_config
+from clfd_jax.schema import BARE_ALIASES, Config, ConfigError, config_to_dict, parse_override
 
 # Config keys whose values reach the compiled program only as traced arguments: the seed (the PRNG
 # key) and every traced field of a method's or a learner's hyperparameters.
@@ -80,14 +81,20 @@ class Grid:
         keys = methods.config_keys(load_config(self.config, self.overrides, unread="ignore"))
         return tuple(o for o in self.overrides if methods.reads(keys, ".".join(parse_override(o)[:2])))
 
+    @functools.cached_property
+    def configs(self) -> tuple[Config, ...]:
+        """Each point's config (``points()`` order), loaded once."""
+        return tuple(load_config(self.config, self.point_overrides(p)) for p in self.points())
+
     def static_config(self) -> Config:
         """The config the sweep's one program is built from: the first point, with each
         capacity key at the grid's largest value."""
-        point = self.points()[0]
+        cfg = self.configs[0]
         for key, values in self.axes:
             if key in CAPACITY_KEYS:
-                point[key] = max(values)
-        return load_config(self.config, self.point_overrides(point))
+                section, name = key.split(".")
+                cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **{name: max(values)})})
+        return cfg
 
     def to_dict(self) -> dict:
         return {"name": self.name, "config": self.config, "overrides": list(self.overrides),
@@ -102,7 +109,8 @@ class Grid:
 
 def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tuple[str, ...] = ()) -> Grid:
     """Reads and checks a grid file; ``config`` / ``overrides`` (from the command line) replace
-    the file's config and are appended to its overrides."""
+    the file's config and are appended to its overrides. An override of a key the grid sweeps is
+    refused: the grid's values would silently replace it."""
     path = pathlib.Path(path)
     if not path.is_file():
         known = sorted(str(p) for p in pathlib.Path("configs/sweeps").glob("*.yaml"))
@@ -139,9 +147,22 @@ def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tu
         axes.append((key, tuple(values)))
     grid = Grid(name=str(doc.get("name") or path.stem), config=str(config),
                 overrides=(*file_overrides, *overrides), axes=tuple(axes))
-    try:
-        for point in grid.points():  # every point must be a valid config, each override read by its method
-            load_config(grid.config, [*grid.overrides, *(f"{k}={json.dumps(v)}" for k, v in point.items())])
+    swept = dict(grid.axes)
+    for i, override in enumerate(grid.overrides):
+        key = override.split("=", 1)[0].strip()
+        key = BARE_ALIASES.get(key, key)
+        if key in swept:
+            where = "the command line" if i >= len(file_overrides) else f"the grid file's overrides ({path})"
+            raise GridError(
+                f"{override!r} on {where} sets {key}, which the grid sweeps over {list(swept[key])}: every point "
+                f"would run the grid's values instead; drop it, or sweep other values with a grid file of your own"
+            )
+    try:  # every point must be a valid config, each override read by its method, as in a single run
+        configs = tuple(load_config(grid.config, [*grid.overrides, *(f"{k}={json.dumps(v)}" for k, v in point.items())])
+                        for point in grid.points())
     except ConfigError as e:
         raise GridError(f"{path}: a grid point is not a valid config: {e}") from None
+    # Every override is read (or the check above refused it), so these are the points' configs
+    # (``Grid.configs``): kept, not loaded again.
+    grid.__dict__.update(_read_overrides=grid.overrides, configs=configs)
     return grid

@@ -37,7 +37,7 @@ import envs
 from clfd_jax import methods
 from clfd_jax.agents import buffers
 from clfd_jax.agents import Learner
-from clfd_jax.config import Config
+from clfd_jax.schema import Config
 from clfd_jax.core.grid import program_key
 from envs.rollout import run_episodes
 from envs.trajectory import Trajectory

@@ -18,7 +18,7 @@ from clfd_jax.methods.early import Early
 from clfd_jax.methods.offline import DDPGfDBC, OfflineDemos
 
 if TYPE_CHECKING:
-    from clfd_jax.config import Config
+    from clfd_jax.schema import Config
 
 REGISTRY: dict[str, type[Method]] = {m.name: m for m in (OfflineDemos, CLfD, Early, DDPGfDBC)}
 

@@ -12,7 +12,7 @@ import jax
 
 if TYPE_CHECKING:
     from clfd_jax.agents import Learner
-    from clfd_jax.config import Config
+    from clfd_jax.schema import Config
     from envs.trajectory import Trajectory
 
 # Read by the Trainer and the host loop for every method (a method's own may name a whole section).
@@ -57,6 +57,7 @@ class Method(Protocol):
     """
 
     name: ClassVar[str]  # its ``method.name``
+    baseline: ClassVar[bool]  # one of the methods the paper compares clfd with (``claims.BASELINES``)
     Hparams: ClassVar[type | None]
 
     def __init__(self, cfg: Config, env: Any) -> None: ...

@@ -58,7 +58,7 @@ from envs import demo_pool
 from envs.trajectory import Trajectory
 
 if TYPE_CHECKING:
-    from clfd_jax.config import Config
+    from clfd_jax.schema import Config
 
 
 @struct.dataclass
@@ -98,6 +98,7 @@ class CLfDState:
 
 class CLfD:
     name = "clfd"
+    baseline = False
     Hparams = CLfDHparams
 
     def __init__(self, cfg: Config, env):
@@ -160,10 +161,11 @@ class CLfD:
         s = jax.device_get(state.strategy)
         plots.query_trace(self.env.spec, s.base_states, s.base_length, s.query_starts, out_dir / "query_trace.png")
         log = out_dir / "metrics.jsonl"
-        if log.exists():
-            rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()] if log.exists() else []
+        if rows:
             plots.curriculum_trace(self.env.spec, rows, out_dir / "curriculum_trace.png", self.cur.w)
-        return {"queries": queries.as_list(s.query_starts, s.query_env_steps),
+        answered = queries.as_list(s.query_starts, s.query_env_steps)
+        return {"queries": query_records(answered, [r for r in rows if r.get("kind") == "train"]),
                 "base_length": int(s.base_length), "final_stage": int(s.stage)}
 
     # ------------------------------------------------------------------ queries
@@ -290,3 +292,19 @@ class CLfD:
             candidates_dropped=s.candidates.dropped, base_length=s.base_length, **trace, **human_query,
         )
         return state, metrics
+
+
+def query_records(queries: list[dict], train_rows: list[dict]) -> list[dict]:
+    """The answered queries (``env_steps``: when asked, ``start``) with the base-demo stage g~
+    each was asked at (``query_stage``) and its demo's length (``demo_length``), read from the
+    iteration rows: a query is answered at the end of its iteration, after everything else that
+    iteration counted, so its demo's steps are the row's ``env_steps`` minus the query's; g~ is
+    what the row before said (it changes only when a query is answered or has no valid start)."""
+    stage_before, asked = 1, []
+    for row in train_rows:
+        if row.get("queried"):
+            asked.append((stage_before, row["env_steps"]))
+        stage_before = row.get("query_stage", stage_before)
+    if len(asked) != len(queries):  # (rows of another run in the file: leave the records as they are)
+        return queries
+    return [{**q, "query_stage": stage, "demo_length": after - q["env_steps"]} for q, (stage, after) in zip(queries, asked)]

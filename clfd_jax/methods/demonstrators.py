@@ -24,7 +24,7 @@ from envs import oracle
 from envs.trajectory import Trajectory
 
 if TYPE_CHECKING:
-    from clfd_jax.config import Config
+    from clfd_jax.schema import Config
 
 PoolAnswer = Callable[[Trajectory, jax.Array], Trajectory]  # (pool, start) -> demo
 

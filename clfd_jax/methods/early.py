@@ -46,7 +46,7 @@ from envs.trajectory import Trajectory
 
 if TYPE_CHECKING:
     from clfd_jax.agents import Learner
-    from clfd_jax.config import Config
+    from clfd_jax.schema import Config
 
 # float32 rho * size can land just below an integer (0.35 * 20 = 6.9999995); EARLY's reference
 # code computes int(size * rho) in float64, which this tolerance reproduces for decimal rho.
@@ -152,6 +152,7 @@ class EarlyState:
 
 class Early:
     name = "early"
+    baseline = True
     Hparams = EarlyHparams
     LEARNERS = {"awac": awac, "sac": sac}  # ``early.learner``: AWAC, or EARLY's own SAC-v1
 

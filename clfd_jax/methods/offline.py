@@ -14,11 +14,12 @@ import jax
 from clfd_jax.agents import awac, ddpgfd_bc
 
 if TYPE_CHECKING:
-    from clfd_jax.config import Config
+    from clfd_jax.schema import Config
 
 
 class OfflineDemos:
     name = "awac"
+    baseline = True
     Hparams = None
     agent = awac  # the learner's module
 

@@ -101,15 +101,13 @@ def _rollouts(trainer):
 def load_policy(run_dir: str | pathlib.Path) -> Policy:
     """The policy of the newest checkpoint in ``run_dir`` (a ``train.py`` run folder)."""
     from clfd_jax.core.trainer import Trainer
+    from clfd_jax.running import runner
 
     run_dir = pathlib.Path(run_dir)
     check_run_dir(run_dir)
     cfg = load_config(run_dir / "config.yaml", [f"run.out_dir={run_dir.parent}", f"run.name={run_dir.name}"])
     trainer = Trainer(cfg)
-    device = jax.local_devices()[0]
-    sharding = jax.sharding.SingleDeviceSharding(device)
-    template = jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding),
-                            jax.eval_shape(trainer.init, jax.random.PRNGKey(0), _pool_shape(cfg, trainer.env)))
+    template = runner.state_template(trainer, cfg)
     ckpts = RunCheckpoints(run_dir)
     try:
         restored = ckpts.latest(template)
@@ -120,16 +118,6 @@ def load_policy(run_dir: str | pathlib.Path) -> Policy:
         raise NoRun(f"{run_dir} has no complete checkpoint yet")
     state, _ = restored
     return Policy(run_dir=run_dir, config=cfg, env_steps=int(step), state=state, trainer=trainer)
-
-
-def _pool_shape(cfg: Config, env):
-    """The shapes and dtypes of the run's demo pool (``runner.load_pool``), without simulating it."""
-    from envs import demo_pool, oracle
-
-    if cfg.demos.pool_path:
-        return demo_pool.load(cfg.demos.pool_path, env)
-    demonstrator = demo_pool._demonstrator(env, *oracle.human_like(env, cfg.demos.noise, cfg.demos.speed))
-    return jax.eval_shape(demonstrator, jax.random.split(jax.random.PRNGKey(0), cfg.demos.pool_size))
 
 
 def check_run_dir(run_dir: pathlib.Path) -> None:

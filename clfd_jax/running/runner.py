@@ -21,7 +21,7 @@ from clfd_jax.analysis import stats
 from clfd_jax.running import compile_cache
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
-from clfd_jax.running.metrics_log import MetricsLog, read as read_metrics
+from clfd_jax.running.metrics_log import MetricsLog
 from clfd_jax.core.trainer import Trainer, TrainState
 from clfd_jax.methods.base import answered_on_host
 from envs import demo_pool
@@ -75,6 +75,24 @@ def initial_state(trainer: Trainer, cfg: Config):
     builds its runs' states with this too, so they are the same runs)."""
     k_pool, k_init = jax.random.split(jax.random.PRNGKey(cfg.run.seed))
     return trainer.init(k_init, load_pool(cfg, trainer.env, k_pool), trainer.hparams_for(cfg))
+
+
+def state_template(trainer: Trainer, cfg: Config, sharding=None):
+    """The shapes and dtypes of ``initial_state`` (on ``sharding``; default: the first device),
+    for a checkpoint to restore into: nothing is simulated, no offline phase runs."""
+    sharding = sharding or jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
+    shapes = jax.eval_shape(trainer.init, jax.random.PRNGKey(0), _pool_shape(cfg, trainer.env), trainer.hparams_for(cfg))
+    return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes)
+
+
+def _pool_shape(cfg: Config, env):
+    """The shapes and dtypes of the run's demo pool (``load_pool``), without simulating it."""
+    from envs import oracle
+
+    if cfg.demos.pool_path:
+        return demo_pool.load(cfg.demos.pool_path, env)
+    demonstrator = demo_pool._demonstrator(env, *oracle.human_like(env, cfg.demos.noise, cfg.demos.speed))
+    return jax.eval_shape(demonstrator, jax.random.split(jax.random.PRNGKey(0), cfg.demos.pool_size))
 
 
 def say(message: str) -> None:
@@ -145,10 +163,11 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
     if not trainer.iteration._cache_size():  # a trainer reused from an earlier run has compiled already
         say(compile_cache.compiling_note(f"{cfg.env.task} / {cfg.method.name}: the demo pool, the training "
                                          "iteration and the evaluation"))
-    if trainer.learner.offline_updates:
+    if trainer.learner.offline_updates and not resume:
         say(f"offline phase: {trainer.learner.offline_updates:,} updates on the demos before the first roll-out "
             "(learner.offline_updates; no env step counts)")
-    state = initial_state(trainer, cfg)
+    # A resumed run's state comes from its checkpoint: only its shapes are needed to restore it.
+    state = state_template(trainer, cfg) if resume else initial_state(trainer, cfg)
     ckpts = RunCheckpoints(out_dir)
     next_eval, evals, wall0 = 0, [], 0.0
     if resume:
@@ -197,10 +216,10 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
                 checkpoint()  # the state before the diverging iteration: it can be replayed (on another machine)
                 log.write("train", m)  # its means over the updates before the NaN (a resume drops this row)
                 raise TrainingDiverged(
-                    f"AWAC losses became NaN/inf between env steps {before} and {int(m['env_steps'])}, first at update "
-                    f"{int(m['first_nonfinite_update'])} of the iteration's {int(m['updates'])} "
-                    f"({divergence_source(state, new_state)}); lower "
-                    f"learner.actor_lr / learner.critic_lr or raise learner.lam, then rerun "
+                    f"The {cfg.method.name} run's losses became NaN/inf between env steps {before} and "
+                    f"{int(m['env_steps'])}, first at update {int(m['first_nonfinite_update'])} of the iteration's "
+                    f"{int(m['updates'])} "
+                    f"({divergence_source(state, new_state)}); {trainer.learner.divergence_advice}, then rerun "
                     f"(metrics so far: {out_dir / 'metrics.jsonl'}; the state before the diverging iteration is "
                     f"the checkpoint of step {before}: `python train.py --resume {out_dir}` repeats that iteration)"
                 )
@@ -253,23 +272,5 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         "out_dir": str(out_dir), "learning_curve": str(out_dir / "learning_curve.png"),
         **trainer.method.artifacts(state, out_dir),
     }
-    if cfg.method.name == "clfd" and summary.get("queries"):
-        summary["queries"] = query_records(summary["queries"], read_metrics(out_dir / "metrics.jsonl", "train"))
     (out_dir / "summary.json").write_text(json.dumps(summary, indent=2))
     return summary
-
-
-def query_records(queries: list[dict], train_rows: list[dict]) -> list[dict]:
-    """clfd's answered queries (``env_steps``: when asked, ``start``) with the base-demo stage g~
-    each was asked at (``query_stage``) and its demo's length (``demo_length``), read from the
-    iteration rows: a query is answered at the end of its iteration, after everything else that
-    iteration counted, so its demo's steps are the row's ``env_steps`` minus the query's; g~ is
-    what the row before said (it changes only when a query is answered or has no valid start)."""
-    stage_before, asked = 1, []
-    for row in train_rows:
-        if row.get("queried"):
-            asked.append((stage_before, row["env_steps"]))
-        stage_before = row.get("query_stage", stage_before)
-    if len(asked) != len(queries):  # (rows of another run in the file: leave the records as they are)
-        return queries
-    return [{**q, "query_stage": stage, "demo_length": after - q["env_steps"]} for q, (stage, after) in zip(queries, asked)]

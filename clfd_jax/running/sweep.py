@@ -45,8 +45,7 @@ from clfd_jax.analysis import stats, sweep_report
 from clfd_jax.running import compile_cache, runner
 from clfd_jax.running.checkpoint import RunCheckpoints
 from clfd_jax.running.metrics_log import to_python
-from clfd_jax.config import BARE_ALIASES, config_to_dict, load_config
-from clfd_jax.core import grid as grid_file
+from clfd_jax.schema import config_to_dict
 from clfd_jax.core.grid import Grid, GridError
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.core.whole_run import WholeRun, dedupe_evaluations, eval_points
@@ -73,24 +72,6 @@ def device_memory(device) -> int:
     return ram // max(len(jax.local_devices(backend=device.platform)), 1)
 
 
-def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tuple[str, ...] = ()) -> Grid:
-    """``grid.load_grid`` (the grid file, ``--config``, the command line's ``overrides``), refusing
-    an override of a key the grid sweeps: the grid's values would silently replace it."""
-    grid = grid_file.load_grid(path, config, overrides)
-    swept = dict(grid.axes)
-    n_file = len(grid.overrides) - len(overrides)
-    for i, override in enumerate(grid.overrides):
-        key = override.split("=", 1)[0].strip()
-        key = BARE_ALIASES.get(key, key)
-        if key in swept:
-            where = "the command line" if i >= n_file else f"the grid file's overrides ({path})"
-            raise GridError(
-                f"{override!r} on {where} sets {key}, which the grid sweeps over {list(swept[key])}: every point "
-                f"would run the grid's values instead; drop it, or sweep other values with a grid file of your own"
-            )
-    return grid
-
-
 class Sweep:
     def __init__(self, grid: Grid, n_devices: int | None = None, segment_points: int | None = None,
                  max_batch: int | None = None):
@@ -102,7 +83,7 @@ class Sweep:
                             "sweep with demonstrator=pool or oracle, or run human sessions with train.py one by one")
         self.whole = WholeRun(self.trainer)
         self.points = grid.points()
-        self.point_cfgs = [load_config(grid.config, grid.point_overrides(p)) for p in self.points]
+        self.point_cfgs = grid.configs
         self._check_knobs_matter()
         devices = jax.local_devices()
         if n_devices is not None and not 1 <= n_devices <= len(devices):
@@ -126,10 +107,8 @@ class Sweep:
             if key == "run.seed" or len(values) < 2:
                 continue
             first = {k: v[0] for k, v in self.grid.axes}
-            hps = []
-            for v in values[:2]:
-                cfg = load_config(self.grid.config, self.grid.point_overrides({**first, key: v}))
-                hps.append(jax.tree.leaves(self.trainer.hparams_for(cfg)))
+            hps = [jax.tree.leaves(self.trainer.hparams_for(self.point_cfgs[self.points.index({**first, key: v})]))
+                   for v in values[:2]]
             if all(np.array_equal(a, b) for a, b in zip(*hps)):
                 raise GridError(
                     f"grid key {key!r} does not change any traced hyperparameter of method {self.cfg.method.name!r}; "
@@ -148,11 +127,18 @@ class Sweep:
         return self._init_cache[key]
 
     def batch_inputs(self, indices: list[int]):
-        cfgs = [self.point_cfgs[i] for i in indices]
-        state = stack([self.initial_state(c) for c in cfgs])
-        hp = stack([self.trainer.hparams_for(c) for c in cfgs])
+        state = stack([self.initial_state(self.point_cfgs[i]) for i in indices])
+        return jax.device_put(state, NamedSharding(self.mesh, P("runs"))), self.batch_hparams(indices)
+
+    def batch_hparams(self, indices: list[int]):
+        hp = stack([self.trainer.hparams_for(self.point_cfgs[i]) for i in indices])
+        return jax.device_put(hp, NamedSharding(self.mesh, P("runs")))
+
+    def batch_template(self, indices: list[int]):
+        """The shapes of ``batch_inputs``' states, for a checkpoint to restore into (nothing runs)."""
+        one = runner.state_template(self.trainer, self.point_cfgs[indices[0]])
         shard = NamedSharding(self.mesh, P("runs"))
-        return jax.device_put(state, shard), jax.device_put(hp, shard)
+        return jax.tree.map(lambda x: jax.ShapeDtypeStruct((len(indices), *x.shape), x.dtype, sharding=shard), one)
 
     def program(self):
         """jit(shard_map(vmap(segment))): every device runs its own runs' segment."""
@@ -172,10 +158,10 @@ class Sweep:
         sweep planned ahead (e.g. in a thread while another runs) is not compiled again."""
         if self._plan is not None:
             return self._plan
-        log(compile_cache.compiling_note(f"sweep {self.grid.name}: the demo pools and one program for its "
+        log(compile_cache.compiling_note(f"sweep {self.grid.name}: one program for its "
                                          f"{len(self.points)} runs"))
         n_dev = len(self.devices)
-        per_run_state = tree_bytes(self.initial_state(self.point_cfgs[0]))
+        per_run_state = tree_bytes(runner.state_template(self.trainer, self.point_cfgs[0]))
         limit = int(device_memory(self.devices[0]) * MEMORY_FRACTION)  # per device, as XLA reports use
         n = len(self.points)
         batch = math.ceil(min(n, self.max_batch or n) / n_dev) * n_dev
@@ -183,7 +169,8 @@ class Sweep:
         batch = min(batch, max(1, limit // (3 * per_run_state)) * n_dev)
         targets = jnp.asarray(self.padded_targets[: self.segment_points])
         while True:
-            state, hp = self.batch_inputs(self._batch_indices(batch, 0))
+            indices = self._batch_indices(batch, 0)
+            state, hp = self.batch_template(indices), self.batch_hparams(indices)  # shapes: nothing runs yet
             t = time.perf_counter()
             lowered = self.program().lower(state, hp, targets)
             compiled = lowered.compile()
@@ -285,7 +272,7 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
     ckpts = RunCheckpoints(out)
     b0, s0, wall0 = 0, 0, 0.0
     if resume and ckpts.manager.latest_step() is not None:
-        template = {"state": sweep.batch_inputs(sweep._batch_indices(batch, 0))[0], "rows": rows}
+        template = {"state": sweep.batch_template(sweep._batch_indices(batch, 0)), "rows": rows}
         restored, meta = ckpts.latest(template)
         b0, s0, wall0, rows = meta["batch"], meta["segment"], meta["wall_s"], {k: np.asarray(v) for k, v in restored["rows"].items()}
         if meta["batch_size"] != batch:
@@ -297,9 +284,12 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                disable=not progress, dynamic_ncols=True)
     try:
         for b in range(b0, n_batches):
-            state, hp = sweep.batch_inputs(sweep._batch_indices(batch, b))
-            if b == b0 and s0 > 0:
+            indices = sweep._batch_indices(batch, b)
+            if b == b0 and s0 > 0:  # the batch's states come from the checkpoint (no offline phase reruns)
                 state = jax.device_put(restored["state"], NamedSharding(sweep.mesh, P("runs")))
+                hp = sweep.batch_hparams(indices)
+            else:
+                state, hp = sweep.batch_inputs(indices)
             for s in range(s0 if b == b0 else 0, sweep.n_segments):
                 state, seg_rows = sweep.run_segment(state, hp, s)
                 seg_rows = jax.device_get(seg_rows)
@@ -345,4 +335,4 @@ def resume_sweep(run_dir: pathlib.Path, progress: bool = True, n_devices: int | 
     return run_sweep(grid, run_dir.parent, n_devices, s["segment_points"], s["max_batch"], progress, resume=True)
 
 
-__all__ = ["Sweep", "run_sweep", "resume_sweep", "load_grid", "GridError"]
+__all__ = ["Sweep", "run_sweep", "resume_sweep", "GridError"]

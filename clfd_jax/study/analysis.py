@@ -1,8 +1,8 @@
 """Study analysis: the paper's per-participant metrics and the clfd-vs-EARLY comparison.
 
-    python -m clfd_jax.human.analysis study/P* --out study/analysis
+    python -m clfd_jax.study.analysis study/P* --out study/analysis
 
-Per participant (one session folder each, ``clfd_jax.human.study``):
+Per participant (one session folder each, ``clfd_jax.study.session``):
 
 - ``human_time_min``: human time for the guided demos (phase 2), the sum over queries of
   wall-clock from presenting a query to its successful demo, in minutes (``session_time_min``:
@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 from scipy import stats
 
-from clfd_jax.human.study import GROUPS, TLX
+from clfd_jax.study.session import GROUPS, TLX
 
 ALPHA = 0.05
 METRICS = (
@@ -66,10 +66,10 @@ def participant(folder: str | pathlib.Path) -> dict[str, Any]:
     root = pathlib.Path(folder)
     if not root.is_dir():
         raise SessionError(f"{root} is not a folder")
-    meta = _json(root / "session.json", "the session's metadata", "is this a session folder of clfd_jax.human.study?")
+    meta = _json(root / "session.json", "the session's metadata", "is this a session folder of clfd_jax.study.session?")
     if meta.get("group") not in GROUPS:
         raise SessionError(f"{root}/session.json: group {meta.get('group')!r} is not one of {GROUPS}")
-    redo = f"finish the session: python -m clfd_jax.human.study run --participant {meta.get('participant')} " \
+    redo = f"finish the session: python -m clfd_jax.study.session run --participant {meta.get('participant')} " \
            f"--group {meta['group']} --out {root}"
     log = root / "phase2" / "run" / "human_queries.jsonl"
     if not log.exists():
@@ -82,7 +82,7 @@ def participant(folder: str | pathlib.Path) -> dict[str, Any]:
     timing = _json(root / "phase2" / "timing.json", "phase-2 timing", redo)
     tlx = _json(root / "phase2" / "questionnaire.json", "the NASA-TLX answers", redo)
     results = _json(root / "results.json", "the per-phase policies' success rates",
-                    f"train them: python -m clfd_jax.human.study train {root}")
+                    f"train them: python -m clfd_jax.study.session train {root}")
     out: dict[str, Any] = {"participant": meta["participant"], "group": meta["group"]}
     out["human_time_min"] = sum(r["human_s"] for r in rows) / 60.0
     out["session_time_min"] = timing["session_s"] / 60.0
@@ -94,7 +94,7 @@ def participant(folder: str | pathlib.Path) -> dict[str, Any]:
     for name, phase in (("pre_success", 1), ("post_success", 3), ("transfer_success", 4)):
         if f"phase{phase}" not in results:
             raise SessionError(f"{root}/results.json has no phase{phase} policy; train it: "
-                               f"python -m clfd_jax.human.study train {root}")
+                               f"python -m clfd_jax.study.session train {root}")
         out[name] = float(results[f"phase{phase}"]["final_success"])
     out["success_increment"] = out["post_success"] - out["pre_success"]
     return out

@@ -1,6 +1,6 @@
 """Free demonstrations: the person chooses each start (cube and hand) and demonstrates from it.
 
-    python -m clfd_jax.human.free --task push_v0 --n 10 --out demos/p01_free.npz
+    python -m clfd_jax.study.free --task push_v0 --n 10 --out demos/p01_free.npz
 
 Every successful demo is appended to ``--out`` at once, in the demo-pool format
 (``envs/demo_pool.py``: loadable with ``demo_pool.load``, usable as ``demos.pool_path`` to
@@ -61,11 +61,11 @@ def collect(teacher, env, n: int, out: str | pathlib.Path, label: str = "free de
 def main(argv=None) -> int:
     import envs
     from clfd_jax.running import compile_cache
-    from clfd_jax.config import TASK_ALIASES
+    from clfd_jax.tasks import TASKS
     from clfd_jax.human.teleop import Teleop, TeleopError
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--task", required=True, help=f"{', '.join(TASK_ALIASES)} or an env name")
+    p.add_argument("--task", required=True, help=f"{', '.join(TASKS)} or an env name")
     p.add_argument("--n", type=int, default=10, help="successful demos to collect")
     p.add_argument("--out", required=True, help="demo-pool .npz to write (appended to if it exists)")
     p.add_argument("--host", default="127.0.0.1", help="interface address (not localhost: a token is required)")
@@ -76,7 +76,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     compile_cache.enable()
     try:
-        env = envs.make(TASK_ALIASES.get(a.task, a.task))
+        env = envs.make(TASKS[a.task].env if a.task in TASKS else a.task)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

@@ -1,7 +1,7 @@
 """The user-study protocol (paper Sec. IV-B): one participant's session, phase by phase.
 
-    python -m clfd_jax.human.study run --participant P07 --group clfd --out study/P07
-    python -m clfd_jax.human.study train study/P07 --env-steps 200000     # the per-phase policies
+    python -m clfd_jax.study.session run --participant P07 --group clfd --out study/P07
+    python -m clfd_jax.study.session train study/P07 --env-steps 200000     # the per-phase policies
 
 ``run`` serves the teacher page (see ``clfd_jax.human.teleop``; localhost unless ``--host``)
 and goes through
@@ -41,14 +41,12 @@ from typing import Any, Callable
 import jax
 import numpy as np
 
+from clfd_jax import tasks
+
 GROUPS = ("clfd", "early")
 TASKS = {1: "PushWithObstacleV0", 2: "PushWithObstacleV0", 3: "PushWithObstacleV0", 4: "PushWithObstacleV1"}
 # A shorter pilot (and the tests): the same protocol on the Reach tasks.
 PILOT_TASKS = {1: "ReachWithObstacleV0", 2: "ReachWithObstacleV0", 3: "ReachWithObstacleV0", 4: "ReachWithObstacleV1"}
-def _config_folder(task: str) -> str:
-    from clfd_jax.config import TASK_ALIASES
-
-    return {v: k for k, v in TASK_ALIASES.items()}[task]
 TLX = (
     ("mental", "Mental demand: how mentally demanding was the task?", "very low", "very high"),
     ("physical", "Physical demand: how physically demanding was the task?", "very low", "very high"),
@@ -84,7 +82,7 @@ class Session:
     def meta(self) -> dict[str, Any]:
         if not self.meta_path.exists():
             raise FileNotFoundError(f"{self.root} is not a session folder (no session.json); start one with "
-                                    f"`python -m clfd_jax.human.study run --participant ID --group clfd --out {self.root}`")
+                                    f"`python -m clfd_jax.study.session run --participant ID --group clfd --out {self.root}`")
         return json.loads(self.meta_path.read_text())
 
     def create(self, participant: str, group: str, n: int, overrides: list[str],
@@ -146,9 +144,9 @@ def familiarise(teacher, env, out: pathlib.Path, streak: int = 5, limit_s: float
 
 def phase_config(group: str, task: str, overrides: list[str], extra: list[str]):
     """The session's overrides serve every phase's method, each reading what applies to it."""
-    from clfd_jax.config import CONFIG_DIR, load_config
+    from clfd_jax.config import load_config
 
-    return load_config(CONFIG_DIR / _config_folder(task) / f"{group}.yaml", [*overrides, *extra], unread="ignore")
+    return load_config(tasks.TASKS[tasks.short_name(task)].config(group), [*overrides, *extra], unread="ignore")
 
 
 def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callable[[str], None] = print,
@@ -157,7 +155,7 @@ def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callab
     (one ``Teleop`` per task; the page reconnects by itself)."""
     import envs
     from clfd_jax.running import runner
-    from clfd_jax.human import free
+    from clfd_jax.study import free
 
     meta = session.meta()
     group, n, overrides = meta["group"], meta["demos_per_phase"], meta["overrides"]
