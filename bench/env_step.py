@@ -208,7 +208,7 @@ def print_table(results: dict) -> None:
 
 def main(argv: list[str]) -> dict:
     p = common.parser(__name__, __doc__)
-    p.add_argument("--tasks", default="all", help="'all' or comma-separated task names")
+    p.add_argument("--tasks", default="all", help="'all' (the MJX tasks) or comma-separated task names")
     p.add_argument("--batch-sizes", default="1,16,64,256,1024,4096")
     p.add_argument("--steps", type=int, default=50, help="env steps per scanned roll-out")
     p.add_argument("--seed", type=int, default=0)
@@ -218,7 +218,7 @@ def main(argv: list[str]) -> dict:
     a = p.parse_args(argv)
     if a.quick:
         a.tasks, a.batch_sizes, a.steps = "ReachWithObstacleV0", "1,4", 5
-    tasks = envs.names() if a.tasks == "all" else [t.strip() for t in a.tasks.split(",") if t.strip()]
+    tasks = envs.mjx_names() if a.tasks == "all" else [t.strip() for t in a.tasks.split(",") if t.strip()]
     for t in tasks:
         envs.spec(t)  # clear error for a bad name
     batches = [int(b) for b in a.batch_sizes.split(",")]

@@ -53,14 +53,14 @@ def bench_preset(name: str, physics: str, batch_sizes: list[int], n_starts: int,
 
 def main(argv: list[str]) -> dict:
     p = common.parser(__name__, __doc__)
-    p.add_argument("--tasks", default="all", help="'all' or comma-separated task names")
+    p.add_argument("--tasks", default="all", help="'all' (the MJX tasks) or comma-separated task names")
     p.add_argument("--presets", default=",".join(envs.PHYSICS), help="comma-separated envs.PHYSICS names")
     p.add_argument("--batch-sizes", default="10,1024")
     p.add_argument("--starts", type=int, default=200, help="starts for the fidelity check")
     a = p.parse_args(argv)
     if a.quick:
         a.tasks, a.batch_sizes, a.starts = "ReachWithObstacleV0", "2", 4
-    tasks = envs.names() if a.tasks == "all" else [t.strip() for t in a.tasks.split(",") if t.strip()]
+    tasks = envs.mjx_names() if a.tasks == "all" else [t.strip() for t in a.tasks.split(",") if t.strip()]
     presets = [x.strip() for x in a.presets.split(",") if x.strip()]
     for t in tasks:
         for x in presets:

@@ -1,4 +1,5 @@
 """MJX task environments of the paper on the Brax env API, and a registry to build them.
+(Also ``PointReachV0``: Reach's rules on a kinematic pure-JAX hand, for tests; envs/point.py.)
 
     env = envs.make("ReachWithObstacleV0")             # the paper's task
     env = envs.make("PushWithObstacleV1", horizon=200)  # with a TaskSpec field overridden
@@ -21,15 +22,22 @@ warnings.filterwarnings("ignore", message="Brax System, piplines and environment
                         category=UserWarning)
 
 from envs.base import ObstacleEnv  # noqa: E402
+from envs.point import PointReach  # noqa: E402
 from envs.push import PushWithObstacle  # noqa: E402
 from envs.reach import ReachWithObstacle  # noqa: E402
 from envs.tasks import PHYSICS, TASKS, Box, TaskSpec  # noqa: E402
 
-_CLASSES = {"reach": ReachWithObstacle, "push": PushWithObstacle}
+# The class of each task kind on MJX, and of each pure-JAX simulator (``TaskSpec.sim``).
+_CLASSES = {"reach": ReachWithObstacle, "push": PushWithObstacle, "point": PointReach}
 
 
 def names() -> list[str]:
     return sorted(TASKS)
+
+
+def mjx_names() -> list[str]:
+    """The tasks MuJoCo MJX steps (what physics benchmarks time; not the pure-JAX point task)."""
+    return [n for n in names() if TASKS[n].sim == "mjx"]
 
 
 def spec(name: str, physics: str = "default", **overrides) -> TaskSpec:
@@ -40,7 +48,7 @@ def spec(name: str, physics: str = "default", **overrides) -> TaskSpec:
     if physics not in PHYSICS:
         raise ValueError(f"unknown physics preset {physics!r}; valid presets: {', '.join(PHYSICS)}")
     overrides = {**PHYSICS[physics], **overrides}
-    fields = {f.name for f in dataclasses.fields(TaskSpec)} - {"name", "kind"}
+    fields = {f.name for f in dataclasses.fields(TaskSpec)} - {"name", "kind", "sim"}
     bad = sorted(set(overrides) - fields)
     if bad:
         raise ValueError(f"unknown override(s) {bad} for task {name}; valid fields: {', '.join(sorted(fields))}")
@@ -50,7 +58,7 @@ def spec(name: str, physics: str = "default", **overrides) -> TaskSpec:
 def make(name: str, physics: str = "default", **overrides) -> ObstacleEnv:
     """Builds task ``name`` (one of ``names()``) with a physics preset and ``TaskSpec`` fields overridden."""
     s = spec(name, physics, **overrides)
-    return _CLASSES[s.kind](s)
+    return _CLASSES[s.kind if s.sim == "mjx" else s.sim](s)
 
 
-__all__ = ["PHYSICS", "Box", "ObstacleEnv", "TaskSpec", "make", "names", "spec"]
+__all__ = ["PHYSICS", "Box", "ObstacleEnv", "TaskSpec", "make", "mjx_names", "names", "spec"]

@@ -32,7 +32,12 @@ class ObstacleEnv(PipelineEnv):
         self.spec = spec
         self.mj_model = build_model(spec)
         super().__init__(mjcf.load_model(self.mj_model), backend="mjx", n_frames=spec.substeps)
-        m = self.mj_model
+        self._task_arrays()
+
+    def _task_arrays(self) -> None:
+        """The task's geometry as arrays: the hand boxes (from ``self.mj_model``), obstacles, goal
+        and the hand's workspace box. (Also ``envs.point.PointReach``'s, which has no MJX system.)"""
+        spec, m = self.spec, self.mj_model
         hand = [m.geom(name) for name in HAND_GEOMS]
         # Axis-aligned bounding boxes of the hand geoms relative to the EE (the hand body frame;
         # the hand never rotates), from MuJoCo's own per-geom AABBs, so any geom type works.

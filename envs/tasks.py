@@ -1,4 +1,5 @@
-"""The four tasks' parameters, as frozen dataclasses (geometry from the paper's panda-gym tasks).
+"""The four tasks' parameters, as frozen dataclasses (geometry from the paper's panda-gym tasks),
+and PointReachV0, ReachWithObstacleV0 on a pure-JAX point hand for fast tests (envs/point.py).
 
 Coordinates in metres, table top at z = 0, x toward the far side. Boxes are (centre, full size).
 ``envs.make(name, **overrides)`` replaces any of these fields; everything a task needs to know
@@ -37,6 +38,9 @@ class TaskSpec:
     # Push only: where the EE starts in rho_0 (panda-gym's neutral pose in these coordinates).
     ee_neutral: Vec3 = (0.038, 0.0, 0.197)
     horizon: int = 120
+    # What steps the task: MuJoCo MJX, or "point" (envs/point.py: Reach's rules on a kinematic
+    # point-mass hand in pure JAX, for fast tests and smoke runs; no physics, not for results).
+    sim: Literal["mjx", "point"] = "mjx"
     success_radius: float = 0.05
     action_scale: float = 0.05  # metres of EE displacement per unit action per control step
     timestep: float = 0.008  # physics timestep [s]
@@ -95,3 +99,6 @@ TASKS: dict[str, TaskSpec] = {
         start_x=-0.15,
     ),
 }
+# ReachWithObstacleV0's geometry and rules on the pure-JAX point hand (``sim="point"``): what the
+# tests of methods, trainer and sweeps run on, so that they compile no MJX program.
+TASKS["PointReachV0"] = dataclasses.replace(TASKS["ReachWithObstacleV0"], name="PointReachV0", sim="point")

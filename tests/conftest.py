@@ -1,6 +1,10 @@
 """Shared, session-scoped compiled functions: MJX compiles take 10-40 s each on 2 CPU cores,
-so every test that needs a task's step / oracle uses the same jitted callables; and the one
-tiny run config every end-to-end test trains (``tiny``)."""
+so every test that needs a task's step / oracle uses the same jitted callables; the one tiny
+run config every end-to-end test trains (``tiny``); and ``POINT``, the override that puts a
+run on PointReachV0 (envs/point.py: ReachWithObstacleV0's rules on a pure-JAX point hand, whose
+programs compile in seconds), which the method, trainer, sweep and checkpoint tests train on.
+Tests of the physics, the Push tasks, the Gymnasium / viewer wrappers and the recorded metrics
+stay on the MJX tasks."""
 
 from __future__ import annotations
 
@@ -52,6 +56,11 @@ def fns():
     return task_fns
 
 
+# A run on the point hand: any Reach config with this override (its run folder is named after
+# the task, e.g. ``PointReachV0_clfd_s0``: ``runner.run_name``).
+POINT_TASK = "PointReachV0"
+POINT = f"env.task={POINT_TASK}"
+
 # The tiny run: 32-unit networks, batches of 16, a pool of 4 demos, 2 training episodes per
 # iteration, and for each method only the keys it reads (a run refuses a key it would ignore).
 TINY = ["learner.policy_hidden=[32]", "learner.critic_hidden=[32]", "learner.batch_size=16",
@@ -66,7 +75,7 @@ TINY_METHOD = {
 
 def tiny_overrides(method: str, *extra: str) -> list[str]:
     """The tiny run's overrides for ``method``, then ``extra``."""
-    return [*TINY, *TINY_METHOD[method], *extra]
+    return [*TINY, *TINY_METHOD.get(method, ()), *extra]
 
 
 @pytest.fixture(scope="session")

@@ -60,7 +60,9 @@ def test_base_state_indexes_from_the_end():
 
 @pytest.fixture(scope="module")
 def reach():
-    return envs.make("ReachWithObstacleV0")
+    # ReachWithObstacleV0's geometry and start rules on the point hand: these rules never step an
+    # env, and the point env is built without loading an MJX system
+    return envs.make("PointReachV0")
 
 
 @pytest.fixture(scope="module")

@@ -1,4 +1,5 @@
-"""Demo pool: the paper's two answer modes, and save/load with validation."""
+"""Demo pool: the paper's two answer modes, and save/load with validation (on the point hand's
+oracle demos: the pool's logic does not depend on the physics that made them)."""
 
 from __future__ import annotations
 
@@ -10,7 +11,7 @@ import pytest
 from envs import demo_pool
 from envs.demo_pool import DemoPoolError
 
-NAME = "ReachWithObstacleV0"
+NAME = "PointReachV0"
 
 
 @pytest.fixture(scope="module")

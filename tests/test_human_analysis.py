@@ -112,7 +112,7 @@ def test_bad_session_folders_say_what_is_missing(study, tmp_path):
     bad = tmp_path / "p"
     _session(bad, "x", "clfd", np.ones(N), np.zeros(N), {k: 1 for k, *_ in TLX}, 0, 0, 0, 10)
     (bad / "results.json").unlink()
-    with pytest.raises(analysis.SessionError, match="study train"):
+    with pytest.raises(analysis.SessionError, match="study.session train"):
         analysis.participant(bad)
     rows = (bad / "phase2" / "run" / "human_queries.jsonl").read_text().splitlines()
     (bad / "phase2" / "run" / "human_queries.jsonl").write_text("\n".join(rows[:4]))

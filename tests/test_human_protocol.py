@@ -20,7 +20,7 @@ from clfd_jax.human.protocol import ProtocolError, parse_message, validate_answe
 from clfd_jax.human.server import STALE_INPUT_S, TeleopError
 from clfd_jax.human.teleop import Teleop
 
-TASK = "ReachWithObstacleV0"
+TASK = "PointReachV0"  # ReachWithObstacleV0 on the point hand: the protocol does not depend on the physics
 
 
 def _teleop(fns, **kw) -> Teleop:

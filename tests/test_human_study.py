@@ -18,7 +18,7 @@ from envs import demo_pool
 
 
 PILOT = study.PILOT_TASKS
-N_TABLE = 200  # the batch test_oracle.py runs the oracle at: the same compiled program
+N_TABLE = 64  # the batch of test_oracle.py's default success checks (N_STARTS_QUICK): the same compiled programs
 
 
 @pytest.fixture(scope="module")

@@ -19,12 +19,13 @@ from clfd_jax.study.session import form
 from clfd_jax.human.teleop import Teleop
 from clfd_jax.core.trainer import Trainer
 from envs import demo_pool
+from conftest import POINT
 
 sync_api = pytest.importorskip("playwright.sync_api", reason="pip install -e '.[test]' installs playwright")
 CHROMIUM = shutil.which("chromium") or shutil.which("chromium-browser")
 pytestmark = pytest.mark.skipif(CHROMIUM is None, reason="needs Chromium (apt-get install chromium; .ci/run does)")
 
-TASK = "ReachWithObstacleV0"
+TASK = "PointReachV0"  # ReachWithObstacleV0 on the point hand (conftest.POINT): the page does not depend on the physics
 # A fake gamepad the page finds through navigator.getGamepads(); the test moves its sticks.
 FAKE_PAD = """
 window.__pad = {id: "fake pad", index: 0, connected: true, axes: [0, 0, 0, 0],
@@ -98,7 +99,7 @@ def _ready(page, attempt: int):
 
 def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page, tmp_path, host_call, tiny):
     env = fns(TASK).env
-    cfg = load_config("configs/reach_v0/clfd.yaml", tiny("clfd", "demonstrator=human", f"run.out_dir={tmp_path}"))
+    cfg = load_config("configs/reach_v0/clfd.yaml", tiny("clfd", "demonstrator=human", POINT, f"run.out_dir={tmp_path}"))
     trainer = Trainer(cfg)
     starts = jax.vmap(env.start_line)(np.linspace(-0.1, 0.1, 4).astype(np.float32))
     pool = fns(TASK).demos(starts, jax.random.split(jax.random.PRNGKey(0), 4), 0.0, 0.5)

@@ -2,7 +2,8 @@
 or stopped with SIGTERM (it saves where it stands first), resumes from its last complete
 checkpoint and ends with the metrics of an uninterrupted run (bitwise, CPU); a checkpoint damaged
 afterwards (a truncated array file, an emptied metadata file) is moved aside and the next older
-one restored; a resume with another config is refused with the reason."""
+one restored; a resume with another config is refused with the reason. The runs train on the
+point hand (``conftest.POINT``): what is tested is the runner's, not the physics'."""
 
 from __future__ import annotations
 
@@ -19,15 +20,18 @@ import jax.numpy as jnp
 import pytest
 
 import train
-from clfd_jax.running import metrics_log
+from clfd_jax.config import load_config
+from clfd_jax.running import metrics_log, runner
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
+from conftest import POINT, POINT_TASK
 
 ARGS = [
     "--config", "configs/reach_v0/awac.yaml", "learner.policy_hidden=[32]", "learner.critic_hidden=[32]",
     "learner.batch_size=16", "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2", "learner.offline_updates=20",
     "train.episodes_per_iteration=2", "run.total_env_steps=1500", "run.eval_every=50", "run.eval_episodes=4",
-    "run.checkpoint_every=100", "--no-progress",
+    "run.checkpoint_every=100", POINT, "--no-progress",
 ]
+RUN = runner.run_name(load_config(ARGS[1], [a for a in ARGS[2:] if not a.startswith("--")]))  # its folder's name
 # Runs train.py in this interpreter after making the second checkpoint save kill the process
 # while orbax is still writing it (the save is asynchronous; the kill lands before it is final).
 KILL_IN_SECOND_SAVE = """
@@ -58,7 +62,7 @@ def _steps(ckpts):
 def whole_run(tmp_path_factory):
     out = tmp_path_factory.mktemp("whole")
     assert train.main([*ARGS, f"run.out_dir={out}"]) == 0
-    return out / "reach_v0_awac_s0"
+    return out / RUN
 
 
 @pytest.fixture(scope="module")
@@ -79,14 +83,14 @@ def _resume_and_compare(run_dir, uninterrupted, capsys):
 def test_killed_mid_run_resumes_to_the_uninterrupted_metrics(uninterrupted, tmp_path, capsys):
     proc = subprocess.Popen([sys.executable, "train.py", *ARGS, f"run.out_dir={tmp_path}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
-    ckpts = tmp_path / "reach_v0_awac_s0" / "checkpoints"
+    ckpts = tmp_path / RUN / "checkpoints"
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None and not _steps(ckpts):
         time.sleep(0.02)
     assert proc.poll() is None, "the run ended before it could be killed: " + proc.stderr.read().decode()[-2000:]
     proc.send_signal(signal.SIGKILL)
     proc.wait()
-    _resume_and_compare(tmp_path / "reach_v0_awac_s0", uninterrupted, capsys)
+    _resume_and_compare(tmp_path / RUN, uninterrupted, capsys)
 
 
 def test_sigterm_saves_the_last_complete_iteration_and_resumes_to_the_uninterrupted_metrics(uninterrupted, tmp_path,
@@ -95,7 +99,7 @@ def test_sigterm_saves_the_last_complete_iteration_and_resumes_to_the_uninterrup
     and how to continue, and exits 130."""
     proc = subprocess.Popen([sys.executable, "train.py", *ARGS, f"run.out_dir={tmp_path}"],
                             stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, env=os.environ.copy())
-    run_dir = tmp_path / "reach_v0_awac_s0"
+    run_dir = tmp_path / RUN
     deadline = time.time() + 300
     while time.time() < deadline and proc.poll() is None and not _steps(run_dir / "checkpoints"):
         time.sleep(0.02)
@@ -114,7 +118,7 @@ def test_killed_during_a_checkpoint_save_resumes_from_the_last_complete_one(unin
     proc = subprocess.run([sys.executable, "-c", KILL_IN_SECOND_SAVE, *ARGS, f"run.out_dir={tmp_path}"],
                           capture_output=True, env=os.environ.copy())
     assert proc.returncode == -signal.SIGKILL, proc.stderr.decode()[-2000:]
-    run_dir = tmp_path / "reach_v0_awac_s0"
+    run_dir = tmp_path / RUN
     left = sorted(p.name for p in (run_dir / "checkpoints").iterdir())
     assert len(_steps(run_dir / "checkpoints")) == 1 and len(left) == 2, left  # one complete, one cut off mid-write
     _resume_and_compare(run_dir, uninterrupted, capsys)
@@ -216,7 +220,7 @@ def test_a_train_py_run_prints_no_warning_lines(whole_run, tmp_path):
                           capture_output=True, text=True, env=os.environ.copy(), timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [line.strip() for line in proc.stderr.replace("\r", "\n").splitlines() if line.strip()]
-    assert lines[0].startswith("compiling ReachWithObstacleV0 / awac")
+    assert lines[0].startswith(f"compiling {POINT_TASK} / awac")
     assert lines[1].startswith("offline phase: 20 updates on the demos")
     noise = [line for line in lines if "step/s" not in line and "?step" not in line and not line.startswith("compiling")
              and not line.startswith("ran ") and not line.startswith("offline phase: ")]

@@ -1,5 +1,6 @@
 """Methods end to end on tiny networks: Algorithm 1's iteration-level rules, env-step
-accounting, no recompiles, and short ``train.py`` runs of every method."""
+accounting, no recompiles, and short ``train.py`` runs of every method. All on the point hand
+(``conftest.POINT``: the Reach task's rules without MJX compiles); none of it is about physics."""
 
 from __future__ import annotations
 
@@ -17,11 +18,13 @@ from clfd_jax.running import metrics_log
 from clfd_jax.config import METHODS, load_config
 from clfd_jax.core.trainer import Trainer
 from envs import demo_pool, oracle
+from conftest import POINT, POINT_TASK
 
 @pytest.fixture(scope="module")
 def clfd(fns, tiny):
-    cfg = load_config("configs/reach_v0/clfd.yaml", tiny("clfd"))
+    cfg = load_config("configs/reach_v0/clfd.yaml", tiny("clfd", POINT))
     trainer = Trainer(cfg)
+    assert trainer.env.spec.name == POINT_TASK
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool)
 
@@ -161,14 +164,15 @@ def test_same_seed_same_result(clfd):
 # each method's iteration has its own tests (test_early.py, test_ddpgfd_bc.py, test_awac.py).
 @pytest.mark.parametrize("method", [m if m == "clfd" else pytest.param(m, marks=pytest.mark.slow) for m in METHODS])
 def test_train_py_short_run(method, tmp_path, capsys, tiny):
-    rc = train.main([
-        "--config", f"configs/reach_v0/{method}.yaml", *tiny(method), "run.total_env_steps=100", "run.eval_every=50",
-        "run.eval_episodes=4", f"run.out_dir={tmp_path}",
-    ])
+    from clfd_jax.running import runner
+
+    args = [*tiny(method, POINT), "run.total_env_steps=100", "run.eval_every=50", "run.eval_episodes=4",
+            f"run.out_dir={tmp_path}"]
+    rc = train.main(["--config", f"configs/reach_v0/{method}.yaml", *args])
     out, err = capsys.readouterr()
     assert rc == 0, err
     summary = json.loads(out.split("summary: ", 1)[1])
-    run_dir = tmp_path / f"reach_v0_{method}_s0"
+    run_dir = tmp_path / runner.run_name(load_config(f"configs/reach_v0/{method}.yaml", args))
     assert summary["env_steps"] >= 100 and summary["method"] == method
     evals = metrics_log.read(run_dir / "metrics.jsonl", "eval")
     trains = metrics_log.read(run_dir / "metrics.jsonl", "train")
@@ -190,14 +194,14 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
     trainer, _ = clfd
     compiled_before = trainer.iteration._cache_size() > 0
     cfg = load_config("configs/reach_v0/clfd.yaml", [
-        *tiny("clfd"), "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150", "run.eval_every=50",
+        *tiny("clfd", POINT), "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150", "run.eval_every=50",
         "run.eval_episodes=4", "run.checkpoint_every=50", f"run.out_dir={tmp_path}"])
     summary = runner.run(cfg, progress=True, trainer=trainer)
     err = capsys.readouterr().err
     ran, run_dir = summary["env_steps"], tmp_path / runner.run_name(cfg)
     assert summary["budget_env_steps"] == 150 and ran >= 150
     assert (f"ran {ran} env steps for run.total_env_steps=150" in err) == (ran > 150)
-    assert ("compiling ReachWithObstacleV0 / clfd" in err) != compiled_before
+    assert (f"compiling {POINT_TASK} / clfd" in err) != compiled_before
     last_bar = [line for line in err.replace("\r", "\n").splitlines() if "step/s" in line][-1]
     assert f"{ran}/{ran}" in last_bar and f"success={summary['final_success']:.2f}" in last_bar
     assert "warning" not in err.lower()
@@ -236,7 +240,7 @@ def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path, tiny):
     from clfd_jax.running import runner
 
     trainer, _ = clfd
-    cfg = load_config("configs/reach_v0/clfd.yaml", [*tiny("clfd"), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
+    cfg = load_config("configs/reach_v0/clfd.yaml", [*tiny("clfd", POINT), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
                                                      "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
     with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
         runner.run(cfg, progress=False, trainer=trainer)
@@ -276,7 +280,7 @@ def test_resume_equals_an_uninterrupted_run(clfd, tmp_path, tiny):
     from clfd_jax.running import runner
 
     trainer, _ = clfd
-    common = [*tiny("clfd"), "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"]
+    common = [*tiny("clfd", POINT), "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"]
     whole = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=600", "run.name=whole"])
     runner.run(whole, progress=False, trainer=trainer)
     first = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=250", "run.name=split"])
@@ -315,12 +319,12 @@ def test_a_demonstrator_answers_in_the_graph_or_leaves_the_query_to_the_host():
 def test_awac_s_offline_phase_trains_on_the_demos_before_any_roll_out(tiny):
     """Under the paper's protocol AWAC first updates on D alone (``learner.offline_updates``):
     the learner has done exactly those updates, nothing was simulated or stored in R."""
-    cfg = load_config("configs/reach_v0/awac.yaml", tiny("awac"))
+    cfg = load_config("configs/reach_v0/awac.yaml", tiny("awac", POINT))
     assert load_config("configs/reach_v0/awac.yaml").learner.offline_updates == 25_000
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     state = trainer.init(jax.random.PRNGKey(1), pool)
     assert int(state.learner.step) == cfg.learner.offline_updates == 20
     assert int(state.env_steps) == 0 and int(state.rollout_buffer.size) == 0 and int(state.demo_buffer.size) > 0
-    online = Trainer(load_config("configs/reach_v0/awac.yaml", [*tiny("awac"), "learner.offline_updates=0"]))
+    online = Trainer(load_config("configs/reach_v0/awac.yaml", [*tiny("awac", POINT), "learner.offline_updates=0"]))
     assert int(online.init(jax.random.PRNGKey(1), pool).learner.step) == 0

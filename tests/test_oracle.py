@@ -56,13 +56,14 @@ def test_oracle_success_rate_on_200_starts(fns, name):
     _check_oracle(fns, name, N_STARTS, MIN_SUCCESS.get(name, 0.98))
 
 
+# The next two run batches of N_STARTS_QUICK: the programs the success checks above compiled.
 def test_same_key_same_trajectory_and_no_recompile(fns):
     f = fns("ReachWithObstacleV0")
-    starts, _ = sampling.valid_uniform_starts(f.env, jax.random.PRNGKey(5), 4)
-    keys = jax.random.split(jax.random.PRNGKey(6), 4)
+    starts, _ = sampling.valid_uniform_starts(f.env, jax.random.PRNGKey(5), N_STARTS_QUICK)
+    keys = jax.random.split(jax.random.PRNGKey(6), N_STARTS_QUICK)
     a = f.demos(starts, keys, 0.2, 0.5)
     b = f.demos(starts, keys, 0.2, 0.5)
-    c = f.demos(starts, jax.random.split(jax.random.PRNGKey(7), 4), 0.2, 0.5)
+    c = f.demos(starts, jax.random.split(jax.random.PRNGKey(7), N_STARTS_QUICK), 0.2, 0.5)
     np.testing.assert_array_equal(np.asarray(a.action), np.asarray(b.action))
     assert not np.array_equal(np.asarray(a.action), np.asarray(c.action))  # the key matters
     before = f.demos._cache_size()
@@ -71,10 +72,12 @@ def test_same_key_same_trajectory_and_no_recompile(fns):
 
 
 def test_noise_makes_demos_differ_but_not_fail(fns):
+    """From one start, human-like noise gives different demos that still succeed at the oracle's
+    bar (98 %: 63 of these 64)."""
     f = fns("ReachWithObstacleV1")
     start = f.env.start_line(jax.numpy.array(0.0))
-    starts = jax.numpy.stack([start] * 8)
-    keys = jax.random.split(jax.random.PRNGKey(1), 8)
+    starts = jax.numpy.stack([start] * N_STARTS_QUICK)
+    keys = jax.random.split(jax.random.PRNGKey(1), N_STARTS_QUICK)
     tr = f.demos(starts, keys, oracle.HUMAN_NOISE["reach"], 0.5)
-    assert bool(tr.success.all())
+    assert int(np.sum(tr.success)) >= round(0.98 * N_STARTS_QUICK)
     assert len({tuple(np.asarray(x).round(4)) for x in tr.states[:, 3]}) > 1

@@ -1,5 +1,6 @@
 """Roll-outs that stop once every episode of their batch is over give exactly the full-horizon
-roll-outs' trajectories (``envs.rollout.run_episodes``, ``train.rollout_chunk``)."""
+roll-outs' trajectories (``envs.rollout.run_episodes``, ``train.rollout_chunk``). On the point
+hand: the runner's bookkeeping is the same for every env."""
 
 from __future__ import annotations
 
@@ -12,7 +13,7 @@ from envs.rollout import run_episodes
 
 
 def test_stopping_when_the_batch_is_over_changes_nothing(fns):
-    env = fns("ReachWithObstacleV0").env
+    env = fns("PointReachV0").env
     policy = oracle.make_policy(env, noise=0.3, speed=1.0)
     starts = jax.vmap(env.sample_start)(jax.random.split(jax.random.PRNGKey(3), 4))
     keys = jax.random.split(jax.random.PRNGKey(4), 4)
@@ -27,7 +28,7 @@ def test_stopping_when_the_batch_is_over_changes_nothing(fns):
 def test_inactive_episodes_are_not_simulated_and_leave_the_others_unchanged(fns):
     """clfd's evaluation of K candidate slots passes only the active slots' episodes as active:
     the batch must then end with those (chunked roll-outs) and give them exactly what they got."""
-    env = fns("ReachWithObstacleV0").env
+    env = fns("PointReachV0").env
     policy = oracle.make_policy(env, noise=0.3, speed=1.0)
     starts = jax.vmap(env.sample_start)(jax.random.split(jax.random.PRNGKey(3), 4))
     keys = jax.random.split(jax.random.PRNGKey(4), 4)
