@@ -257,10 +257,7 @@ def learner(cfg) -> Bound:
     method ddpgfd_bc."""
     bounds = {"target_low": cfg.ddpgfd_bc.target_low, "target_high": cfg.ddpgfd_bc.target_high}
     unbounded = {"target_low": -jnp.inf, "target_high": jnp.inf}  # null in the config: no clip
-    given = {k: unbounded[k] if v is None else v for k, v in bounds.items()}
-    if not given["target_low"] < given["target_high"]:
-        raise ValueError(f"ddpgfd_bc.target_low must be below ddpgfd_bc.target_high, got {given['target_low']} and "
-                         f"{given['target_high']} (null leaves a side unbounded)")
+    given = {k: unbounded[k] if v is None else v for k, v in bounds.items()}  # (their order: the loader's check)
     return Bound(init, update, act, td_error, config_keys.from_config(DDPGfDBCConfig, cfg),
                  config_keys.from_config(DDPGfDBCHparams, cfg, **given),
                  DDPGfDBCMetrics, DIVERGENCE_ADVICE)

@@ -28,6 +28,7 @@ Outputs in ``runs/<sweep>/``: ``sweep.yaml`` (the grid and the static config), `
 
 from __future__ import annotations
 
+import functools
 import json
 import math
 import os
@@ -134,11 +135,16 @@ class Sweep:
         hp = stack([self.trainer.hparams_for(self.point_cfgs[i]) for i in indices])
         return jax.device_put(hp, NamedSharding(self.mesh, P("runs")))
 
+    @functools.cached_property
+    def run_template(self):
+        """The shapes of one run's state (every point's are the same: one program)."""
+        return runner.state_template(self.trainer, self.point_cfgs[0])
+
     def batch_template(self, indices: list[int]):
         """The shapes of ``batch_inputs``' states, for a checkpoint to restore into (nothing runs)."""
-        one = runner.state_template(self.trainer, self.point_cfgs[indices[0]])
         shard = NamedSharding(self.mesh, P("runs"))
-        return jax.tree.map(lambda x: jax.ShapeDtypeStruct((len(indices), *x.shape), x.dtype, sharding=shard), one)
+        return jax.tree.map(lambda x: jax.ShapeDtypeStruct((len(indices), *x.shape), x.dtype, sharding=shard),
+                            self.run_template)
 
     def program(self):
         """jit(shard_map(vmap(segment))): every device runs its own runs' segment."""
@@ -161,7 +167,7 @@ class Sweep:
         log(compile_cache.compiling_note(f"sweep {self.grid.name}: one program for its "
                                          f"{len(self.points)} runs"))
         n_dev = len(self.devices)
-        per_run_state = tree_bytes(runner.state_template(self.trainer, self.point_cfgs[0]))
+        per_run_state = tree_bytes(self.run_template)
         limit = int(device_memory(self.devices[0]) * MEMORY_FRACTION)  # per device, as XLA reports use
         n = len(self.points)
         batch = math.ceil(min(n, self.max_batch or n) / n_dev) * n_dev
