@@ -114,6 +114,8 @@ class LearnerConfig:
     buffer_capacity: int = _f("roll-out replay buffer capacity (transitions)", check="positive")
     offline_updates: int = _f("AWAC: updates on the demo buffer alone before the first roll-out (the AWAC paper's offline "
                               "phase; no env step counts for it); 0: learning starts online", check="nonnegative")
+    offline_batch_size: Optional[int] = _f("AWAC: transitions per offline-phase update (the AWAC code's bc_batch_size, 128); "
+                                           "null: batch_size", check="positive")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -45,6 +45,7 @@ learner:                   # clfd's learner (AWAC + LayerNorm critics + balanced
   utd: 1
   buffer_capacity: 1_000_000
   offline_updates: 0        # AWAC: updates on D alone before the first roll-out (protocol paper: AWAC's 25,000)
+  offline_batch_size: null # AWAC: rows per offline-phase update; null: batch_size (protocol paper: AWAC's 128)
 
 train:
   episodes_per_iteration: 20

@@ -207,10 +207,10 @@ def test_paper_protocol_gives_each_baseline_its_own_learner():
     assert paper["clfd"] == dataclasses.replace(shared["clfd"], method=schema.MethodConfig("clfd", "paper"))
     assert all(c.learner == shared["clfd"].learner for c in shared.values())
     assert (shared["clfd"].learner.layer_norm, shared["clfd"].learner.demo_fraction) == (True, 0.5)
-    # AWAC (Nair et al. 2020): no LayerNorm, uniform over D and R together, its offline phase,
-    # otherwise the defaults.
+    # AWAC (Nair et al. 2020): no LayerNorm, uniform over D and R together, its offline phase
+    # (25,000 updates of 128 rows), otherwise the defaults.
     assert paper["awac"].learner == dataclasses.replace(shared["awac"].learner, layer_norm=False, demo_fraction=None,
-                                                        offline_updates=25_000)
+                                                        offline_updates=25_000, offline_batch_size=128)
     # DDPGfD-BC (Nair et al. 2018): one 3x256 critic, 3x256 actor, lr 1e-3, 128 demo rows of 1024.
     L, D = paper["ddpgfd_bc"].learner, paper["ddpgfd_bc"].ddpgfd_bc
     assert (L.policy_hidden, L.critic_hidden, L.num_critics, L.layer_norm) == ((256,) * 3, (256,) * 3, 1, False)

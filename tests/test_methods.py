@@ -328,3 +328,21 @@ def test_awac_s_offline_phase_trains_on_the_demos_before_any_roll_out(tiny):
     assert int(state.env_steps) == 0 and int(state.rollout_buffer.size) == 0 and int(state.demo_buffer.size) > 0
     online = Trainer(load_config("configs/reach_v0/awac.yaml", [*tiny("awac", POINT), "learner.offline_updates=0"]))
     assert int(online.init(jax.random.PRNGKey(1), pool).learner.step) == 0
+
+
+def test_awac_s_offline_phase_draws_its_own_batch_size(tiny):
+    """The offline phase's batches are ``learner.offline_batch_size`` rows (the AWAC code's 128
+    under the paper's protocol); null is the online batch size."""
+    assert load_config("configs/reach_v0/awac.yaml").learner.offline_batch_size == 128
+    pool = None
+
+    def params(size):
+        cfg = load_config("configs/reach_v0/awac.yaml", [*tiny("awac", POINT), f"learner.offline_batch_size={size}"])
+        trainer = Trainer(cfg)
+        nonlocal pool
+        pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4) if pool is None else pool
+        return jax.tree.leaves(trainer.init(jax.random.PRNGKey(1), pool).learner.policy_params)
+
+    online, same, other = params("null"), params(16), params(8)  # tiny: learner.batch_size=16
+    assert all(bool((a == b).all()) for a, b in zip(online, same))
+    assert not all(bool((a == b).all()) for a, b in zip(online, other))

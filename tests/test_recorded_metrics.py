@@ -45,7 +45,7 @@ COMMON = [
     "run.total_env_steps=500", "run.eval_episodes=4",
 ]
 OVERRIDES = {  # each method's runs set only keys it reads (a run refuses the others)
-    "awac": [*COMMON, "demos.num_offline_demos=2", "learner.offline_updates=20"],
+    "awac": [*COMMON, "demos.num_offline_demos=2", "learner.offline_updates=20", "learner.offline_batch_size=16"],
     "ddpgfd_bc": [*COMMON, "demos.num_offline_demos=2"],
     "clfd": [*COMMON, "curriculum.n_eval=2", "curriculum.n_train=2", "curriculum.max_candidates=4",
              "curriculum.demo_budget=2", "curriculum.query_every=1"],

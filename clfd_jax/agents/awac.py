@@ -75,10 +75,13 @@ class AWACConfig:
     # AWAC's offline phase: this many updates on the demo buffer alone before the first roll-out
     # (Trainer.init); the AWAC paper's code runs 25,000 on its dexterous-hand tasks
     offline_updates: int = config_keys.field("learner.offline_updates")
+    offline_batch_size: int | None = config_keys.field("learner.offline_batch_size")  # None: the online batch
 
     def __post_init__(self):
         if self.offline_updates < 0:
             raise ValueError(f"offline_updates must be >= 0, got {self.offline_updates}")
+        if self.offline_batch_size is not None and self.offline_batch_size < 1:
+            raise ValueError(f"offline_batch_size must be >= 1 or None, got {self.offline_batch_size}")
         if self.weighting not in WEIGHTINGS:
             raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {self.weighting!r}")
         if self.num_critics < 1:

@@ -39,6 +39,10 @@ class Learner(Protocol):
     def offline_updates(self) -> int:
         """Updates on the demo buffer alone before the first roll-out (0: none)."""
 
+    @property
+    def offline_batch_size(self) -> int | None:
+        """Transitions per offline-phase update (None: the online batch size)."""
+
 
 @dataclasses.dataclass(frozen=True, eq=False)
 class Bound:
@@ -72,3 +76,9 @@ class Bound:
         """Updates on the demo buffer alone before the first roll-out (an offline phase, as
         AWAC's ``learner.offline_updates``); 0 for a learner whose config has none."""
         return int(getattr(self.static, "offline_updates", 0))
+
+    @property
+    def offline_batch_size(self) -> int | None:
+        """Transitions per offline-phase update (AWAC's ``learner.offline_batch_size``); None:
+        the online batch size."""
+        return getattr(self.static, "offline_batch_size", None)

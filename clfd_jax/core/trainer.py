@@ -127,10 +127,11 @@ class Trainer:
         keys = jax.random.split(key, starts.shape[0])
         return run_episodes(self.env, policy, jnp.zeros(()), starts, keys, self.cfg.train.rollout_chunk, active)
 
-    def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp, tally):
-        """``n_updates`` (traced) learner updates on balanced batches, counted on into ``tally``
-        (``_new_tally``)."""
+    def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp, tally, batch_size=None):
+        """``n_updates`` (traced) learner updates on balanced batches of ``batch_size`` (static;
+        None: ``learner.batch_size``), counted on into ``tally`` (``_new_tally``)."""
         L = self.cfg.learner
+        batch_size = L.batch_size if batch_size is None else batch_size
         if L.demo_fraction is None:  # uniform over D and R together: D's share of all stored steps
             fraction = demo_buffer.size / jnp.maximum(demo_buffer.size + rollout_buffer.size, 1)
         else:
@@ -139,7 +140,7 @@ class Trainer:
         def body(i, carry):
             learner, t = carry
             k_batch, k_step = jax.random.split(jax.random.fold_in(key, i))
-            batch, is_demo = buffers.sample_balanced_tagged(demo_buffer, rollout_buffer, k_batch, L.batch_size, fraction)
+            batch, is_demo = buffers.sample_balanced_tagged(demo_buffer, rollout_buffer, k_batch, batch_size, fraction)
             learner, m = self.learner.update(learner, batch, is_demo, k_step, hp.learner)
             ok = jnp.asarray(m.finite, bool)
             sums = {n: t[n] + jnp.where(ok, jnp.asarray(getattr(m, n), jnp.float32), 0.0) for n in self._metric_names}
@@ -151,9 +152,10 @@ class Trainer:
 
     def _offline_updates(self, learner, demo_buffer, rollout_buffer, key, hp):
         """The learner's offline phase (``Learner.offline_updates``): its updates before the first
-        roll-out, so on batches of D alone (``sample_balanced`` draws every row from D while R is empty)."""
+        roll-out, so on batches of D alone (``sample_balanced`` draws every row from D while R is empty),
+        of ``Learner.offline_batch_size`` rows."""
         learner, _ = self._updates(learner, demo_buffer, rollout_buffer, self.learner.offline_updates, key, hp,
-                                   self._new_tally())
+                                   self._new_tally(), self.learner.offline_batch_size)
         return learner
 
     def _new_tally(self) -> dict[str, jax.Array]:

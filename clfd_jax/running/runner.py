@@ -164,8 +164,9 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         say(compile_cache.compiling_note(f"{cfg.env.task} / {cfg.method.name}: the demo pool, the training "
                                          "iteration and the evaluation"))
     if trainer.learner.offline_updates and not resume:
-        say(f"offline phase: {trainer.learner.offline_updates:,} updates on the demos before the first roll-out "
-            "(learner.offline_updates; no env step counts)")
+        rows = trainer.learner.offline_batch_size or cfg.learner.batch_size
+        say(f"offline phase: {trainer.learner.offline_updates:,} updates of {rows} rows on the demos before the first "
+            "roll-out (learner.offline_updates, offline_batch_size; no env step counts)")
     # A resumed run's state comes from its checkpoint: only its shapes are needed to restore it.
     state = state_template(trainer, cfg) if resume else initial_state(trainer, cfg)
     ckpts = RunCheckpoints(out_dir)

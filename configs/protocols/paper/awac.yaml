@@ -3,10 +3,12 @@
 # 4x256 Gaussian policy, lr 3e-4, policy weight decay 1e-4, gamma 0.99, Polyak 0.995, batch 1024
 # drawn uniformly from D and R together (beta = D u R), lambda 0.3 with softmax weights, and the
 # offline phase of the AWAC paper before online fine-tuning: 25,000 updates on the demos alone
-# (its code's dexterous-hand setting; no env step counts for it). Only the three keys below
+# in batches of 128 (its code's dexterous-hand setting, q_num_pretrain2_steps and bc_batch_size;
+# no env step counts for it). Only the four keys below
 # differ from clfd's learner ([learner] in configs/defaults.yaml).
 # Merged over configs/defaults.yaml before configs/<task>/awac.yaml (clfd_jax.config.load_config).
 learner:
   layer_norm: false
   demo_fraction: null
   offline_updates: 25000
+  offline_batch_size: 128
