@@ -183,6 +183,16 @@ def test_an_interrupted_sweep_resumes_to_the_same_results(sharded, tmp_path):
             sweep.run_sweep(grid, tmp_path, n_devices=4, segment_points=1, progress=False)
     out = tmp_path / "tiny"
     assert not (out / "summary.json").exists()
+    # A changed key the method reads is refused by name; one it does not read, missing from the
+    # saved sweep.yaml (a key added to the schema since), is no change.
+    record = yaml.safe_load((out / "sweep.yaml").read_text())
+    changed = {**record, "static_config": {**record["static_config"],
+                                           "learner": {**record["static_config"]["learner"], "discount": 0.5}}}
+    (out / "sweep.yaml").write_text(yaml.safe_dump(changed, sort_keys=False))
+    with pytest.raises(runner.ResumeError, match=r"learner\.discount: 0\.5 -> 0\.99"):
+        sweep.run_sweep(grid, tmp_path, n_devices=4, segment_points=1, progress=False, resume=True)
+    del record["static_config"]["ddpgfd_bc"]["lambda1"]
+    (out / "sweep.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
     assert train.main(["--resume", str(out), "--no-progress"]) == 0
     assert read_points(out) == read_points(pathlib.Path(summary["out_dir"]))
 
