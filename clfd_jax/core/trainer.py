@@ -127,9 +127,9 @@ class Trainer:
         keys = jax.random.split(key, starts.shape[0])
         return run_episodes(self.env, policy, jnp.zeros(()), starts, keys, self.cfg.train.rollout_chunk, active)
 
-    def _updates(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp, tally, batch_size=None):
+    def update_loop(self, learner, demo_buffer, rollout_buffer, n_updates, key, hp, tally, batch_size=None):
         """``n_updates`` (traced) learner updates on balanced batches of ``batch_size`` (static;
-        None: ``learner.batch_size``), counted on into ``tally`` (``_new_tally``)."""
+        None: ``learner.batch_size``), counted on into ``tally`` (``new_tally``)."""
         L = self.cfg.learner
         batch_size = L.batch_size if batch_size is None else batch_size
         if L.demo_fraction is None:  # uniform over D and R together: D's share of all stored steps
@@ -154,11 +154,11 @@ class Trainer:
         """The learner's offline phase (``Learner.offline_updates``): its updates before the first
         roll-out, so on batches of D alone (``sample_balanced`` draws every row from D while R is empty),
         of ``Learner.offline_batch_size`` rows."""
-        learner, _ = self._updates(learner, demo_buffer, rollout_buffer, self.learner.offline_updates, key, hp,
-                                   self._new_tally(), self.learner.offline_batch_size)
+        learner, _ = self.update_loop(learner, demo_buffer, rollout_buffer, self.learner.offline_updates, key, hp,
+                                      self.new_tally(), self.learner.offline_batch_size)
         return learner
 
-    def _new_tally(self) -> dict[str, jax.Array]:
+    def new_tally(self) -> dict[str, jax.Array]:
         """Metric sums over the *finite* updates (``finite``: how many), all updates, and the index
         of the first non-finite one (-1: none): a diverged iteration's means still show the
         magnitudes that led up to the NaN, and where in the iteration it came."""
@@ -205,11 +205,11 @@ class Trainer:
                                  active=jnp.broadcast_to(state.live, chunk_starts.shape[:1]))
             rollout_buffer = buffers.add_trajectories(rollout_buffer, traj)
             n_updates = jnp.sum(traj.length) * self.cfg.learner.utd
-            learner, tally = self._updates(learner, state.demo_buffer, rollout_buffer, n_updates, k_upd, hp, tally)
+            learner, tally = self.update_loop(learner, state.demo_buffer, rollout_buffer, n_updates, k_upd, hp, tally)
             return (learner, rollout_buffer, tally), traj
 
         key, sub = jax.random.split(state.key)
-        init = (state.learner, state.rollout_buffer, self._new_tally())
+        init = (state.learner, state.rollout_buffer, self.new_tally())
         (learner, rollout_buffer, tally), traj = jax.lax.scan(chunk, init, (chunks, jax.random.split(sub, chunks.shape[0])))
         traj = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), traj)
         n_eps, n_steps = starts.shape[0], jnp.sum(traj.length).astype(jnp.int32)
@@ -232,7 +232,7 @@ class Trainer:
         key, sub = jax.random.split(state.key)
         tally = self._tally_of(metrics)
         n_updates = jnp.where(state.live, n_updates, 0)
-        learner, tally = self._updates(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp, tally)
+        learner, tally = self.update_loop(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp, tally)
         return state.replace(learner=learner, key=key), {**metrics, **self._means(tally)}
 
     def _iteration(self, state: TrainState, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:

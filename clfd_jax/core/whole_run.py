@@ -47,7 +47,7 @@ class WholeRun:
     def _zero_iteration_metrics(self, state: TrainState, hp: Hparams) -> dict[str, jax.Array]:
         shapes = jax.eval_shape(self.trainer._iteration, state, hp)[1]
         zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
-        return {**zeros, **self.trainer._means(self.trainer._new_tally())}  # the update metrics of no update
+        return {**zeros, **self.trainer._means(self.trainer.new_tally())}  # the update metrics of no update
 
     def segment(self, state: TrainState, hp: Hparams, targets: jax.Array) -> tuple[TrainState, dict]:
         trainer = self.trainer
