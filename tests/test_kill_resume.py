@@ -221,7 +221,7 @@ def test_a_train_py_run_prints_no_warning_lines(whole_run, tmp_path):
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [line.strip() for line in proc.stderr.replace("\r", "\n").splitlines() if line.strip()]
     assert lines[0].startswith(f"compiling {POINT_TASK} / awac")
-    assert lines[1].startswith("offline phase: 20 updates on the demos")
+    assert lines[1].startswith("offline phase: 20 updates of 128 rows on the demos")
     noise = [line for line in lines if "step/s" not in line and "?step" not in line and not line.startswith("compiling")
              and not line.startswith("ran ") and not line.startswith("offline phase: ")]
     assert noise == [], noise
