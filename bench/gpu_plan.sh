@@ -41,10 +41,10 @@ steps() {
   R=runs/reproduce/paper
   step awac_update python -m bench awac_update $QUICK --batch "$BATCH" --runs "$RUNS" --learners paper \
     --out "$STATE/bench/awac_update.json"
-  # The 3-seed 20k-step Reach evidence for the baselines whose paper-protocol defaults changed.
-  step evidence_baselines python -m clfd_jax.reproduce --protocol paper --tasks reach_v0,reach_v1 \
-    --methods awac,ddpgfd_bc --seeds "$EVIDENCE_SEEDS" --budget "reach_v0=$EVIDENCE" \
-    --budget "reach_v1=$EVIDENCE" --out $R-3seeds --docs $R-3seeds-docs --no-progress $CHUNK
+  # The 3-seed 20k-step ReachV1 evidence for the baselines whose paper-protocol defaults changed.
+  step evidence_baselines python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 \
+    --methods awac,ddpgfd_bc --seeds "$EVIDENCE_SEEDS" --budget "reach_v1=$EVIDENCE" \
+    --out $R-3seeds --docs $R-3seeds-docs --no-progress $CHUNK
   step reach_v1_clfd python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 --methods clfd \
     --seeds "$SEEDS" --budget "reach_v1=$REACH" --out $R --docs $R-docs --no-progress $CHUNK
   step reach_v1_baselines python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 \
