@@ -17,6 +17,7 @@ from typing import Any
 import jax
 import numpy as np
 
+from clfd_jax import methods
 from clfd_jax.analysis import stats
 from clfd_jax.running import compile_cache
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
@@ -128,13 +129,28 @@ def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool) -> None:
             raise ResumeError(f"no checkpoint in {out_dir / 'checkpoints'} to resume from")
         saved = load_config(out_dir / "config.yaml")
         now = config_to_dict(cfg)
-        diff = [f"{sec}.{k}: {v!r} -> {now[sec][k]!r}" for sec, body in config_to_dict(saved).items()
-                for k, v in body.items() if now[sec][k] != v and f"{sec}.{k}" not in RESUMABLE_CHANGES]
+        diff = config_changes(config_to_dict(saved), now, exempt=RESUMABLE_CHANGES)
         if diff:
             raise ResumeError(
                 f"refusing to resume {out_dir}: the config differs from the one it was trained with "
                 f"({'; '.join(diff)}); only {', '.join(RESUMABLE_CHANGES)} may change on resume"
             )
+
+
+def config_changes(saved: dict, now: dict, reads: frozenset[str] | None = None, exempt=()) -> list[str]:
+    """``section.key: saved -> now`` for each key of ``now`` whose value changed, but those in
+    ``exempt``; a key ``saved`` lacks (added to the schema since) counts only if the method reads
+    it (``reads``, ``methods.config_keys``; None: it counts)."""
+    missing = object()
+    changes = []
+    for section, body in now.items():
+        for key, value in body.items():
+            name = f"{section}.{key}"
+            old = saved.get(section, {}).get(key, missing)
+            if name in exempt or old == value or (old is missing and reads is not None and not methods.reads(reads, name)):
+                continue
+            changes.append(f"{name}: {'(absent)' if old is missing else repr(old)} -> {value!r}")
+    return changes
 
 
 def _truncate_lines(path: pathlib.Path, n: int) -> None:

@@ -250,21 +250,6 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
     return out
 
 
-def _config_changes(saved: dict, now: dict, reads: frozenset[str]) -> list[str]:
-    """``section.key: saved -> now`` for each key whose value changed; a key the saved config
-    lacks (added to the schema since) counts only if the sweep's method reads it."""
-    missing = object()
-    changes = []
-    for section, body in now.items():
-        for key, value in body.items():
-            old = saved.get(section, {}).get(key, missing)
-            if old is missing and not methods.reads(reads, f"{section}.{key}"):
-                continue
-            if old != value:
-                changes.append(f"{section}.{key}: {'(absent)' if old is missing else repr(old)} -> {value!r}")
-    return changes
-
-
 def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int | None = None,
               segment_points: int | None = None, max_batch: int | None = None, progress: bool = True,
               resume: bool = False, prepared: Sweep | None = None) -> dict:
@@ -279,7 +264,7 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
               "settings": {"segment_points": sweep.segment_points, "max_batch": sweep.max_batch}}
     if resume:
         saved = yaml.safe_load((out / "sweep.yaml").read_text())
-        changes = (["grid"] if saved["grid"] != record["grid"] else []) + _config_changes(
+        changes = (["grid"] if saved["grid"] != record["grid"] else []) + runner.config_changes(
             saved["static_config"], record["static_config"], methods.config_keys(sweep.cfg))
         if changes:
             raise runner.ResumeError(f"refusing to resume {out}: its sweep.yaml differs from the sweep asked for "
