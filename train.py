@@ -87,9 +87,10 @@ def main(argv=None) -> int:
             print("error: --resume uses the run's own config.yaml; drop --config", file=sys.stderr)
             return 2
         path = str(run_dir / "config.yaml")
+        declared = [o.split("=", 1)[0] for o in overrides]  # a key newer than the run: the value it ran with
         overrides = [f"run.out_dir={run_dir.parent}", f"run.name={run_dir.name}", *overrides]
     else:
-        path = args.config or str(CONFIG_DIR / "quickstart.yaml")
+        path, declared = args.config or str(CONFIG_DIR / "quickstart.yaml"), ()
     try:
         cfg = load_config(path, overrides)
     except ConfigError as e:
@@ -99,7 +100,8 @@ def main(argv=None) -> int:
     from envs.demo_pool import DemoPoolError
 
     try:
-        summary = runner.run(cfg, progress=not args.no_progress, resume=bool(args.resume))
+        summary = runner.run(cfg, progress=not args.no_progress, resume=bool(args.resume),
+                             declared=declared)
     except (DemoPoolError, runner.TrainingDiverged, runner.ResumeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1

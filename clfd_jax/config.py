@@ -224,5 +224,5 @@ def run_name(cfg: Config) -> str:
 __all__ = [
     "CONFIG_DIR", "DEFAULTS_PATH", "DEMONSTRATORS", "EARLY_LEARNERS", "METHODS", "PROTOCOLS", "WEIGHTINGS",
     "Config", "ConfigError", "config_to_dict", "load_config", "parse_override", "protocol_free", "protocol_layer",
-    "run_name", "runs_of", "save_config", "under_other_protocols",
+    "read_yaml", "run_name", "runs_of", "save_config", "under_other_protocols",
 ]

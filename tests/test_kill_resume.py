@@ -7,6 +7,7 @@ point hand (``conftest.POINT``): what is tested is the runner's, not the physics
 
 from __future__ import annotations
 
+import dataclasses
 import os
 import pathlib
 import re
@@ -20,7 +21,7 @@ import jax.numpy as jnp
 import pytest
 
 import train
-from clfd_jax.config import load_config
+from clfd_jax.config import config_to_dict, load_config
 from clfd_jax.running import metrics_log, runner
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 from conftest import POINT, POINT_TASK
@@ -133,6 +134,27 @@ def test_a_checkpoint_of_another_state_structure_is_refused_with_what_to_do(tmp_
     diff = r"live: - Item: True - Metadata: MISSING"
     with pytest.raises(ResumeError, match=rf"another state structure .*{diff}.*start the run anew"):
         RunCheckpoints(tmp_path).latest({"env_steps": jnp.zeros(()), "live": jnp.ones((), bool)})
+
+
+def test_a_key_newer_than_the_run_must_be_named_on_resume_when_its_method_reads_it(tmp_path):
+    """A run folder written before ``learner.offline_batch_size`` existed: today's default would
+    silently enter its config record, so the resume asks for the value it ran with; a newer key
+    the method does not read (``ddpgfd_bc.lambda1`` under AWAC) is no obstacle."""
+    import yaml
+
+    cfg = load_config(ARGS[1], [a for a in ARGS[2:] if not a.startswith("--")])
+    run_dir = tmp_path / RUN
+    (run_dir / "checkpoints" / "100").mkdir(parents=True)
+    saved = yaml.safe_load(yaml.safe_dump(config_to_dict(cfg)))
+    del saved["learner"]["offline_batch_size"], saved["ddpgfd_bc"]["lambda1"]
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(saved))
+    with pytest.raises(ResumeError, match=r"learner\.offline_batch_size: \(absent\) -> .*came to clfd-jax after "
+                                          r"this run began.*--resume .* learner\.offline_batch_size=\.\.\."):
+        runner._check_resumable(cfg, run_dir, resume=True)
+    runner._check_resumable(cfg, run_dir, resume=True, declared=["learner.offline_batch_size"])
+    with pytest.raises(ResumeError, match=r"learner\.lam: [0-9.]+ -> 2\.0"):  # a key it has may not change
+        runner._check_resumable(dataclasses.replace(cfg, learner=dataclasses.replace(cfg.learner, lam=2.0)),
+                                run_dir, resume=True, declared=["learner.offline_batch_size", "learner.lam"])
 
 
 def _truncate_largest_array_file(step_dir):

@@ -21,7 +21,7 @@ from clfd_jax import methods
 from clfd_jax.analysis import stats
 from clfd_jax.running import compile_cache
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
-from clfd_jax.config import Config, config_to_dict, load_config, run_name, save_config
+from clfd_jax.config import Config, config_to_dict, read_yaml, run_name, save_config
 from clfd_jax.running.metrics_log import MetricsLog
 from clfd_jax.core.trainer import Trainer, TrainState
 from clfd_jax.methods.base import answered_on_host
@@ -110,6 +110,7 @@ def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
     return fix
 
 
+_ABSENT = object()  # a key a saved config lacks
 RESUMABLE_CHANGES = ("run.total_env_steps", "run.out_dir", "run.name")  # where the run lives, how long it goes
 
 
@@ -117,7 +118,9 @@ def has_checkpoint(out_dir: pathlib.Path) -> bool:
     return (out_dir / "checkpoints").is_dir() and any((out_dir / "checkpoints").glob("*"))
 
 
-def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool) -> None:
+def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool, declared=()) -> None:
+    """``declared``: keys the resume command sets itself; one the saved config lacks (added to the
+    schema since the run began) is taken as the value the run used, so its record stays true."""
     has_ckpt = has_checkpoint(out_dir)
     if has_ckpt and not resume:
         raise ResumeError(
@@ -127,13 +130,17 @@ def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool) -> None:
     if resume:
         if not has_ckpt:
             raise ResumeError(f"no checkpoint in {out_dir / 'checkpoints'} to resume from")
-        saved = load_config(out_dir / "config.yaml")
+        saved = read_yaml(out_dir / "config.yaml")  # as written: a key added since shows as absent
         now = config_to_dict(cfg)
-        diff = config_changes(config_to_dict(saved), now, exempt=RESUMABLE_CHANGES)
+        missing = [k for k in declared if saved.get(k.split(".")[0], {}).get(k.split(".")[1], _ABSENT) is _ABSENT]
+        diff = config_changes(saved, now, methods.config_keys(cfg), exempt=(*RESUMABLE_CHANGES, *missing))
         if diff:
+            newer = [d.split(":")[0] for d in diff if "(absent)" in d]
+            hint = (f"; {', '.join(newer)} came to clfd-jax after this run began: name the value it ran with on "
+                    f"the resume command line (`python train.py --resume {out_dir} {newer[0]}=...`)") if newer else ""
             raise ResumeError(
                 f"refusing to resume {out_dir}: the config differs from the one it was trained with "
-                f"({'; '.join(diff)}); only {', '.join(RESUMABLE_CHANGES)} may change on resume"
+                f"({'; '.join(diff)}); only {', '.join(RESUMABLE_CHANGES)} may change on resume{hint}"
             )
 
 
@@ -141,7 +148,7 @@ def config_changes(saved: dict, now: dict, reads: frozenset[str] | None = None, 
     """``section.key: saved -> now`` for each key of ``now`` whose value changed, but those in
     ``exempt``; a key ``saved`` lacks (added to the schema since) counts only if the method reads
     it (``reads``, ``methods.config_keys``; None: it counts)."""
-    missing = object()
+    missing = _ABSENT
     changes = []
     for section, body in now.items():
         for key, value in body.items():
@@ -161,18 +168,19 @@ def _truncate_lines(path: pathlib.Path, n: int) -> None:
 
 
 def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resume: bool = False,
-        teacher=None, stop_after_budget: bool = False) -> dict[str, Any]:
+        teacher=None, stop_after_budget: bool = False, declared=()) -> dict[str, Any]:
     """Trains one run to ``run.total_env_steps``; writes config, metrics, checkpoints and the
     summary; returns the summary. ``resume`` continues from the run folder's newest complete
     checkpoint (bitwise the same metrics as an uninterrupted run). Pass the ``trainer`` of an
     earlier run whose config differs only in ``run.*`` (e.g. another seed) to reuse its
     compiled functions. ``curriculum.demonstrator=human``: queries are answered between
     iterations by ``teacher`` (default: the web interface, ``clfd_jax.human``), each answered
-    query is checkpointed; ``stop_after_budget`` ends the run once the demo budget is used."""
+    query is checkpointed; ``stop_after_budget`` ends the run once the demo budget is used.
+    ``declared``: the ``section.key`` names the resume command sets (``_check_resumable``)."""
     from tqdm import tqdm
 
     out_dir = pathlib.Path(cfg.run.out_dir) / run_name(cfg)
-    _check_resumable(cfg, out_dir, resume)
+    _check_resumable(cfg, out_dir, resume, declared)
     out_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out_dir / "config.yaml")
     trainer = Trainer(cfg) if trainer is None else trainer.for_config(cfg)
