@@ -20,14 +20,12 @@ fi
 export XLA_FLAGS="${XLA_FLAGS:-} --xla_gpu_enable_command_buffer=FUSION,CUBLAS,CUBLASLT,CUSTOM_CALL,CUDNN,WHILE,CONDITIONAL"
 if [ -n "${PLAN_TINY:-}" ]; then
   SEEDS=2; REACH=300; PUSH=300; STEPS=600; RUNS=2; BATCH=64; CHUNK=""; XLA_FLAGS=""
-  EVIDENCE_SEEDS=2; EVIDENCE=300
   QUICK=--quick
 else
   SEEDS=10; REACH=100000; PUSH=${PLAN_PUSH_STEPS:-300000}; STEPS=60000; RUNS=64; BATCH=1024
   CHUNK="train.rollout_chunk=10"; QUICK=""
-  EVIDENCE_SEEDS=3; EVIDENCE=20000
 fi
-export SEEDS REACH PUSH STEPS RUNS BATCH CHUNK QUICK XLA_FLAGS STATE EVIDENCE_SEEDS EVIDENCE
+export SEEDS REACH PUSH STEPS RUNS BATCH CHUNK QUICK XLA_FLAGS STATE
 
 # One step: NAME then the command; skipped once done, its log kept in $STATE.
 steps() {
@@ -41,10 +39,6 @@ steps() {
   R=runs/reproduce/paper
   step awac_update python -m bench awac_update $QUICK --batch "$BATCH" --runs "$RUNS" --learners paper \
     --out "$STATE/bench/awac_update.json"
-  # The 3-seed 20k-step ReachV1 evidence for the baselines whose paper-protocol defaults changed.
-  step evidence_baselines python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 \
-    --methods awac,ddpgfd_bc --seeds "$EVIDENCE_SEEDS" --budget "reach_v1=$EVIDENCE" \
-    --out $R-3seeds --docs $R-3seeds-docs --no-progress $CHUNK
   step reach_v1_clfd python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 --methods clfd \
     --seeds "$SEEDS" --budget "reach_v1=$REACH" --out $R --docs $R-docs --no-progress $CHUNK
   step reach_v1_baselines python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 \
