@@ -110,7 +110,6 @@ def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
     return fix
 
 
-_ABSENT = object()  # a key a saved config lacks
 RESUMABLE_CHANGES = ("run.total_env_steps", "run.out_dir", "run.name")  # where the run lives, how long it goes
 
 
@@ -132,8 +131,10 @@ def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool, declared=
             raise ResumeError(f"no checkpoint in {out_dir / 'checkpoints'} to resume from")
         saved = read_yaml(out_dir / "config.yaml")  # as written: a key added since shows as absent
         now = config_to_dict(cfg)
-        missing = [k for k in declared if saved.get(k.split(".")[0], {}).get(k.split(".")[1], _ABSENT) is _ABSENT]
-        diff = config_changes(saved, now, methods.config_keys(cfg), exempt=(*RESUMABLE_CHANGES, *missing))
+        for name in declared:  # fills only a key the saved config lacks
+            section, key = name.split(".", 1)
+            saved.setdefault(section, {}).setdefault(key, now[section][key])
+        diff = config_changes(saved, now, methods.config_keys(cfg), exempt=RESUMABLE_CHANGES)
         if diff:
             newer = [d.split(":")[0] for d in diff if "(absent)" in d]
             hint = (f"; {', '.join(newer)} came to clfd-jax after this run began: name the value it ran with on "
@@ -148,7 +149,7 @@ def config_changes(saved: dict, now: dict, reads: frozenset[str] | None = None, 
     """``section.key: saved -> now`` for each key of ``now`` whose value changed, but those in
     ``exempt``; a key ``saved`` lacks (added to the schema since) counts only if the method reads
     it (``reads``, ``methods.config_keys``; None: it counts)."""
-    missing = _ABSENT
+    missing = object()
     changes = []
     for section, body in now.items():
         for key, value in body.items():
