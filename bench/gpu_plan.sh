@@ -39,17 +39,17 @@ steps() {
   R=runs/reproduce/paper
   step awac_update python -m bench awac_update $QUICK --batch "$BATCH" --runs "$RUNS" --learners paper \
     --out "$STATE/bench/awac_update.json"
-  step reach_v1_clfd python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 --methods clfd \
-    --seeds "$SEEDS" --budget "reach_v1=$REACH" --out $R --docs $R-docs --no-progress $CHUNK
-  step reach_v1_baselines python -m clfd_jax.reproduce --protocol paper --tasks reach_v1 \
-    --methods awac,early,ddpgfd_bc --seeds "$SEEDS" --budget "reach_v1=$REACH" --out $R --docs $R-docs \
-    --no-progress $CHUNK
   step sweep_scaling python -m bench sweep_scaling $QUICK --runs 1,10,40 --trace 10 \
     --trace-dir "$STATE/bench/sweep_scaling_trace" --out "$STATE/bench/sweep_scaling.json"
   step train_run python -m bench train_run $QUICK --config configs/reach_v0/clfd.yaml --steps "$STEPS" \
     --out "$STATE/bench/train_run.json"
-  step push_v0_clfd python -m clfd_jax.reproduce --protocol paper --tasks push_v0 --methods clfd \
-    --seeds "$SEEDS" --budget "push_v0=$PUSH" --out $R --docs $R-docs --no-progress $CHUNK
+  for task in reach_v1 reach_v0; do
+    step ${task}_paper python -m clfd_jax.reproduce --protocol paper --tasks $task \
+      --seeds "$SEEDS" --budget "$task=$REACH" --out $R --docs $R-docs --no-progress $CHUNK
+  done
+  [ -n "${PLAN_PUSH_VARIANT:-}" ] && step push_v0_clfd python -m clfd_jax.reproduce --protocol paper \
+    --tasks push_v0 --methods clfd --seeds "$SEEDS" --budget "push_v0=$PUSH" --out $R --docs $R-docs \
+    --no-progress $CHUNK $PLAN_PUSH_VARIANT
   touch "$STATE/all.done"
 }
 export -f steps
@@ -59,14 +59,12 @@ if [ ! -e "$STATE/started" ]; then
   setsid bash -c steps </dev/null >"$STATE/plan.out" 2>&1 &
 fi
 
-# Poll, then bring back everything finished (sweep folders without their checkpoints).
+# Poll, then bring back everything finished as one archive ($OUT takes at most 8 files): the plan's
+# state (logs, bench records, the trace) and the sweep folders, without checkpoints.
 t0=$SECONDS
 while [ $((SECONDS - t0)) -lt "$POLL_S" ] && [ ! -e "$STATE/all.done" ]; do sleep 10; done
-rsync -a --exclude checkpoints --exclude '*.ckpt' "$STATE/" "$OUT/plan/" 2>/dev/null \
-  || cp -r "$STATE" "$OUT/plan"
-if [ -d runs/reproduce ]; then
-  (cd runs && find reproduce -path '*/checkpoints' -prune -o -type f -print \
-     | grep -v -E '/(tb|checkpoints)/' | tar -cf - -T - ) | (cd "$OUT" && tar -xf -)
-fi
+tar -czf "$OUT/plan.tgz" --exclude checkpoints --exclude tb -C "$(dirname "$STATE")" "$(basename "$STATE")" \
+  2>/dev/null || true
+[ -d runs/reproduce ] && tar -czf "$OUT/sweeps.tgz" --exclude checkpoints --exclude tb runs/reproduce 2>/dev/null
 tail -n 20 "$STATE/plan.log" 2>/dev/null
 nvidia-smi --query-gpu=name,utilization.gpu,memory.used --format=csv,noheader 2>/dev/null
