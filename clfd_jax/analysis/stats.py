@@ -8,9 +8,38 @@ import numpy as np
 
 CONVERGENCE_WINDOW = 10_000  # env steps (the paper: "over 10 x 10^3 consecutive steps")
 CONVERGENCE_TOLERANCE = 0.05  # success-rate spread allowed inside the window
+# A success rate is a count over evaluation episodes, k / N, recorded in float32 and read as float64,
+# so a difference of two levels is off its exact value by up to ~1e-7: 1.00 - 0.95 is
+# 0.05000000000000004 in float64 and 0.0500000119 in float32, above 0.05. Levels are compared with
+# this slack: two exact k/N differences that differ at all differ by at least 1 / (20 N) from a
+# tolerance of 1/20 (and by at least 1 / N between themselves), so for N < 50,000 episodes the slack
+# admits exactly the differences that are <= the tolerance in exact arithmetic, and no other.
+LEVEL_SLACK = 1e-6
+# A level of at most this is failure in the paper's words ("fails", "~0 %": 2 of 20 evaluation
+# episodes): a curve settled there has not converged to anything a claim about convergence means.
+FAILED_LEVEL = 0.10
 # The label of clfd's curves re-read on an x-axis of training and demo steps only (its curriculum
 # evaluations taken off; ``reproduce.with_training_axis``), a method key beside the methods' own.
 TRAINING_AXIS = "clfd, x: training steps"
+
+
+def at_most(x, bound: float):
+    """``x <= bound`` for success rates or their differences, exact for k/N levels (``LEVEL_SLACK``)."""
+    return np.asarray(x) <= bound + LEVEL_SLACK
+
+
+def at_least(x, bound: float):
+    """``x >= bound`` for success rates, exact for k/N levels (``LEVEL_SLACK``): 0.95 recorded in
+    float32 (0.949999988) is at least 0.95."""
+    return np.asarray(x) >= bound - LEVEL_SLACK
+
+
+def _settled(steps: np.ndarray, succ: np.ndarray, i: int, window: int, tolerance: float) -> bool:
+    """Whether the curve from evaluation i on stays within ``tolerance`` (max - min) over
+    [steps[i], steps[i] + window] and within ``tolerance`` of that window's mean to its end."""
+    inside = (steps >= steps[i]) & (steps <= steps[i] + window)
+    return bool(at_most(np.ptp(succ[inside]), tolerance)
+                and np.all(at_most(np.abs(succ[i:] - succ[inside].mean()), tolerance)))
 
 
 def convergence_step(
@@ -18,21 +47,34 @@ def convergence_step(
     tolerance: float = CONVERGENCE_TOLERANCE,
 ) -> int | None:
     """First evaluation step t after which the success rate stays within ``tolerance``
-    (max - min) over [t, t + window] and stays there to the end of the curve; None if the
-    curve never settles or is shorter than ``window`` past t.
+    (max - min) over [t, t + window] and stays there to the end of the curve, at a level (its
+    mean from t to the end) above ``FAILED_LEVEL``; None if the curve never settles, settles only
+    at a failing level, or is shorter than ``window`` past t.
 
     The paper says "variance within 5 % over 10k consecutive steps"; we read it as the spread,
     and require the settled level to hold to the end so that a lucky plateau before a
-    collapse does not count. A curve that settles at 0 success has not converged (it would
-    otherwise "converge" at its first evaluation)."""
+    collapse does not count. Success rates are k/N counts, compared exactly (``LEVEL_SLACK``):
+    a seed alternating between 0.95 and 1.00 has settled. A curve settled at a failing level
+    (0.00, or alternating 0.00 / 0.05) has not converged: it would otherwise "converge" at its
+    first evaluation, and no claim's "converges" means failing."""
     steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
     for i in range(len(steps)):
         if steps[-1] - steps[i] < window:
             return None
-        inside = (steps >= steps[i]) & (steps <= steps[i] + window)
-        if np.ptp(succ[inside]) <= tolerance and np.all(np.abs(succ[i:] - succ[inside].mean()) <= tolerance):
-            return int(steps[i]) if np.any(succ[i:] > 0) else None  # settled at 0: nothing learned
+        if _settled(steps, succ, i, window, tolerance) and not at_most(succ[i:].mean(), FAILED_LEVEL):
+            return int(steps[i])
     return None
+
+
+def converged_level(env_steps: Sequence[float], success: Sequence[float], window: int = CONVERGENCE_WINDOW,
+                    tolerance: float = CONVERGENCE_TOLERANCE) -> float | None:
+    """The level a curve converged to: its mean success from ``convergence_step`` to the end
+    (None where it did not converge)."""
+    t = convergence_step(env_steps, success, window, tolerance)
+    if t is None:
+        return None
+    steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
+    return float(succ[steps >= t].mean())
 
 
 def convergence_note(
@@ -49,16 +91,17 @@ def convergence_note(
         return "the success rate stayed at 0"
     # the longest settled end of the curve: its last evaluations within the tolerance
     i = len(steps) - 1
-    while i > 0 and np.ptp(succ[i - 1:]) <= tolerance:
+    while i > 0 and at_most(np.ptp(succ[i - 1:]), tolerance):
         i -= 1
     settled = int(steps[-1] - steps[i])
+    level = succ[i:].mean()
+    if settled >= window and at_most(level, FAILED_LEVEL):
+        return (f"settled at success {level:.2f} for the last {settled} env steps: at most {FAILED_LEVEL:.2f}, "
+                f"a failing level, not converged")
     if settled < window:
-        level = f"at success {succ[i:].mean():.2f} " if succ[-1] > 0 else "at 0 "
-        return (f"settled {level}for the last {settled} env steps only, less than the {window}-step window "
-                f"(a longer run, run.total_env_steps, can show it converged)" if settled > 0 else
+        return (f"settled at success {level:.2f} for the last {settled} env steps only, less than the {window}-step "
+                f"window (a longer run, run.total_env_steps, can show it converged)" if settled > 0 else
                 f"the last evaluation differs from the one before by more than {tolerance:g}: not settled")
-    if succ[-1] == 0:
-        return "settled at 0 success: nothing learned"
     return f"the success rate never stayed within {tolerance:g} over {window} env steps up to the end"
 
 

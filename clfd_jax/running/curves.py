@@ -15,13 +15,16 @@ import time
 
 import jax
 
+from clfd_jax.analysis import stats
 from clfd_jax.running import metrics_log, runner
 from clfd_jax.config import load_config, run_name
 from clfd_jax.core.trainer import Trainer
 
 
 def first_reaching(steps, success, target: float):
-    hits = [s for s, q in zip(steps, success) if q >= target]
+    """The first step whose success is at least ``target``, compared as k/N levels
+    (``stats.at_least``: 0.95 recorded in float32 counts), or None."""
+    hits = [s for s, q in zip(steps, success) if stats.at_least(q, target)]
     return hits[0] if hits else None
 
 
