@@ -1,64 +1,132 @@
 """The paper's simulation claims (Section V-A, 10 seeds) as data, each checked against the
 reproduction's records, and what each sweep of the reproduction cost.
 
-``claims_table(records, axis)`` gives one Markdown row per claim: the claim, its task and methods,
-the rule that decides it, the statistic (scipy.stats' one-sided Mann-Whitney U and p across seeds,
-or the means), our numbers (mean ± std over seeds, n) and a verdict: ``reproduced``, ``not
-reproduced``, or ``not yet run`` (a record it needs is missing). ``cost_table(records)`` gives one
-row per sweep: wall time, env steps simulated per second, and that rate against the original
-stack's. ``python -m clfd_jax.reproduce`` appends both to ``reproduction.md``.
+``claims_table(records, axis)`` gives a tally and one Markdown row per claim: the claim, its task
+and methods, the rule that decides it, the statistic, our numbers (mean ± std over seeds, n), a
+verdict and its reason. A verdict is ``reproduced``, ``not reproduced``, ``undecidable here``
+(the seeds or the budget cannot decide it: the reason says which) or ``not yet run`` (a record it
+needs is missing). ``cost_table(records)`` gives one row per sweep: wall time, env steps simulated
+per second, and that rate against the original stack's. ``python -m clfd_jax.reproduce`` appends
+both to ``reproduction.md``.
+
+The rules, one per kind of sentence:
+
+- "X converges to 100 %" (``Converges``): X's mean curve over seeds converges by the paper's rule
+  (``stats.convergence_step``: within 5 % over 10k env steps, held to the end) at a level of at
+  least ``SOLVED``; the paper reads convergence off its figure's mean curves. "Only clfd converges"
+  (``OnlyConverges``): clfd's does and no baseline's does.
+- "X achieves ~Y %", "X fails" (``Level``): X's mean final success over seeds lies in a band,
+  read at the sweep's budget.
+- "clfd outperforms all baselines" (``Better``) and "converges faster than EARLY" (``Faster``):
+  one-sided exact permutation tests of the Mann-Whitney U statistic across seeds (``exact_u_test``:
+  every split of the pooled seeds, ties at mid-ranks), significant at p < ``ALPHA``.
+
+Where the seeds or the budget cannot decide a claim its verdict is ``undecidable here``, never
+``not reproduced``: a test whose smallest attainable p at the seed counts (``smallest_p``: 0.05 at
+3 seeds against 3) is not below ``ALPHA``; a convergence that did not come within a budget below
+what the claim needs (``Converges.needs``: the paper's convergence step plus the 10k-step window,
+as EARLY's ~70k on ReachV0, else the task's reproduction budget where the paper states no step).
+What a short budget can decide still decides: a convergence that came, a baseline that converged
+where only clfd should, a convergence comparison that fails even with every unconverged seed of the
+slower side counted as converging after all of the other's.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-from typing import NamedTuple
+import functools
+import itertools
+import math
+from dataclasses import dataclass, field
+from typing import Mapping, NamedTuple
 
 import numpy as np
-from scipy import stats
+from scipy import stats as sps
 
-from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax import methods
+from clfd_jax import tasks as task_records
+from clfd_jax.analysis import stats
+from clfd_jax.analysis.stats import TRAINING_AXIS
 
-# "100 %": the paper reads it off its figure's curves; a mean over seeds of >= 0.95 allows one
-# evaluation episode in 20 missed per seed on average.
+# "100 %": the level a curve converges to, at least 0.95 (one evaluation episode in 20 missed);
+# one threshold for every claim that says 100 %.
 SOLVED = 0.95
-# "fails" / "~0 %": a mean final success over seeds of at most 0.1 (2 of 20 evaluation episodes).
-FAILS = 0.10
+# "fails" / "~0 %": a mean final success over seeds of at most 0.1 (2 of 20 evaluation episodes),
+# the level below which a curve has not converged to anything (``stats.FAILED_LEVEL``).
+FAILS = stats.FAILED_LEVEL
 # "~X %": the paper gives these levels without a spread, read off curves of 10 seeds; a mean within
 # ±15 percentage points of X counts as that level.
 BAND = 0.15
-# "only clfd solves it" (ReachV1): clfd's mean final success at least this, beside beating each baseline.
-ONLY_SOLVES = 0.90
-# Significance level of every one-sided Mann-Whitney U test across seeds.
+# Significance level of every one-sided test across seeds.
 ALPHA = 0.05
+# The grid the seeds' curves are read on for their mean curve (the evaluation cadence, run.eval_every).
+MEAN_CURVE_EVERY = 1_000
+# Splits of the pooled seeds enumerated exactly up to this many; above it, random ones (seeded).
+EXACT_SPLITS = 2_000_000
 # The authors' original stack (PyTorch, panda-gym) measured on a 2-core CPU: its training loop
 # runs ~14 env steps/s.
 ORIGINAL_STACK_ENV_STEPS_PER_S = 14
 
-REPRODUCED, NOT_REPRODUCED, NOT_RUN = "reproduced", "not reproduced", "not yet run"
+REPRODUCED, NOT_REPRODUCED, UNDECIDABLE, NOT_RUN = "reproduced", "not reproduced", "undecidable here", "not yet run"
+VERDICTS = (REPRODUCED, NOT_REPRODUCED, UNDECIDABLE, NOT_RUN)
 # The methods the paper compares clfd with: those that declare themselves so (``Method.baseline``).
 BASELINES = tuple(name for name, m in methods.REGISTRY.items() if m.baseline)
+W = stats.CONVERGENCE_WINDOW
 
 
-class Band(NamedTuple):
-    """The interval [lo, hi] the mean final success over seeds must lie in, and how the table says it."""
-    lo: float
-    hi: float
-    rule: str
+class Part(NamedTuple):
+    """One decided piece of a claim: its verdict and, unless reproduced, why."""
+    verdict: str
+    reason: str = ""
 
 
-def at_least(x: float) -> Band:
-    return Band(x, 1.0, f"mean final success ≥ {x:.2f}")
+def combine(parts: list[Part]) -> Part:
+    """A claim of several parts: not reproduced if any part is (those parts' reasons), else
+    undecidable if any part is (theirs), else reproduced."""
+    for v in (NOT_REPRODUCED, UNDECIDABLE):
+        reasons = [p.reason for p in parts if p.verdict == v]
+        if reasons:
+            return Part(v, "; ".join(dict.fromkeys(r for r in reasons if r)))
+    return Part(REPRODUCED)
 
 
-def at_most(x: float) -> Band:
-    return Band(0.0, x, f"mean final success ≤ {x:.2f}")
+@functools.lru_cache(maxsize=16)
+def _splits(n: int, m: int) -> np.ndarray:
+    """Every choice of n of n + m pooled positions, one row each."""
+    return np.array(list(itertools.combinations(range(n + m), n)), dtype=np.int16)
 
 
-def near(x: float) -> Band:
-    lo, hi = max(0.0, x - BAND), min(1.0, x + BAND)
-    return Band(lo, hi, f"~{x:.0%}: mean final success in [{lo:.2f}, {hi:.2f}] (±{BAND * 100:.0f} points)")
+def smallest_p(n: int, m: int) -> float:
+    """The smallest one-sided p a permutation test of n seeds against m can give: one split of
+    the C(n + m, n) is the most extreme (with ties in the data it is larger still)."""
+    return 1.0 / math.comb(n + m, n)
+
+
+def exact_u_test(x, y, alternative: str) -> tuple[float, float]:
+    """Mann-Whitney U of x against y (ties count half) and its one-sided p (``greater``: x larger,
+    ``less``: x smaller) over every split of the pooled values into groups of these sizes, ties
+    at mid-ranks: exact with ties, where scipy's exact method assumes none and its normal
+    approximation gave p = 0.038 at 3 seeds against 3, below the 0.05 no split attains. Above
+    ``EXACT_SPLITS`` splits, ``scipy.stats.permutation_test`` on 99,999 random ones."""
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    n, m = len(x), len(y)
+    ranks = sps.rankdata(np.concatenate([x, y]))
+    u = ranks[:n].sum() - n * (n + 1) / 2
+    if math.comb(n + m, n) <= EXACT_SPLITS:
+        us = ranks[_splits(n, m)].sum(axis=1) - n * (n + 1) / 2
+        p = np.mean(us >= u - 1e-9) if alternative == "greater" else np.mean(us <= u + 1e-9)
+    else:
+        p = sps.permutation_test((ranks[:n], ranks[n:]), lambda a, b, axis: a.sum(axis), vectorized=True,
+                                 permutation_type="independent", alternative=alternative, n_resamples=99_999,
+                                 rng=np.random.default_rng(0)).pvalue
+    return float(u), float(p)
+
+
+def _seeds_undecided(n: int, m: int) -> Part | None:
+    """Undecidable by the seed counts alone: no split of n against m reaches p < ALPHA."""
+    p = smallest_p(n, m)
+    if p >= ALPHA:
+        return Part(UNDECIDABLE, f"{n} vs {m} seeds: the smallest attainable one-sided p is {p:.3g}, not < {ALPHA}")
+    return None
 
 
 def _finals(rec: dict) -> np.ndarray:
@@ -69,20 +137,46 @@ def _spread(label: str, x: np.ndarray, fmt: str = ".2f", note: str = "") -> str:
     return f"{label} {x.mean():{fmt}} ± {x.std():{fmt}} (n={len(x)}{note})"
 
 
-def _mwu(x: np.ndarray, y: np.ndarray, alternative: str) -> tuple[float, float]:
-    """U and p of scipy's Mann-Whitney U test of x against y; with every value of both equal, p is 1."""
-    r = stats.mannwhitneyu(x, y, alternative=alternative)
-    return float(r.statistic), float(r.pvalue)
-
-
-def _budget(rec: dict) -> int:
+def budget(rec: dict) -> int:
     """The env-step budget the record's sweep ran to (``reproduce.task_grid``'s override, the last one winning)."""
     return [int(o.split("=", 1)[1]) for o in rec["overrides"] if o.startswith("run.total_env_steps=")][-1]
 
 
+def mean_curve(rec: dict) -> tuple[np.ndarray, np.ndarray]:
+    """The seeds' mean success on a grid every ``MEAN_CURVE_EVERY`` env steps, up to the shortest
+    seed's last evaluation (each seed's last evaluation at or before each grid step)."""
+    seeds = list(rec["seeds"].values())
+    end = min(r["env_steps_curve"][-1] for r in seeds)
+    grid = np.arange(0, end + 1, MEAN_CURVE_EVERY, dtype=float)
+    curves = np.stack([stats.success_at(r["env_steps_curve"], r["success_curve"], grid) for r in seeds])
+    keep = ~np.isnan(curves).all(axis=0)
+    return grid[keep], np.nanmean(curves[:, keep], axis=0)
+
+
+def _seeds_converged(rec: dict) -> int:
+    return sum(r["convergence_step"] is not None for r in rec["seeds"].values())
+
+
+def convergence(rec: dict, level: float) -> tuple[bool, str]:
+    """Whether the record's mean curve converges at ``level`` or above, and the statistic's words."""
+    grid, curve = mean_curve(rec)
+    t, got = stats.convergence_step(grid, curve), stats.converged_level(grid, curve)
+    if t is None:
+        return False, "mean curve not converged"
+    return bool(stats.at_least(got, level)), f"mean curve converged at {t:,} to {got:.2f}"
+
+
+def _need_text(need: int, why: str) -> str:
+    return f"{need:,} needed ({why})" if why else f"{need:,} needed"
+
+
+def _short(rec: dict, need: int) -> bool:
+    return budget(rec) < need
+
+
 @dataclass(frozen=True)
 class Level:
-    """The mean final success over seeds of each of ``methods`` lies in ``band``."""
+    """The mean final success over seeds of each of ``methods`` lies in ``band`` (at the sweep's budget)."""
     text: str
     task: str
     methods: tuple[str, ...]
@@ -95,74 +189,201 @@ class Level:
     def rule(self) -> str:
         return self.band.rule
 
-    def check(self, recs: list[dict]) -> tuple[str, str, bool]:
+    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
         finals = [_finals(r) for r in recs]
         stat = ", ".join(f"{m} mean {x.mean():.2f}" for m, x in zip(self.methods, finals))
         ours = "; ".join(_spread(m, x) for m, x in zip(self.methods, finals))
-        return stat, ours, all(self.band.lo <= x.mean() <= self.band.hi for x in finals)
+        parts = [Part(REPRODUCED) if self.band.holds(x.mean()) else
+                 Part(NOT_REPRODUCED, f"{m} mean {x.mean():.2f} outside [{self.band.lo:.2f}, {self.band.hi:.2f}] "
+                                      f"at {budget(r):,} env steps")
+                 for m, x, r in zip(self.methods, finals, recs)]
+        return stat, ours, combine(parts)
+
+
+class Band(NamedTuple):
+    """The interval [lo, hi] the mean final success over seeds must lie in, and how the table says it."""
+    lo: float
+    hi: float
+    rule: str
+
+    def holds(self, x: float) -> bool:
+        return bool(stats.at_least(x, self.lo) and stats.at_most(x, self.hi))
+
+
+def at_most(x: float) -> Band:
+    return Band(0.0, x, f"mean final success ≤ {x:.2f}")
+
+
+def near(x: float) -> Band:
+    lo, hi = max(0.0, x - BAND), min(1.0, x + BAND)
+    return Band(lo, hi, f"~{x:.0%}: mean final success in [{lo:.2f}, {hi:.2f}] (±{BAND * 100:.0f} points)")
+
+
+def _task_need(task: str) -> tuple[int, str]:
+    return task_records.TASKS[task].budget, "the paper states no step: the task's reproduction budget"
 
 
 @dataclass(frozen=True)
-class Better:
-    """clfd outperforms each baseline: its final success is greater (one-sided Mann-Whitney U
-    across seeds, p < ALPHA) or, where both solve the task (mean final success >= SOLVED), it
-    converges in fewer env steps (``Faster``'s test: the paper's ReachV0 advantage over EARLY, which
-    also converges to 100 %, is its speed); where ``min_mean`` is given, clfd's mean is at least that."""
+class Converges:
+    """Each of ``methods`` converges to ``level`` or above: its mean curve over seeds converges
+    (``stats.convergence_step``) and the level it holds from there is at least ``level``. A method
+    whose curve did not get there, with its sweep's budget below ``steps[method]`` (env steps: the
+    paper's convergence step plus the window; absent: the task's reproduction budget), is
+    undecidable."""
     text: str
     task: str
-    min_mean: float | None = None
+    methods: tuple[str, ...]
+    level: float = SOLVED
+    quote: str = ""
+    steps: Mapping[str, tuple[int, str]] = field(default_factory=dict)
+
+    def needs(self, axis: str) -> tuple[str | None, ...]:
+        return self.methods
+
+    def need(self, method: str) -> tuple[int, str]:
+        return self.steps.get(method) or _task_need(self.task)
+
+    def rule(self) -> str:
+        return f"mean curve over seeds converges (within 5 % over 10k env steps, to the end) at ≥ {self.level:.2f}"
+
+    def part(self, method: str, rec: dict) -> tuple[str, Part]:
+        """One method's statistic and verdict."""
+        ok, words = convergence(rec, self.level)
+        stat = f"{method}: {words}"
+        if ok:
+            return stat, Part(REPRODUCED)
+        need, why = self.need(method)
+        if _short(rec, need):  # (a curve converged below the level may still rise in a longer run)
+            return stat, Part(UNDECIDABLE, f"{method} not converged at ≥ {self.level:.2f} in a budget of "
+                                           f"{budget(rec):,} < {_need_text(need, why)}")
+        return stat, Part(NOT_REPRODUCED, f"{method} not converged at ≥ {self.level:.2f} by {budget(rec):,} env steps")
+
+    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
+        stat, parts = zip(*(self.part(m, r) for m, r in zip(self.methods, recs)))
+        ours = "; ".join(_spread(m, _finals(r), note=f", {_seeds_converged(r)} seeds converged")
+                         for m, r in zip(self.methods, recs))
+        return "; ".join(stat), ours, combine(list(parts))
+
+
+@dataclass(frozen=True)
+class OnlyConverges:
+    """clfd converges to ``SOLVED`` (``Converges``' rule) and no baseline does. A baseline that did
+    not converge decides only with its sweep at the budget the claim needs (the task's reproduction
+    budget: the paper states no step); one that converged decides at any budget."""
+    text: str
+    task: str
     quote: str = ""
 
     def needs(self, axis: str) -> tuple[str | None, ...]:
         return ("clfd", *BASELINES)
 
     def rule(self) -> str:
-        return (f"per baseline: one-sided MWU clfd > it on final success, p < {ALPHA}, or both ≥ {SOLVED:.2f} and "
-                f"clfd converges faster (median and one-sided MWU, p < {ALPHA})"
-                + (f"; clfd mean ≥ {self.min_mean:.2f}" if self.min_mean is not None else ""))
+        return f"clfd's mean curve converges at ≥ {SOLVED:.2f} and no baseline's does"
 
-    def check(self, recs: list[dict]) -> tuple[str, str, bool]:
-        clfd, *bases = [_finals(r) for r in recs]
-        parts, oks = [], []
-        for m, b, rec in zip(BASELINES, bases, recs[1:]):
-            u, p = _mwu(clfd, b, "greater")
-            text, ok = f"vs {m}: U = {u:g}, p = {p:.3g}", p < ALPHA
-            if not ok and clfd.mean() >= SOLVED and b.mean() >= SOLVED:
-                x, y, u, p = _convergence_test(recs[0], rec)
-                mc, me = np.median(x), np.median(y)
-                ok = bool(mc < me and p < ALPHA)
-                text += f" (both solve it: convergence medians {mc:,.0f} vs {me:,.0f}, U = {u:g}, p = {p:.3g})"
-            parts.append(text)
-            oks.append(ok)
-        ours = "; ".join(_spread(m, x) for m, x in zip(("clfd", *BASELINES), [clfd, *bases]))
-        return "; ".join(parts), ours, all(oks) and (self.min_mean is None or clfd.mean() >= self.min_mean)
+    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
+        conv = Converges(self.text, self.task, ("clfd",))
+        words, clfd = conv.part("clfd", recs[0])
+        stat, parts = [words], [clfd]
+        need, why = _task_need(self.task)
+        for m, rec in zip(BASELINES, recs[1:]):
+            ok, w = convergence(rec, SOLVED)
+            stat.append(f"{m}: {w}")
+            if ok:
+                parts.append(Part(NOT_REPRODUCED, f"{m} converges too ({w})"))
+            elif _short(rec, need):
+                parts.append(Part(UNDECIDABLE, f"{m} not converged in a budget of {budget(rec):,} < {_need_text(need, why)}"))
+            else:
+                parts.append(Part(REPRODUCED))
+        ours = "; ".join(_spread(m, _finals(r), note=f", {_seeds_converged(r)} seeds converged")
+                         for m, r in zip(("clfd", *BASELINES), recs))
+        return "; ".join(stat), ours, combine(parts)
 
 
-def _convergence_steps(rec: dict, ceiling: int) -> np.ndarray:
+def _convergence_steps(rec: dict, ceiling: float) -> np.ndarray:
     """Each seed's convergence step, the ``ceiling`` for a seed that never converged."""
     return np.array([ceiling if r["convergence_step"] is None else r["convergence_step"] for r in rec["seeds"].values()],
                     float)
 
 
-def _convergence_test(a: dict, b: dict) -> tuple[np.ndarray, np.ndarray, float, float]:
-    """The seeds' convergence steps of records a and b and the one-sided MWU that a converges
-    sooner: (steps a, steps b, U, p); an unconverged seed counts as the larger budget, after every
-    converged one."""
-    ceiling = max(_budget(a), _budget(b))
+def faster_test(a: dict, b: dict, need_b: tuple[int, str] | None = None) -> tuple[str, Part, np.ndarray, np.ndarray]:
+    """Whether record a's seeds converge sooner than b's: medians and a one-sided exact U test,
+    an unconverged seed counting as the larger budget, after every converged one. Where b's budget
+    is below ``need_b`` (env steps, why) and the test fails, it is run again with b's unconverged
+    seeds after every seed of a (the best case that budget leaves open): failing there too, it is
+    not reproduced; else undecidable. Returns (statistic, part, steps a, steps b)."""
+    ceiling = max(budget(a), budget(b))
     x, y = _convergence_steps(a, ceiling), _convergence_steps(b, ceiling)
-    return (x, y, *_mwu(x, y, "less"))
+    mx, my = np.median(x), np.median(y)
+    u, p = exact_u_test(x, y, "less")
+    stat = f"medians {mx:,.0f} vs {my:,.0f}, U = {u:g}, p = {p:.3g}"
+    open_b = np.array([r["convergence_step"] is None for r in b["seeds"].values()])
+    short = need_b is not None and _short(b, need_b[0]) and open_b.any()
+    budget_reason = (f"{open_b.sum()} of {len(y)} seeds of the slower side not converged in a budget of "
+                     f"{budget(b):,} < {_need_text(*need_b)}" if short else "")
+    if (seeds := _seeds_undecided(len(x), len(y))) is not None:
+        return stat, Part(UNDECIDABLE, "; ".join(r for r in (seeds.reason, budget_reason) if r)), x, y
+    if mx < my and p < ALPHA:
+        return stat, Part(REPRODUCED), x, y
+    if short:
+        best = np.where(open_b, ceiling + 1, y)  # b's open seeds converging after every seed of a
+        if mx < np.median(best) and exact_u_test(x, best, "less")[1] < ALPHA:
+            return stat, Part(UNDECIDABLE, budget_reason), x, y
+    return stat, Part(NOT_REPRODUCED, f"not sooner: {stat}"), x, y
+
+
+@dataclass(frozen=True)
+class Better:
+    """clfd outperforms each baseline: its final success is greater (one-sided exact U test across
+    seeds, p < ALPHA) or, where both converge to 100 % (``Converges``' rule), it converges in fewer
+    env steps (``Faster``'s test: the paper's ReachV0 advantage over EARLY, which also converges to
+    100 %, is its speed). ``steps``: env steps a baseline's convergence needs (``Converges.steps``)."""
+    text: str
+    task: str
+    quote: str = ""
+    steps: Mapping[str, tuple[int, str]] = field(default_factory=dict)
+
+    def needs(self, axis: str) -> tuple[str | None, ...]:
+        return ("clfd", *BASELINES)
+
+    def rule(self) -> str:
+        return (f"per baseline: one-sided exact U test clfd > it on final success, p < {ALPHA}, or both converge at "
+                f"≥ {SOLVED:.2f} and clfd converges sooner (median and one-sided exact U test, p < {ALPHA})")
+
+    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
+        clfd, *bases = [_finals(r) for r in recs]
+        texts, parts = [], []
+        for m, b, rec in zip(BASELINES, bases, recs[1:]):
+            u, p = exact_u_test(clfd, b, "greater")
+            text = f"vs {m}: U = {u:g}, p = {p:.3g}"
+            if (seeds := _seeds_undecided(len(clfd), len(b))) is not None:
+                part = seeds
+            elif p < ALPHA:
+                part = Part(REPRODUCED)
+            elif convergence(recs[0], SOLVED)[0] and convergence(rec, SOLVED)[0]:
+                stat, part, _, _ = faster_test(recs[0], rec, self.steps.get(m))
+                text += f" (both converge: convergence {stat})"
+                part = part if part.verdict != NOT_REPRODUCED else Part(NOT_REPRODUCED, f"not above {m}: p = {p:.3g}, "
+                                                                                       f"and {part.reason}")
+            else:
+                part = Part(NOT_REPRODUCED, f"not above {m}: p = {p:.3g}")
+            texts.append(text)
+            parts.append(part)
+        ours = "; ".join(_spread(m, x) for m, x in zip(("clfd", *BASELINES), [clfd, *bases]))
+        return "; ".join(texts), ours, combine(parts)
 
 
 @dataclass(frozen=True)
 class Faster:
     """clfd converges in fewer env steps than EARLY, with clfd's curve on the x-axis ``steps``
     (``all`` env steps or ``training`` steps only): its median convergence step is smaller and a
-    one-sided Mann-Whitney U test across seeds says so at p < ALPHA. A seed that never converged
-    counts as converging at the budget (the larger of the two sweeps'), after every seed that did."""
+    one-sided exact U test across seeds says so at p < ALPHA. A seed that never converged counts
+    as converging at the budget (the larger of the two sweeps'), after every seed that did;
+    ``early_needs``: the env steps EARLY's convergence needs (``faster_test``)."""
     text: str
     task: str
     steps: str
     quote: str = ""
+    early_needs: tuple[int, str] | None = None
 
     def needs(self, axis: str) -> tuple[str | None, ...]:
         """clfd's record on ``steps`` in a comparison whose budget counted ``axis`` (None: such a
@@ -172,22 +393,25 @@ class Faster:
         return (TRAINING_AXIS if self.steps == "training" else None), "early"
 
     def rule(self) -> str:
-        return (f"median convergence step clfd < EARLY and one-sided MWU clfd < EARLY, p < {ALPHA} "
+        return (f"median convergence step clfd < EARLY and one-sided exact U test clfd < EARLY, p < {ALPHA} "
                 "(a seed that never converged counts as the budget)")
 
-    def check(self, recs: list[dict]) -> tuple[str, str, bool]:
+    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
         steps = [[r["convergence_step"] for r in rec["seeds"].values()] for rec in recs]
-        clfd, early, u, p = _convergence_test(*recs)
+        stat, part, clfd, early = faster_test(*recs, self.early_needs)
         mc, me = np.median(clfd), np.median(early)
-        pace = f"{abs(1 - mc / me):.1%} {'faster' if mc <= me else 'slower'}"
-        stat = f"medians {mc:,.0f} vs {me:,.0f} (clfd {pace}); U = {u:g}, p = {p:.3g}"
+        pace = f"clfd {abs(1 - mc / me):.1%} {'faster' if mc <= me else 'slower'}"
+        means = "; ".join(f"{m} {convergence(r, 0.0)[1]}" for m, r in zip(("clfd", "early"), recs))
         ours = "; ".join(_spread(m, x, ",.0f", f", {sum(s is not None for s in ss)} converged")
                          for m, x, ss in zip(("clfd", "early"), (clfd, early), steps))
-        return stat, ours, bool(mc < me and p < ALPHA)
+        return f"{stat} ({pace}); {means}", ours, part
 
 
 # Section V-A of the paper, in its order, each with the sentence it tests; "outperforms all
-# baselines in all 4 tasks" at the end, one row per task.
+# baselines in all 4 tasks" at the end, one row per task. The env steps a convergence needs where
+# the paper gives its step: that step plus the 10k-step window.
+_REACH_V0_STEPS = {"clfd": (22_000 + W, "the paper's ~22k convergence plus the 10k window"),
+                   "early": (70_000 + W, "EARLY's ~70k convergence in the paper plus the 10k window")}
 _REACH_V0_FASTER = "clfd converges ~68.6 % faster than EARLY (~22k vs ~70k env steps)"
 _Q_REACH_V0_SPEED = ("our method only consumes around 22 x 10^3 environment steps for convergence, 68.6% faster than "
                      "EARLY that takes about 70 x 10^3 steps to converge")
@@ -198,23 +422,25 @@ _Q_PUSH_V0 = ("our method also manages to converge to 100% success rate. By cont
 _Q_PUSH_V1 = ("our method converges to over 90% success rate. By comparison, AWAC only converges around 70% success "
               "rate, EARLY achieves around 40% success rate, DDPGfD-BC fails to solve the task")
 CLAIMS = (
-    Level("clfd and EARLY converge to 100 %", "reach_v0", ("clfd", "early"), at_least(SOLVED),
-          "both our method and EARLY converge to 100% success rate"),
-    Faster(f"{_REACH_V0_FASTER}; clfd on all env steps", "reach_v0", "all", _Q_REACH_V0_SPEED),
-    Faster(f"{_REACH_V0_FASTER}; clfd on training steps only", "reach_v0", "training", _Q_REACH_V0_SPEED),
+    Converges("clfd and EARLY converge to 100 %", "reach_v0", ("clfd", "early"), SOLVED,
+              "both our method and EARLY converge to 100% success rate", _REACH_V0_STEPS),
+    Faster(f"{_REACH_V0_FASTER}; clfd on all env steps", "reach_v0", "all", _Q_REACH_V0_SPEED, _REACH_V0_STEPS["early"]),
+    Faster(f"{_REACH_V0_FASTER}; clfd on training steps only", "reach_v0", "training", _Q_REACH_V0_SPEED,
+           _REACH_V0_STEPS["early"]),
     Level("AWAC only achieves ~40 %", "reach_v0", ("awac",), near(0.40), "AWAC only achieves 40% success rate"),
     Level("DDPGfD-BC fails", "reach_v0", ("ddpgfd_bc",), at_most(FAILS), "DDPGfD-BC fails to solve the task"),
-    Better("only clfd converges to 100 %", "reach_v1", min_mean=ONLY_SOLVES, quote=_Q_REACH_V1),
+    OnlyConverges("only clfd converges to 100 %", "reach_v1", _Q_REACH_V1),
     Level("all the baselines fail", "reach_v1", BASELINES, at_most(FAILS), _Q_REACH_V1),
-    Level("clfd converges to 100 %", "push_v0", ("clfd",), at_least(SOLVED), _Q_PUSH_V0),
+    Converges("clfd converges to 100 %", "push_v0", ("clfd",), SOLVED, _Q_PUSH_V0),
     Level("EARLY ~40 %", "push_v0", ("early",), near(0.40), _Q_PUSH_V0),
     Level("AWAC ~30 %", "push_v0", ("awac",), near(0.30), _Q_PUSH_V0),
     Level("DDPGfD-BC ~5 %", "push_v0", ("ddpgfd_bc",), near(0.05), _Q_PUSH_V0),
-    Level("clfd converges to over 90 %", "push_v1", ("clfd",), at_least(0.90), _Q_PUSH_V1),
+    Converges("clfd converges to over 90 %", "push_v1", ("clfd",), 0.90, _Q_PUSH_V1),
     Level("AWAC ~70 %", "push_v1", ("awac",), near(0.70), _Q_PUSH_V1),
     Level("EARLY ~40 %", "push_v1", ("early",), near(0.40), _Q_PUSH_V1),
     Level("DDPGfD-BC fails", "push_v1", ("ddpgfd_bc",), at_most(FAILS), _Q_PUSH_V1),
-    *(Better("clfd outperforms all baselines", task, quote="our method outperforms all other baselines in all 4 tasks")
+    *(Better("clfd outperforms all baselines", task, "our method outperforms all other baselines in all 4 tasks",
+             _REACH_V0_STEPS if task == "reach_v0" else {})
       for task in ("reach_v0", "reach_v1", "push_v0", "push_v1")),
 )
 
@@ -230,26 +456,33 @@ def verdicts(records: dict[tuple[str, str], dict], axis: str = "all") -> list[di
                "methods": "; ".join(k or "clfd on all env steps" for k in keys), "rule": c.rule()}
         if missing:
             names = "; ".join(k or "clfd on all env steps (a --budget-axis all comparison)" for k in missing)
-            row.update(statistic="", ours=f"no record of {names}", verdict=NOT_RUN)
+            row.update(statistic="", ours=f"no record of {names}", verdict=NOT_RUN, reason=f"no record of {names}")
         else:
-            stat, ours, ok = c.check([records[(c.task, k)] for k in keys])
-            row.update(statistic=stat, ours=ours, verdict=REPRODUCED if ok else NOT_REPRODUCED)
+            stat, ours, part = c.check([records[(c.task, k)] for k in keys])
+            row.update(statistic=stat, ours=ours, verdict=part.verdict, reason=part.reason)
         rows.append(row)
     return rows
+
+
+def tally(rows: list[dict]) -> str:
+    """The count of each verdict: "1 reproduced, 4 not reproduced, 2 undecidable here, 12 not yet run, of 19"."""
+    return ", ".join(f"{sum(r['verdict'] == v for r in rows)} {v}" for v in VERDICTS) + f", of {len(rows)}"
 
 
 def claims_table(records: dict[tuple[str, str], dict], axis: str = "all") -> str:
     """``verdicts`` as Markdown: a count of the verdicts, the thresholds, one row per claim."""
     rows = verdicts(records, axis)
-    counts = ", ".join(f"{sum(r['verdict'] == v for r in rows)} {v}" for v in (REPRODUCED, NOT_REPRODUCED, NOT_RUN))
-    lines = [f"The paper's simulation claims (Section V-A, 10 seeds): {counts}, of {len(rows)}. Final success is the "
-             f"mean over seeds; \"100 %\" reads as ≥ {SOLVED:.2f}, \"fails\" as ≤ {FAILS:.2f}, \"~X %\" as within "
-             f"±{BAND * 100:.0f} percentage points of X; comparisons are one-sided Mann-Whitney U tests across seeds "
-             f"(scipy.stats.mannwhitneyu), significant at p < {ALPHA}. Budget axis: {axis}.", "",
-             "| claim | task | methods | rule | statistic | ours (mean ± std over seeds, n) | verdict | the paper's words |",
-             "|---|---|---|---|---|---|---|---|"]
+    lines = [f"The paper's simulation claims (Section V-A, 10 seeds): {tally(rows)}. \"Converges to X\": the mean "
+             f"curve over seeds converges (within 5 % over 10k env steps, held to the end) at ≥ X, \"100 %\" "
+             f"reading as {SOLVED:.2f}; \"fails\": mean final success ≤ {FAILS:.2f}; \"~X %\": within "
+             f"±{BAND * 100:.0f} percentage points of X; comparisons: one-sided exact permutation tests of the "
+             f"Mann-Whitney U statistic across seeds (ties at mid-ranks), significant at p < {ALPHA}. \"Undecidable "
+             f"here\": the seed counts cannot reach p < {ALPHA}, or a convergence did not come within a budget below "
+             f"what the claim needs. Budget axis: {axis}.", "",
+             "| claim | task | methods | rule | statistic | ours (mean ± std over seeds, n) | verdict | why | the paper's words |",
+             "|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['claim']} | {r['task']} | {r['methods']} | {r['rule']} | {r['statistic']} | {r['ours']} | "
-              f"{r['verdict']} | \"{r['quote']}\" |" for r in rows]
+              f"{r['verdict']} | {r['reason']} | \"{r['quote']}\" |" for r in rows]
     return "\n".join(lines) + "\n"
 
 
