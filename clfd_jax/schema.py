@@ -161,6 +161,25 @@ class CurriculumConfig:
                                   check="positive")
     count_eval_steps: bool = _f("clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
                                 "env-step axis (the paper does not say; false counts training and demo steps only)")
+    # Rules where the authors' code differs from Algorithm 1 as written (configs/variants/clfd_authors.yaml sets them all)
+    update_on_eval: bool = _f("clfd: one learner update per curriculum-evaluation step too, candidate and post-update "
+                              "(the authors' code: every simulated step updates); false: after training roll-outs only "
+                              "(Algorithm 1)")
+    base_candidate: str = _f("clfd: added: each time the base candidate is trained g advances and a new candidate at "
+                             "s_base[T_b - g] is added (Algorithm 1) | in_place: the authors' code: one base candidate, "
+                             "moved by delta_g only when mastered (q' >= w), never removed; mastered at T_b it becomes "
+                             "the start line within line_width of the base start, widened by line_width at each mastery",
+                             choices=("added", "in_place"))
+    line_width: float = _f("clfd, base_candidate=in_place: the start-line candidate's half-width and its widening step (m)",
+                           check="positive")
+    fixed_eval_starts: bool = _f("clfd: each candidate's n_eval evaluation starts are drawn once (when it is added, moved "
+                                 "or widened) and reused by its evaluations (the authors' code); false: drawn anew each time")
+    score_at_w: str = _f("clfd: the reachability score of q == w: mastered (1; Algorithm 1's q >= w) | edge (3; the "
+                         "authors' code's 0 < q <= w)", choices=("mastered", "edge"))
+    budget_counts_base: bool = _f("clfd: N_d counts the base demo, so demo_budget - 1 demos are queried (the authors' "
+                                  "code); false: demo_budget queried demos besides the base demo")
+    disk_draw: str = _f("clfd: a disk start's distance from the centre: area: uniform over the disk | radius: r ~ "
+                        "U(0, radius), bunched near the centre (the authors' code)", choices=("area", "radius"))
 
 
 @dataclasses.dataclass(frozen=True)

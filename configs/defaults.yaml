@@ -67,6 +67,14 @@ curriculum:                # method clfd (the paper's Algorithm 1); early reads 
   demonstrator: pool       # pool | oracle | human (a person through clfd_jax.human; bare override demonstrator=human)
   max_stage: null          # null: g goes up to T_b (Algorithm 1); 1: only the easiest stage (a diagnostic)
   count_eval_steps: true   # clfd: candidate and post-update evaluation roll-outs count as env steps (all simulated steps do)
+  # Where the authors' code differs from Algorithm 1 as written (all set by configs/variants/clfd_authors.yaml)
+  update_on_eval: false    # true: evaluation steps also update the learner, one update each
+  base_candidate: added    # added: Algorithm 1 | in_place: one base candidate moved on mastery, then the start line
+  line_width: 0.05         # in_place: start-line candidate half-width and widening step (m)
+  fixed_eval_starts: false # true: a candidate's evaluation starts are drawn once and reused
+  score_at_w: mastered     # mastered: q >= w scores 1 | edge: q == w scores 3
+  budget_counts_base: false  # true: N_d includes the base demo
+  disk_draw: area          # area: uniform over the disk | radius: r ~ U(0, radius)
 
 early:                     # method early (EARLY, Hou et al. 2024)
   rho: 0.3                 # 0.30-0.55 on EARLY's navigation tasks

@@ -241,3 +241,46 @@ def test_base_demo_starts_from_rho0_or_the_start_line_centre(reach, base_start):
     else:  # uniform over the start line, up to the pool's 5 mm spacing
         assert len(np.unique(y)) > 15
         assert stats.kstest(y, "uniform", args=(-spec.start_half_width, 2 * spec.start_half_width)).pvalue > 0.01
+
+
+def test_score_at_w_edge_puts_q_equal_w_at_the_edge():
+    """The authors' code scores 0 < q <= w as 3; Algorithm 1 scores q >= w as mastered (1)."""
+    w = jnp.float32(0.7)
+    assert int(C.reachability_score(jnp.float32(0.7), w)) == 1
+    assert int(C.reachability_score(jnp.float32(0.7), w, edge_at_w=True)) == 3
+    assert int(C.reachability_score(jnp.float32(0.8), w, edge_at_w=True)) == 1
+    assert int(C.reachability_score(jnp.float32(0.0), w, edge_at_w=True)) == 2
+
+
+def test_add_candidate_clears_the_slot_width_and_its_kept_starts():
+    c = C.Candidates.create(2, 3, n_eval=4)
+    c = c.replace(width=jnp.array([0.1, 0.1]), has_starts=jnp.array([True, True]))
+    c = C.add_candidate(c, jnp.ones(3), C.ORIGIN_BASE)
+    assert np.asarray(c.has_starts).tolist() == [False, True]
+    assert np.asarray(c.width).tolist() == pytest.approx([0.0, 0.1])
+    assert c.starts.shape == (2, 4, 3)
+
+
+def test_radius_draw_bunches_starts_near_the_centre(fns):
+    """r ~ U(0, R) (the authors' code) puts a quarter of the starts within R/4 of the centre;
+    uniform over the area puts 1/16 there."""
+    reach = fns("ReachWithObstacleV0").env
+    centre = jnp.array([0.15, 0.12, 0.02])  # far from the obstacle: every proposal is valid
+    key = jax.random.PRNGKey(3)
+    near = {}
+    for draw in C.DISK_DRAWS:
+        starts = np.asarray(C.sample_disk(reach, key, centre, 0.08, 512, draw=draw))
+        near[draw] = float(np.mean(np.linalg.norm(starts[:, :2] - np.asarray(centre[:2]), axis=1) < 0.02))
+    assert near["area"] == pytest.approx(1 / 16, abs=0.03)
+    assert near["radius"] == pytest.approx(1 / 4, abs=0.06)
+
+
+def test_a_start_line_candidate_samples_its_segment_of_the_start_line(fns):
+    reach = fns("ReachWithObstacleV0").env
+    centre = reach.start_line(jnp.float32(0.12))
+    c = C.add_candidate(C.Candidates.create(2, 3), centre, C.ORIGIN_LINE)
+    c = c.replace(width=c.width.at[0].set(0.05))
+    starts = np.asarray(C.sample_candidate(reach, jax.random.PRNGKey(0), c, jnp.int32(0), 0.1, 64, "centre", "area", True))
+    half = reach.spec.start_half_width
+    assert np.allclose(starts[:, 0], reach.spec.start_x) and np.allclose(starts[:, 2], reach.spec.start_z)
+    assert starts[:, 1].min() >= 0.07 - 1e-6 and starts[:, 1].max() <= half + 1e-6  # clipped to the line's end

@@ -21,7 +21,9 @@ What follows the AWAC reference code (rlkit ``AWACTrainer`` + ``GaussianPolicy``
     (torch-style coupled L2 ``policy_weight_decay`` on the policy), then the Polyak update
     ``target <- (1 - tau) target + tau online`` with the new online critic;
   * weights ``softmax(A / lambda) * B`` over the batch (``weighting="softmax"``, the reference
-    default) or ``min(exp(A / lambda), max_weight)`` (``weighting="clip"``).
+    default), ``min(exp(A / lambda), max_weight)`` (``weighting="clip"``), or the softmax of the
+    batch-standardised advantage (``weighting="standardised"``: scale-free in the rewards);
+    ``weight_ess`` logs the weights' effective sample size, (sum w)^2 / sum w^2, of B rows.
 What follows RLPD: LayerNorm after every hidden Dense of the critic, the ensemble as one
 ``nn.vmap``-ed module.
 
@@ -47,7 +49,7 @@ from clfd_jax.agents.networks import MLP, Batch, Params, as_batch, log_prob, mak
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
 # How advantages become policy weights (``learner.weighting``; the config's choices are these).
-WEIGHTINGS = ("softmax", "clip")
+WEIGHTINGS = ("softmax", "clip", "standardised")
 
 
 # --------------------------------------------------------------------------- configuration
@@ -210,6 +212,7 @@ class PolicyAux:
     advantage_mean: jax.Array
     advantage_std: jax.Array
     weight_max: jax.Array
+    weight_ess: jax.Array  # effective sample size of the weights, of B rows
     log_prob_mean: jax.Array  # mean log pi(a|s) of the dataset actions
     log_std_mean: jax.Array
 
@@ -223,6 +226,7 @@ class AWACMetrics:
     advantage_mean: jax.Array
     advantage_std: jax.Array
     weight_max: jax.Array
+    weight_ess: jax.Array
     log_prob_mean: jax.Array
     log_std_mean: jax.Array
     critic_grad_norm: jax.Array
@@ -278,11 +282,22 @@ def advantage_weights(advantage: jax.Array, lam: jax.Array, cfg: AWACConfig) -> 
     """AWAC weights of a batch of advantages [B] (no gradient flows through them).
 
     "softmax": B * softmax(A / lam) (mean weight 1, as the AWAC reference code);
-    "clip": min(exp(A / lam), max_weight) (exponent capped first, so no overflow)."""
+    "clip": min(exp(A / lam), max_weight) (exponent capped first, so no overflow);
+    "standardised": B * softmax(z / lam), z = (A - mean A) / std A over the batch: with +-1000
+    rewards A / lam spans hundreds, so the plain softmax puts the whole batch on one row; z keeps
+    the weights' spread independent of the reward scale."""
     advantage = jax.lax.stop_gradient(advantage)
     if cfg.weighting == "softmax":
         return jax.nn.softmax(advantage / lam) * advantage.shape[0]
+    if cfg.weighting == "standardised":
+        z = (advantage - jnp.mean(advantage)) / (jnp.std(advantage) + 1e-6)
+        return jax.nn.softmax(z / lam) * advantage.shape[0]
     return jnp.exp(jnp.minimum(advantage / lam, math.log(cfg.max_weight)))
+
+
+def effective_sample_size(weights: jax.Array) -> jax.Array:
+    """(sum w)^2 / sum w^2: how many of the batch's rows the weighted loss learns from."""
+    return jnp.square(jnp.sum(weights)) / jnp.maximum(jnp.sum(jnp.square(weights)), 1e-30)
 
 
 def policy_loss(
@@ -320,6 +335,7 @@ def policy_loss(
         advantage_mean=jnp.mean(advantage),
         advantage_std=jnp.std(advantage),
         weight_max=jnp.max(weights),
+        weight_ess=effective_sample_size(weights),
         log_prob_mean=jnp.mean(logp),
         log_std_mean=jnp.mean(log_std),
     )
@@ -366,6 +382,7 @@ def update(
         advantage_mean=p_aux.advantage_mean,
         advantage_std=p_aux.advantage_std,
         weight_max=p_aux.weight_max,
+        weight_ess=p_aux.weight_ess,
         log_prob_mean=p_aux.log_prob_mean,
         log_std_mean=p_aux.log_std_mean,
         critic_grad_norm=c_norm,

@@ -35,6 +35,13 @@ disk start keeps the rest of its centre state, the hand moved with the cube
 neutral pose as the evaluation does; where that start is invalid (the centre is a
 pushing-contact state, the hand touching the cube) the hand goes just clear behind the cube.
 
+Where the authors' code differs from Algorithm 1 as written, each rule is an option of
+``[curriculum]`` (all of them: ``configs/variants/clfd_authors.yaml``): evaluation steps update too
+(``update_on_eval``), one base candidate moved in place on mastery and then widened along the start
+line (``base_candidate=in_place``), fixed evaluation starts (``fixed_eval_starts``), q == w at the
+edge (``score_at_w``), N_d counting the base demo (``budget_counts_base``), r ~ U(0, R)
+(``disk_draw``).
+
 Choices where the paper is silent (see docs/ARCHITECTURE.md): g~ starts at 1 like g; queried
 demo steps count as env steps; the candidate-evaluation roll-outs use the stochastic policy, as
 training roll-outs do.
@@ -142,7 +149,7 @@ class CLfD:
             raise RuntimeError("the demonstrator failed the base demo 10 times; lower demos.noise")
         size = self.env.start_size
         one = jnp.ones((), jnp.int32)
-        cands = C.add_candidate(C.Candidates.create(self.cur.max_candidates, size),
+        cands = C.add_candidate(C.Candidates.create(self.cur.max_candidates, size, self.cur.n_eval),
                                 C.base_state(base.states, base.length, one), C.ORIGIN_BASE)
         trace_starts, trace_steps = queries.empty_trace(self.cur.demo_budget, size)
         state = CLfDState(
@@ -202,7 +209,8 @@ class CLfD:
                        "query_stage": s.query_stage, "candidates": jnp.sum(s.candidates.active)}
 
     def wants_query(self, s: CLfDState, any_active: jax.Array, hp: CLfDHparams) -> jax.Array:
-        return any_active & (s.iteration % hp.query_every == 0) & (s.n_queried < hp.demo_budget)
+        budget = hp.demo_budget - (1 if self.cur.budget_counts_base else 0)
+        return any_active & (s.iteration % hp.query_every == 0) & (s.n_queried < budget)
 
     # ------------------------------------------------------------------ one iteration
     def _success_rates(self, steps, learner, starts: jax.Array, key: jax.Array, active: jax.Array):
@@ -223,12 +231,17 @@ class CLfD:
 
         # 1. evaluate every active candidate (inactive slots keep the shapes fixed; their episodes
         # are not simulated, so they add nothing to R or the step count, and are masked out of the scores).
-        disk = jax.vmap(lambda c, k: C.sample_disk(env, k, c, h.radius, cur.n_eval, cur.push_hand))
-        eval_starts = disk(cands.centre, jax.random.split(k_disk, K))
+        lines = cur.base_candidate == "in_place"
+        def starts_of(key, c, i, n):
+            return C.sample_candidate(env, key, c, i, h.radius, n, cur.push_hand, cur.disk_draw, lines)
+        eval_starts = jax.vmap(lambda k, i: starts_of(k, cands, i, cur.n_eval))(jax.random.split(k_disk, K), jnp.arange(K))
+        if cur.fixed_eval_starts:  # drawn once per slot (added, moved or widened), then reused
+            eval_starts = jnp.where(cands.has_starts[:, None, None], cands.starts, eval_starts)
+            cands = cands.replace(starts=eval_starts, has_starts=cands.active)
         q, traj = self._success_rates(steps, state.learner, eval_starts, k_eval, cands.active & state.live)
         rollout_buffer = buffers.add_trajectories(state.rollout_buffer, traj)  # inactive slots' episodes hold no step
         eval_steps = jnp.sum(traj.length).astype(jnp.int32)
-        score = jnp.where(cands.active, C.reachability_score(q, h.w), C.SCORE_INACTIVE)
+        score = jnp.where(cands.active, C.reachability_score(q, h.w, cur.score_at_w == "edge"), C.SCORE_INACTIVE)
         cands = cands.replace(success=jnp.where(cands.active, q, cands.success), score=score)
         i = C.select(k_sel, score, cands.active)
         # the curriculum trace: every slot as evaluated this iteration (origin -1: inactive)
@@ -237,7 +250,7 @@ class CLfD:
 
         # 2-3. train from c* (or rho_0 when the list is empty).
         k_c, k_rho = jax.random.split(k_train)
-        from_curriculum = C.sample_disk(env, k_c, cands.centre[i], h.radius, cur.n_train, cur.push_hand)
+        from_curriculum = starts_of(k_c, cands, i, cur.n_train)
         from_rho0 = jax.vmap(env.sample_start)(jax.random.split(k_rho, cur.n_train))
         train_starts = jnp.where(any_active, from_curriculum, from_rho0)
         def counted(n):  # evaluation steps toward the budget and the x-axis (curriculum.count_eval_steps)
@@ -245,19 +258,28 @@ class CLfD:
 
         state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + counted(eval_steps))
         state, metrics = steps.train_on(state, train_starts, hp)
+        utd = self.cfg.learner.utd
+        if cur.update_on_eval:  # the candidate evaluation's steps update too, as the training steps do
+            state, metrics = steps.extra_updates(state, eval_steps * utd, hp, metrics)
 
         # 4. post-update evaluation of c*, removal, base-demo stage.
-        post_starts = C.sample_disk(env, k_post, cands.centre[i], h.radius, cur.n_eval, cur.push_hand)
+        post_starts = eval_starts[i] if cur.fixed_eval_starts else starts_of(k_post, cands, i, cur.n_eval)
         post_active = (any_active & state.live)[None]
         q_post, post = self._success_rates(steps, state.learner, post_starts[None], k_post_roll, post_active)
         q_post = q_post[0]
         post_steps = jnp.sum(post.length).astype(jnp.int32)  # 0 when no candidate was left (not simulated)
-        remove = any_active & (q_post >= h.w)
-        cands = cands.replace(active=cands.active & ~((jnp.arange(K) == i) & remove))
+        if cur.update_on_eval:
+            state, metrics = steps.extra_updates(state, post_steps * utd, hp, metrics)
+        mastered = any_active & (q_post >= h.w)
         last_stage = jnp.minimum(s.base_length, h.max_stage)
-        advance_base = any_active & (cands.origin[i] == C.ORIGIN_BASE) & (s.stage < last_stage)
-        stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, last_stage), s.stage)
-        cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
+        if lines:
+            cands, stage, remove = self._in_place(s, cands, i, mastered, last_stage, h)
+        else:
+            remove = mastered
+            cands = cands.replace(active=cands.active & ~((jnp.arange(K) == i) & remove))
+            advance_base = any_active & (cands.origin[i] == C.ORIGIN_BASE) & (s.stage < last_stage)
+            stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, last_stage), s.stage)
+            cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
         s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1,
                       curriculum_eval_steps=s.curriculum_eval_steps + eval_steps + post_steps)
         state = state.replace(strategy=s, env_steps=state.env_steps + counted(post_steps))
@@ -291,7 +313,36 @@ class CLfD:
             curriculum_eval_steps=s.curriculum_eval_steps,
             candidates_dropped=s.candidates.dropped, base_length=s.base_length, **trace, **human_query,
         )
+        if lines:
+            metrics["line_width"] = jnp.max(jnp.where(s.candidates.origin == C.ORIGIN_LINE, s.candidates.width, 0.0))
         return state, metrics
+
+    def _in_place(self, s: CLfDState, cands: C.Candidates, i: jax.Array, mastered: jax.Array,
+                  last_stage: jax.Array, h: CLfDHparams):
+        """The authors' base candidate (``base_candidate=in_place``), after c*'s post-update
+        evaluation: a mastered query candidate leaves; a mastered base candidate is never removed
+        but moves, in place, delta_g further back along the base demo, or, at T_b, becomes the start
+        line within ``line_width`` of the base start; a mastered start-line candidate widens by
+        ``line_width``. Returns (candidates, stage g, removed)."""
+        one = jnp.arange(cands.active.shape[0]) == i
+        origin = cands.origin[i]
+        remove = mastered & (origin == C.ORIGIN_QUERY)
+        base = mastered & (origin == C.ORIGIN_BASE)
+        move = base & (s.stage < last_stage)
+        to_line = base & (s.stage >= s.base_length)  # at the base demo's start (max_stage < T_b: stays)
+        widen = mastered & (origin == C.ORIGIN_LINE)
+        stage = jnp.where(move, C.advance(s.stage, h.delta_g, last_stage), s.stage)
+        centre = C.base_state(s.base_states, s.base_length, stage)
+        width = self.cur.line_width
+        redraw = one & (move | to_line | widen)
+        cands = cands.replace(
+            active=cands.active & ~(one & remove),
+            centre=jnp.where((one & move)[:, None], centre[None], cands.centre),
+            origin=jnp.where(one & to_line, C.ORIGIN_LINE, cands.origin),
+            width=jnp.where(one & to_line, width, jnp.where(one & widen, cands.width + width, cands.width)),
+            has_starts=cands.has_starts & ~redraw,
+        )
+        return cands, stage, remove
 
 
 def query_records(queries: list[dict], train_rows: list[dict]) -> list[dict]:

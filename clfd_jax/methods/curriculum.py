@@ -5,7 +5,9 @@ cube for Push: the first three entries of a start vector) uniform in a disk of `
 around the centre's, everything else as in the centre except, for Push, the hand and the cube's
 height (``sample_disk``). A query start lies on the goal-centred arc through a base-demo state
 (``sample_arc``). The candidate list is a fixed-capacity table (``Candidates``) with an
-``active`` mask, so that every rule here is jittable and vmappable over runs.
+``active`` mask, so that every rule here is jittable and vmappable over runs. A start-line
+candidate (``ORIGIN_LINE``, the authors' code's last stage) is a segment of the task's start line
+instead of a disk (``sample_line``).
 ``clfd_jax.methods.clfd`` strings these rules into one training iteration.
 """
 
@@ -18,7 +20,7 @@ from flax import struct
 from envs.base import ObstacleEnv
 from envs.sampling import rejection_sample
 
-ORIGIN_BASE, ORIGIN_QUERY = 0, 1
+ORIGIN_BASE, ORIGIN_QUERY, ORIGIN_LINE = 0, 1, 2
 SCORE_INACTIVE = -1
 DEFAULT_RADIUS = {"reach": 0.10, "push": 0.05}  # the prototype's disk radii (EE / cube)
 WORKSPACE_HALF = 0.25  # curriculum and query samples outside [-0.25, 0.25]^2 are rejected
@@ -45,9 +47,14 @@ class Candidates:
     success: jax.Array  # [K] float32: last measured success rate (NaN before the first)
     score: jax.Array  # [K] int32: last reachability score (SCORE_INACTIVE when inactive)
     dropped: jax.Array  # () int32: candidates that found no free slot (raise max_candidates)
+    width: jax.Array  # [K] float32: half-width (m) of an ORIGIN_LINE segment, 0 for a disk
+    # [K, n_eval, start_size] evaluation starts kept for reuse (curriculum.fixed_eval_starts) and
+    # [K] whether a slot's are drawn yet (a slot added, moved or widened draws new ones)
+    starts: jax.Array
+    has_starts: jax.Array
 
     @classmethod
-    def create(cls, capacity: int, start_size: int) -> "Candidates":
+    def create(cls, capacity: int, start_size: int, n_eval: int = 1) -> "Candidates":
         return cls(
             centre=jnp.zeros((capacity, start_size), jnp.float32),
             active=jnp.zeros((capacity,), bool),
@@ -55,6 +62,9 @@ class Candidates:
             success=jnp.full((capacity,), jnp.nan, jnp.float32),
             score=jnp.full((capacity,), SCORE_INACTIVE, jnp.int32),
             dropped=jnp.zeros((), jnp.int32),
+            width=jnp.zeros((capacity,), jnp.float32),
+            starts=jnp.zeros((capacity, n_eval, start_size), jnp.float32),
+            has_starts=jnp.zeros((capacity,), bool),
         )
 
 
@@ -71,12 +81,16 @@ def add_candidate(c: Candidates, centre: jax.Array, origin: int | jax.Array, whe
         origin=jnp.where(one, jnp.asarray(origin, jnp.int32), c.origin),
         success=jnp.where(one, jnp.nan, c.success),
         dropped=c.dropped + (jnp.asarray(when) & ~free[slot]).astype(jnp.int32),
+        width=jnp.where(one, 0.0, c.width),
+        has_starts=c.has_starts & ~one,
     )
 
 
-def reachability_score(q: jax.Array, w: jax.Array) -> jax.Array:
-    """2 if q == 0 (not yet reachable), 3 if 0 < q < w (at the edge), 1 if q >= w (mastered)."""
-    return jnp.where(q >= w, 1, jnp.where(q > 0, 3, 2)).astype(jnp.int32)
+def reachability_score(q: jax.Array, w: jax.Array, edge_at_w: bool = False) -> jax.Array:
+    """2 if q == 0 (not yet reachable), 3 if 0 < q < w (at the edge), 1 if q >= w (mastered).
+    ``edge_at_w`` (the authors' code): q == w scores 3, mastered only above w."""
+    mastered = q > w if edge_at_w else q >= w
+    return jnp.where(mastered, 1, jnp.where(q > 0, 3, 2)).astype(jnp.int32)
 
 
 def select(key: jax.Array, score: jax.Array, active: jax.Array) -> jax.Array:
@@ -142,21 +156,47 @@ def _place_hand(env: ObstacleEnv, start: jax.Array, push_hand: str) -> jax.Array
     return jnp.where(_valid(env, start), start, behind)
 
 
+DISK_DRAWS = ("area", "radius")
+
+
 def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax.Array | float, n: int,
-                push_hand: str = "centre") -> jax.Array:
+                push_hand: str = "centre", draw: str = "area") -> jax.Array:
     """``n`` valid starts of rho_0(s_0 | centre): the key position uniform over the disk's valid
-    part. Push: the hand as ``push_hand`` says (``_place_hand``; ``"offset"`` is invalid for every
-    cube position when the centre's hand touches the cube). Where fewer than ``n`` of the ``8 n``
-    proposals are valid, valid ones repeat; where none is, every row is the centre (a reached
-    state, though possibly not a valid start)."""
+    part (``draw="area"``; ``"radius"``, the authors' code: distance r ~ U(0, radius), so starts
+    bunch near the centre). Push: the hand as ``push_hand`` says (``_place_hand``; ``"offset"``
+    is invalid for every cube position when the centre's hand touches the cube). Where fewer than
+    ``n`` of the ``8 n`` proposals are valid, valid ones repeat; where none is, every row is the
+    centre (a reached state, though possibly not a valid start)."""
+    if draw not in DISK_DRAWS:
+        raise ValueError(f"draw must be one of {DISK_DRAWS}, got {draw!r}")
+
     def propose(k):
         k_r, k_a = jax.random.split(k)
-        r = radius * jnp.sqrt(jax.random.uniform(k_r))  # uniform over the disk's area
+        u = jax.random.uniform(k_r)
+        r = radius * (jnp.sqrt(u) if draw == "area" else u)
         a = jax.random.uniform(k_a, minval=-jnp.pi, maxval=jnp.pi)
         return _place_hand(env, _with_position(env, centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)])), push_hand)
 
     starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), n)
     return jnp.where(jnp.any(ok), starts, centre[None])
+
+
+def sample_line(env: ObstacleEnv, key: jax.Array, centre: jax.Array, width: jax.Array, n: int) -> jax.Array:
+    """``n`` starts uniform on the part of the task's start line within ``width`` of ``centre``'s
+    lateral offset (the key position's y): the authors' start-line candidate."""
+    half = env.spec.start_half_width
+    lo, hi = jnp.maximum(centre[1] - width, -half), jnp.minimum(centre[1] + width, half)
+    return jax.vmap(env.start_line)(jax.random.uniform(key, (n,), minval=lo, maxval=hi))
+
+
+def sample_candidate(env: ObstacleEnv, key: jax.Array, cands: Candidates, i: jax.Array, radius: jax.Array | float,
+                     n: int, push_hand: str, draw: str, lines: bool) -> jax.Array:
+    """``n`` starts of candidate ``i``: its disk, or its start-line segment where it is one (only
+    looked at with ``lines``, the in-place base candidate's rule)."""
+    disk = sample_disk(env, key, cands.centre[i], radius, n, push_hand, draw)
+    if not lines:
+        return disk
+    return jnp.where(cands.origin[i] == ORIGIN_LINE, sample_line(env, key, cands.centre[i], cands.width[i], n), disk)
 
 
 def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples: int,
