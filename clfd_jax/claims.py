@@ -305,12 +305,14 @@ def _convergence_steps(rec: dict, ceiling: float) -> np.ndarray:
                     float)
 
 
-def faster_test(a: dict, b: dict, need_b: tuple[int, str] | None = None) -> tuple[str, Part, np.ndarray, np.ndarray]:
+def faster_test(a: dict, b: dict, need_b: tuple[int, str] | None = None,
+                name_b: str = "the other") -> tuple[str, Part, np.ndarray, np.ndarray]:
     """Whether record a's seeds converge sooner than b's: medians and a one-sided exact U test,
     an unconverged seed counting as the larger budget, after every converged one. Where b's budget
     is below ``need_b`` (env steps, why) and the test fails, it is run again with b's unconverged
     seeds after every seed of a (the best case that budget leaves open): failing there too, it is
-    not reproduced; else undecidable. Returns (statistic, part, steps a, steps b)."""
+    not reproduced; else undecidable. ``name_b`` names b in the reason. Returns (statistic, part,
+    steps a, steps b)."""
     ceiling = max(budget(a), budget(b))
     x, y = _convergence_steps(a, ceiling), _convergence_steps(b, ceiling)
     mx, my = np.median(x), np.median(y)
@@ -318,7 +320,7 @@ def faster_test(a: dict, b: dict, need_b: tuple[int, str] | None = None) -> tupl
     stat = f"medians {mx:,.0f} vs {my:,.0f}, U = {u:g}, p = {p:.3g}"
     open_b = np.array([r["convergence_step"] is None for r in b["seeds"].values()])
     short = need_b is not None and _short(b, need_b[0]) and open_b.any()
-    budget_reason = (f"{open_b.sum()} of {len(y)} seeds of the slower side not converged in a budget of "
+    budget_reason = (f"{open_b.sum()} of {len(y)} {name_b} seeds not converged in a budget of "
                      f"{budget(b):,} < {_need_text(*need_b)}" if short else "")
     if (seeds := _seeds_undecided(len(x), len(y))) is not None:
         return stat, Part(UNDECIDABLE, "; ".join(r for r in (seeds.reason, budget_reason) if r)), x, y
@@ -360,7 +362,7 @@ class Better:
             elif p < ALPHA:
                 part = Part(REPRODUCED)
             elif convergence(recs[0], SOLVED)[0] and convergence(rec, SOLVED)[0]:
-                stat, part, _, _ = faster_test(recs[0], rec, self.steps.get(m))
+                stat, part, _, _ = faster_test(recs[0], rec, self.steps.get(m), m)
                 text += f" (both converge: convergence {stat})"
                 part = part if part.verdict != NOT_REPRODUCED else Part(NOT_REPRODUCED, f"not above {m}: p = {p:.3g}, "
                                                                                        f"and {part.reason}")
@@ -398,7 +400,7 @@ class Faster:
 
     def check(self, recs: list[dict]) -> tuple[str, str, Part]:
         steps = [[r["convergence_step"] for r in rec["seeds"].values()] for rec in recs]
-        stat, part, clfd, early = faster_test(*recs, self.early_needs)
+        stat, part, clfd, early = faster_test(*recs, self.early_needs, "early")
         mc, me = np.median(clfd), np.median(early)
         pace = f"clfd {abs(1 - mc / me):.1%} {'faster' if mc <= me else 'slower'}"
         means = "; ".join(f"{m} {convergence(r, 0.0)[1]}" for m, r in zip(("clfd", "early"), recs))

@@ -213,7 +213,7 @@ def test_a_speed_comparison_with_unconverged_early_seeds_before_80k_is_undecidab
     row = _verdict(claims.verdicts(records), ORDERING[1], task)
     assert row["verdict"] == verdict and "p = 0.105" in row["statistic"]
     if verdict == claims.UNDECIDABLE:
-        assert row["reason"].startswith(f"10 of 10 seeds of the slower side not converged in a budget of {budget:,} < 80,000")
+        assert row["reason"].startswith(f"10 of 10 early seeds not converged in a budget of {budget:,} < 80,000")
 
 
 def test_only_clfd_converging_needs_every_baseline_run_to_the_task_budget():
