@@ -53,7 +53,8 @@ def build(
     Demos are drawn in batches of ``size``; failures are discarded and more are drawn (at most
     ``max_rounds`` batches), as a person would repeat a failed attempt.
     """
-    demo = _demonstrator(env, *oracle.human_like(env, noise, speed))
+    noise, speed = oracle.human_like(env, noise, speed)
+    demo = _demonstrator(env, noise, speed)
     kept: list[Trajectory] = []
     n_kept = 0
     for _ in range(max_rounds):
@@ -65,7 +66,9 @@ def build(
         if n_kept >= size:
             break
     if n_kept < size:
-        raise RuntimeError(f"only {n_kept} of {size} demos succeeded in {max_rounds} rounds; lower the noise")
+        raise DemoPoolError(f"only {n_kept} of {size} {env.spec.name} demos reached the goal within {env.spec.horizon} steps "
+                            f"in {max_rounds} rounds at pace {speed:g} and noise {noise:g}: raise the pace (--speed) or "
+                            f"lower the noise (--noise)")
     return jax.tree.map(lambda *xs: jnp.asarray(np.concatenate(xs)[:size]), *kept)
 
 
@@ -185,7 +188,10 @@ def main(argv: list[str] | None = None) -> None:
         env = envs.make(a.task)
     except ValueError as e:
         raise SystemExit(f"error: {e}")
-    pool = build(env, jax.random.PRNGKey(a.seed), a.size, a.noise, a.speed)
+    try:
+        pool = build(env, jax.random.PRNGKey(a.seed), a.size, a.noise, a.speed)
+    except DemoPoolError as e:
+        raise SystemExit(f"error: {e}")
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     save(a.out, pool, a.task)
     lengths = np.asarray(pool.length)

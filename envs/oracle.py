@@ -8,8 +8,8 @@ closed-loop: noise, drift and an imperfect push are corrected on the next step.
 ``noise`` makes it human-like: an AR(1) (temporally correlated, like a hand on a joystick)
 perturbation of the action with standard deviation ``noise`` in action units, faded out within
 a few centimetres of an obstacle (people slow down and take care there). ``speed`` caps the
-action (a person on a joystick rarely moves at full throttle; it also sets how many steps a
-demo takes, hence how many stages a base-demo curriculum has). The pool keeps only
+action: the demonstrator's pace (a person on a joystick moves at most 1 cm a step; it also sets how
+many steps a demo takes, hence how many stages a base-demo curriculum has). The pool keeps only
 successful demos, but the oracle is meant to succeed with noise too (tests pin >= 98 %).
 """
 
@@ -28,10 +28,13 @@ NOISE_CORRELATION = 0.8  # AR(1) coefficient per control step (0.04 s)
 # The "human-like" noise level used for demo pools. Pushing is less forgiving (a perturbed
 # push loses contact and must be re-set), so its level is lower.
 HUMAN_NOISE = {"reach": 0.2, "push": 0.1}
-# The "human-like" speed cap used for demo pools: a careful half throttle when reaching; pushing
-# needs full throttle for the re-positioning moves to fit in the 120-step limit (pushes
-# themselves are capped by PUSH_SPEED).
-HUMAN_SPEED = {"reach": 0.5, "push": 1.0}
+# The "human-like" pace (action cap) of demo pools, matched to the human pools of the authors'
+# code (ReachV0 54.1 steps a demo, PushV0 81.7: its joystick moves at most 1 cm a step an axis):
+# measured over 60 demos from rho_0 (`python -m bench demo_pace`), 0.18 gives ReachV0 demos of
+# 50.6 steps (all succeed) and 0.8 PushV0 demos of 78.2 (93 % of attempts succeed in 120 steps;
+# a pool keeps the successful ones, as a person repeats a failed attempt). Pushes are further
+# capped by PUSH_SPEED.
+HUMAN_SPEED = {"reach": 0.18, "push": 0.8}
 NOISE_AXES = np.array([1.0, 1.0, 0.0], np.float32)  # people steer in the table plane; height stays deliberate
 # (numpy, like every module-level constant here: importing envs starts no JAX backend)
 NOISE_FADE = (0.01, 0.04)  # noise is 0 at this clearance (m) from an obstacle and full beyond

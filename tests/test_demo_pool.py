@@ -3,6 +3,8 @@ oracle demos: the pool's logic does not depend on the physics that made them).""
 
 from __future__ import annotations
 
+import re
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -89,3 +91,13 @@ def test_unreadable_and_missing_files(pool, tmp_path):
         demo_pool.load(junk, env)
     with pytest.raises(DemoPoolError, match="does not exist"):
         demo_pool.load(tmp_path / "nope.npz", env)
+
+
+def test_a_pool_that_cannot_be_built_says_why_in_one_line(capsys):
+    """At a pace no demo can reach the goal at within the horizon, the CLI names the pace, the
+    noise and the success count, and exits without a traceback."""
+    with pytest.raises(SystemExit) as e:
+        demo_pool.main(["--task", "PointReachV0", "--out", "/tmp/never.npz", "--size", "2", "--speed", "0.01"])
+    message = str(e.value)
+    assert re.match(r"error: only [01] of 2 PointReachV0 demos reached the goal", message) and "pace 0.01" in message
+    assert "noise 0.2" in message and "\n" not in message
