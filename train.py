@@ -26,7 +26,9 @@ QUICKSTART = "configs/quickstart.yaml"
 def sweep_main(argv) -> int:
     """``train.py sweep``: every point of a grid as one compiled, vmapped program (clfd_jax.running.sweep)."""
     p = argparse.ArgumentParser(prog="train.py sweep", description=sweep_main.__doc__)
-    p.add_argument("--grid", required=True, help="grid YAML (configs/sweeps/<name>.yaml)")
+    p.add_argument("--grid", help="grid YAML (configs/sweeps/<name>.yaml)")
+    p.add_argument("--resume", metavar="SWEEP_DIR", default=None,
+                   help="continue the sweep in SWEEP_DIR as it was started (in several processes: every process)")
     p.add_argument("--config", default=None, help="run config (default: the grid file's `config:`)")
     p.add_argument("overrides", nargs="*", help="section.key=value for every point, e.g. run.total_env_steps=40000")
     p.add_argument("--devices", type=int, default=None, help="local devices to shard the runs over (default: all)")
@@ -35,17 +37,31 @@ def sweep_main(argv) -> int:
     p.add_argument("--max-batch", type=int, default=None, help="at most this many runs at once (default: what fits)")
     p.add_argument("--out-dir", default=None, help="root of the sweep folder (default: the config's run.out_dir)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (e.g. for logs)")
+    from clfd_jax.running import distributed
+
+    distributed.add_arguments(p)
     args = p.parse_intermixed_args(argv)
+    if (args.grid is None) == (args.resume is None) or (args.resume and (args.overrides or args.config)):
+        p.error("give --grid (a new sweep, with --config and overrides if any) or --resume SWEEP_DIR (nothing else)")
     from clfd_jax.running import runner, sweep
     from clfd_jax.config import ConfigError
     from clfd_jax.core.grid import load_grid
 
     try:
-        grid = load_grid(args.grid, args.config, tuple(args.overrides))
-        summary = sweep.run_sweep(grid, args.out_dir and pathlib.Path(args.out_dir), args.devices, args.segment_points,
-                                  args.max_batch, progress=not args.no_progress)
-    except (sweep.GridError, ConfigError, runner.ResumeError) as e:
+        cluster = distributed.from_args(args)
+        if cluster:
+            distributed.initialize(cluster)
+        if args.resume:
+            summary = sweep.resume_sweep(pathlib.Path(args.resume), not args.no_progress, args.devices)
+        else:
+            grid = load_grid(args.grid, args.config, tuple(args.overrides))
+            summary = sweep.run_sweep(grid, args.out_dir and pathlib.Path(args.out_dir), args.devices,
+                                      args.segment_points, args.max_batch, progress=not args.no_progress)
+    except distributed.ProcessLost as e:
         print(f"error: {e}", file=sys.stderr)
+        distributed.leave(distributed.EXIT_LOST)
+    except (sweep.GridError, ConfigError, runner.ResumeError, distributed.DistributedError) as e:
+        print(f"error: {distributed.label()}{e}", file=sys.stderr)
         return 2
     print("summary: " + json.dumps({k: v for k, v in summary.items() if k != "table"}))
     print(summary["table"])

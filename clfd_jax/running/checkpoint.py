@@ -2,7 +2,10 @@
 
 Orbax writes each checkpoint to a temporary folder and renames it when complete, so a run
 killed at any moment (also mid-save) leaves its last complete checkpoint readable; ``latest``
-only ever sees complete ones. A complete checkpoint that was damaged afterwards (a truncated
+only ever sees complete ones. In several processes (a multi-host sweep, ``running/distributed.py``)
+every process writes its own shards of the state into that folder and process 0 writes the rest
+(host arrays, metadata) and renames it once every process has finished: the commit is atomic
+across processes, on a filesystem they all see. A complete checkpoint that was damaged afterwards (a truncated
 array file, an emptied metadata file: a full disk, a copy cut short) is moved aside to
 ``<run>/checkpoints_damaged/`` with a message naming it, and ``latest`` restores the next older
 one (the run then redoes the steps in between, with the same results). The resolved config is
@@ -111,8 +114,15 @@ class RunCheckpoints:
 
     def _set_aside(self, step: int, error: BaseException) -> None:
         """Moves the checkpoint of ``step`` out of the manager's folder, so the run can write that
-        step again, and says so."""
+        step again, and says so. In several processes (a multi-host sweep) a process sees only its
+        own shards fail, and moving a folder the others read would part them: refused instead."""
+        import jax
+
         src = pathlib.Path(str(self.manager.directory)) / str(step)
+        if jax.process_count() > 1:
+            raise ResumeError(f"process {jax.process_index()}: the checkpoint of step {step} does not restore "
+                              f"({_reason(error)}); move {src} out of {src.parent} (to {self.run_dir / DAMAGED}) "
+                              "and resume again: every process then restores the one before it")
         dest_root = self.run_dir / DAMAGED
         dest_root.mkdir(parents=True, exist_ok=True)
         dest, n = dest_root / str(step), 1

@@ -29,6 +29,7 @@ Outputs in ``runs/<sweep>/``: ``sweep.yaml`` (the grid and the static config), `
 from __future__ import annotations
 
 import functools
+import hashlib
 import json
 import math
 import os
@@ -44,7 +45,7 @@ from jax.sharding import PartitionSpec as P
 
 from clfd_jax import methods
 from clfd_jax.analysis import stats, sweep_report
-from clfd_jax.running import compile_cache, runner
+from clfd_jax.running import compile_cache, distributed, runner
 from clfd_jax.running.checkpoint import RunCheckpoints
 from clfd_jax.running.metrics_log import to_python
 from clfd_jax.schema import config_to_dict
@@ -74,6 +75,26 @@ def device_memory(device) -> int:
     return ram // max(len(jax.local_devices(backend=device.platform)), 1)
 
 
+def mesh_devices(n_devices: int | None = None) -> tuple[int, list]:
+    """The sweep's devices: the first ``n_devices`` of each process (default: as many as the
+    process with the fewest has), listed process by process, so that a process's devices hold a
+    block of whole runs; returns that count per process and the list."""
+    by_process: dict[int, list] = {}
+    for d in jax.devices():
+        by_process.setdefault(d.process_index, []).append(d)
+    for ds in by_process.values():
+        ds.sort(key=lambda d: d.id)
+    local = by_process[jax.process_index()]
+    n = n_devices or min(len(ds) for ds in by_process.values())
+    if not 1 <= n <= len(local):
+        raise GridError(f"--devices {n_devices}: this host has {len(local)} ({local[0].platform})")
+    short = {p: len(ds) for p, ds in sorted(by_process.items()) if len(ds) < n}
+    if short:
+        raise GridError(f"--devices {n}: " + ", ".join(f"process {p} has {c}" for p, c in short.items())
+                        + "; give every process as many devices, or sweep with fewer (--devices)")
+    return n, [d for p in sorted(by_process) for d in by_process[p][:n]]
+
+
 class Sweep:
     def __init__(self, grid: Grid, n_devices: int | None = None, segment_points: int | None = None,
                  max_batch: int | None = None):
@@ -87,10 +108,9 @@ class Sweep:
         self.points = grid.points()
         self.point_cfgs = grid.configs
         self._check_knobs_matter()
-        devices = jax.local_devices()
-        if n_devices is not None and not 1 <= n_devices <= len(devices):
-            raise GridError(f"--devices {n_devices}: this host has {len(devices)} ({devices[0].platform})")
-        self.devices = devices[: n_devices or len(devices)]
+        self.process, self.n_processes = jax.process_index(), jax.process_count()
+        self.n_local, self.devices = mesh_devices(n_devices)
+        self.local_devices = [d for d in self.devices if d.process_index == self.process]
         self.mesh = Mesh(np.array(self.devices), ("runs",))
         R = self.cfg.run
         self.targets = eval_points(R.total_env_steps, R.eval_every)
@@ -128,13 +148,35 @@ class Sweep:
             self._init_cache[key] = runner.initial_state(self.trainer, cfg)
         return self._init_cache[key]
 
+    def my_rows(self, batch: int) -> slice:
+        """The rows of a batch that this process's devices hold: whole runs, a block of them (the
+        mesh lists the devices process by process)."""
+        per_process = batch // len(self.devices) * self.n_local
+        return slice(self.process * per_process, (self.process + 1) * per_process)
+
+    def put(self, tree, batch: int):
+        """This process's rows (``my_rows``) of a batch as global arrays over the mesh."""
+        sharding = NamedSharding(self.mesh, P("runs"))
+        if self.n_processes == 1:
+            return jax.device_put(tree, sharding)
+        first = self.my_rows(batch).start
+
+        def leaf(x):
+            def rows(index):
+                s = index[0]
+                return x[(s.start or 0) - first:(batch if s.stop is None else s.stop) - first]
+            return jax.make_array_from_callback((batch, *x.shape[1:]), sharding, rows)
+        return jax.tree.map(leaf, tree)
+
     def batch_inputs(self, indices: list[int]):
-        state = stack([self.initial_state(self.point_cfgs[i]) for i in indices])
-        return jax.device_put(state, NamedSharding(self.mesh, P("runs"))), self.batch_hparams(indices)
+        """A batch's initial states and hyperparameters; each process builds only its own runs'."""
+        mine = indices[self.my_rows(len(indices))]
+        state = stack([self.initial_state(self.point_cfgs[i]) for i in mine])
+        return self.put(state, len(indices)), self.batch_hparams(indices)
 
     def batch_hparams(self, indices: list[int]):
-        hp = stack([self.trainer.hparams_for(self.point_cfgs[i]) for i in indices])
-        return jax.device_put(hp, NamedSharding(self.mesh, P("runs")))
+        mine = indices[self.my_rows(len(indices))]
+        return self.put(stack([self.trainer.hparams_for(self.point_cfgs[i]) for i in mine]), len(indices))
 
     @functools.cached_property
     def run_template(self):
@@ -169,40 +211,72 @@ class Sweep:
                                          f"{len(self.points)} runs"))
         n_dev = len(self.devices)
         per_run_state = tree_bytes(self.run_template)
-        limit = int(device_memory(self.devices[0]) * MEMORY_FRACTION)  # per device, as XLA reports use
+        limit = int(device_memory(self.local_devices[0]) * MEMORY_FRACTION)  # per device, as XLA reports use
         n = len(self.points)
         batch = math.ceil(min(n, self.max_batch or n) / n_dev) * n_dev
+        self._check_every_process_has_runs(batch)
         # state in and out, plus the program's temporaries: start from the state alone, then ask XLA.
         batch = min(batch, max(1, limit // (3 * per_run_state)) * n_dev)
         targets = jnp.asarray(self.padded_targets[: self.segment_points])
-        while True:
+
+        def compile_for(batch):
             indices = self._batch_indices(batch, 0)
             state, hp = self.batch_template(indices), self.batch_hparams(indices)  # shapes: nothing runs yet
             t = time.perf_counter()
             lowered = self.program().lower(state, hp, targets)
             compiled = lowered.compile()
-            compile_s = time.perf_counter() - t
             mem = compiled.memory_analysis()
             used = (mem.argument_size_in_bytes + mem.output_size_in_bytes + mem.temp_size_in_bytes
                     - mem.alias_size_in_bytes) if mem is not None else 3 * per_run_state * batch // n_dev
+            return lowered, compiled, time.perf_counter() - t, used
+
+        while True:
+            lowered, compiled, compile_s, used = compile_for(batch)
             if used <= limit or batch == n_dev:
                 break
             batch = max(n_dev, int(batch * limit / used) // n_dev * n_dev)
+        agreed = min(int(b) for b in distributed.exchange("plan", str(batch)))  # the same program on every process
+        if agreed != batch:
+            batch = agreed
+            lowered, compiled, compile_s, used = compile_for(batch)
         self._compiled = compiled
         self.row_shapes = lowered.out_info[1]  # [batch, segment_points, ...] per recorded quantity
         n_batches = math.ceil(n / batch)
         plan = {
-            "runs": n, "devices": n_dev, "device": self.devices[0].device_kind, "batch": batch, "batches": n_batches,
+            "runs": n, "processes": self.n_processes, "devices": n_dev, "device": self.devices[0].device_kind,
+            "batch": batch, "batches": n_batches,
             "per_run_state_mb": round(per_run_state / 2**20, 2), "program_mb": round(used / 2**20, 1),
             "memory_limit_mb": round(limit / 2**20), "segment_points": self.segment_points,
             "segments": self.n_segments, "compile_s": round(compile_s, 1),
         }
-        log(f"sweep {self.grid.name}: {n} runs on {n_dev} x {plan['device']}; state {plan['per_run_state_mb']} MB/run; "
+        where = f"{n_dev} x {plan['device']}" if self.n_processes == 1 else \
+            f"{self.n_processes} processes x {self.n_local} x {plan['device']}"
+        padded = n_batches * batch - n
+        log(f"sweep {self.grid.name}: {n} runs on {where}; state {plan['per_run_state_mb']} MB/run; "
             f"program for {batch} runs needs {plan['program_mb']} MB per device of {plan['memory_limit_mb']} MB planned -> "
             f"{n_batches} batch(es) of {batch}; {self.n_segments} segment(s) of {self.segment_points} evaluation points; "
-            f"compiled in {compile_s:.1f} s")
+            f"compiled in {compile_s:.1f} s"
+            + (f"; {padded} padding copies of the last run fill the last batch (dropped)" if padded else ""))
         self._plan = plan
         return plan
+
+    def _check_every_process_has_runs(self, batch: int) -> None:
+        """Runs are dealt out in blocks per process; a grid too small for the processes would give
+        the last one nothing but padding copies: refused, with the numbers."""
+        if self.n_processes == 1:
+            return
+        n, per_process = len(self.points), self.my_rows(batch).stop - self.my_rows(batch).start
+        if n <= (self.n_processes - 1) * per_process:
+            most = math.ceil(n / per_process)
+            raise GridError(
+                f"the grid has {n} runs; over {self.n_processes} processes x {self.n_local} devices they go "
+                f"{batch // len(self.devices)} per device, {per_process} per process, so process {self.n_processes - 1} "
+                f"would run only padding copies: run it on at most {most} processes, or fewer devices per process "
+                f"(--devices), or sweep more runs")
+
+    def gather(self, rows):
+        """A segment's rows, whole, on every process (process 0 writes them; every process saves them)."""
+        return distributed.allgather(rows, self.mesh)
 
     def run_segment(self, state, hp, s: int):
         targets = jnp.asarray(self.padded_targets[s * self.segment_points:(s + 1) * self.segment_points])
@@ -250,96 +324,176 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
     return out
 
 
+def _started_as(settings: dict) -> str:
+    p, d = settings.get("processes", 1), settings.get("devices")
+    return f"{p} process{'es' if p > 1 else ''} x {d} device{'s' if d != 1 else ''} each"
+
+
+def _check_same_everywhere(sweep: Sweep, record: dict, out: pathlib.Path, resume: bool) -> None:
+    """Every process must run the same sweep: each one's resolved grid, config and settings (a hash
+    of them, then what differs) against process 0's, before anything runs or is written."""
+    mine = json.dumps({"record": record, "out": str(out), "resume": resume}, sort_keys=True, default=str)
+    texts = distributed.exchange("sweep", mine)
+    first = json.loads(texts[0])
+    for p, text in enumerate(texts):
+        if text == texts[0]:
+            continue
+        other = json.loads(text)
+        a, b = first["record"], other["record"]
+        changes = (["the grid"] if a["grid"] != b["grid"] else []) + runner.config_changes(
+            a["static_config"], b["static_config"])
+        changes += [f"{k}: {a['settings'].get(k)!r} -> {v!r}" for k, v in b["settings"].items() if a["settings"].get(k) != v]
+        changes += [f"{k}: {first[k]!r} -> {other[k]!r}" for k in ("out", "resume") if first[k] != other[k]]
+        digest = [hashlib.sha256(t.encode()).hexdigest()[:12] for t in (texts[0], text)]
+        raise GridError(f"process {p} was started with another sweep than process 0 (hash {digest[1]} against "
+                        f"{digest[0]}: {'; '.join(changes) or 'see the command lines'}); start every process with the "
+                        f"same grid, config, overrides and flags (only the process id differs)")
+
+
 def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int | None = None,
               segment_points: int | None = None, max_batch: int | None = None, progress: bool = True,
               resume: bool = False, prepared: Sweep | None = None) -> dict:
     """Runs (or continues) a sweep; returns its summary (also in ``<out>/summary.json``).
-    ``prepared``: this grid's ``Sweep``, already built (and maybe planned) by the caller."""
+    ``prepared``: this grid's ``Sweep``, already built (and maybe planned) by the caller.
+
+    In several processes (``distributed.initialize`` first) every process calls this with the
+    same arguments: each runs its own block of runs, process 0 writes the sweep's files, and every
+    process writes its shards of each checkpoint."""
     from tqdm.auto import tqdm
 
-    sweep = prepared or Sweep(grid, n_devices, segment_points, max_batch)
-    out = pathlib.Path(out_root or sweep.cfg.run.out_dir) / grid.name
-    ckpt_dir = out / "checkpoints"
-    record = {"grid": grid.to_dict(), "static_config": config_to_dict(sweep.cfg),
-              "settings": {"segment_points": sweep.segment_points, "max_batch": sweep.max_batch}}
-    if resume:
+    out = pathlib.Path(out_root or (prepared.cfg if prepared else grid.static_config()).run.out_dir) / grid.name
+    saved = None
+    if resume and (out / "sweep.yaml").is_file():
         saved = yaml.safe_load((out / "sweep.yaml").read_text())
-        changes = (["grid"] if saved["grid"] != record["grid"] else []) + runner.config_changes(
-            saved["static_config"], record["static_config"], methods.config_keys(sweep.cfg))
-        if changes:
-            raise runner.ResumeError(f"refusing to resume {out}: its sweep.yaml differs from the sweep asked for "
-                                     f"({'; '.join(changes)}); rerun with the settings it was started with")
-        record["settings"] = saved["settings"]
-    elif runner.has_checkpoint(out):
-        raise runner.ResumeError(f"{out} already holds a sweep with checkpoints; continue it with "
-                                 f"`python train.py --resume {out}`, or give the grid another `name:`")
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "sweep.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
+        if n_devices is None and prepared is None:  # resume on the devices it was started with
+            n_devices = saved["settings"].get("devices")
+            if n_devices is not None:
+                n_devices = min(n_devices, len(jax.local_devices()))
+    sweep = prepared or Sweep(grid, n_devices, segment_points, max_batch)
+    record = {"grid": grid.to_dict(), "static_config": config_to_dict(sweep.cfg),
+              "settings": {"segment_points": sweep.segment_points, "max_batch": sweep.max_batch,
+                           "processes": sweep.n_processes, "devices": sweep.n_local}}
+    _check_same_everywhere(sweep, record, out, resume)
+    primary = sweep.process == 0
+    error = None
+    try:
+        if resume:
+            if saved is None:
+                raise runner.ResumeError(f"no sweep.yaml in {out} to resume" + (
+                    " (on this process's host: the sweep folder must be on a filesystem every process sees)"
+                    if sweep.n_processes > 1 else ""))
+            changes = (["grid"] if saved["grid"] != record["grid"] else []) + runner.config_changes(
+                saved["static_config"], record["static_config"], methods.config_keys(sweep.cfg))
+            if changes:
+                raise runner.ResumeError(f"refusing to resume {out}: its sweep.yaml differs from the sweep asked for "
+                                         f"({'; '.join(changes)}); rerun with the settings it was started with")
+            was, now = saved["settings"], record["settings"]
+            if "devices" in was and (was.get("processes", 1), was["devices"]) != (now["processes"], now["devices"]):
+                raise runner.ResumeError(
+                    f"{out} was started as {_started_as(was)}; this resume runs {_started_as(now)}: resume it with "
+                    f"{was.get('processes', 1)} process(es) (--num-processes) of {was['devices']} device(s) each "
+                    f"(--devices {was['devices']}), so that every run continues on the program it began with")
+            record["settings"] = {**now, **was}
+        elif runner.has_checkpoint(out):
+            raise runner.ResumeError(f"{out} already holds a sweep with checkpoints; continue it with "
+                                     f"`python train.py --resume {out}`, or give the grid another `name:`")
+    except runner.ResumeError as e:
+        error = e
+    distributed.agree("the start of the sweep", error)
+    if primary:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "sweep.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
 
-    plan = sweep.plan(log=lambda m: tqdm.write(m) if progress else print(m, flush=True))
+    def say(message: str) -> None:
+        if primary:
+            tqdm.write(message) if progress else print(message, flush=True)
+
+    plan = sweep.plan(log=say)
     batch = plan["batch"]
     rows = _rows_template(sweep, batch)
     ckpts = RunCheckpoints(out)
     b0, s0, wall0 = 0, 0, 0.0
     if resume and ckpts.manager.latest_step() is not None:
         template = {"state": sweep.batch_template(sweep._batch_indices(batch, 0)), "rows": rows}
-        restored, meta = ckpts.latest(template)
+        error = None
+        try:
+            restored, meta = ckpts.latest(template)
+            if meta["batch_size"] != batch:
+                raise runner.ResumeError(f"{out} was run in batches of {meta['batch_size']}, this machine plans {batch}; "
+                                         f"resume with --max-batch {meta['batch_size']} (or start the sweep anew)")
+        except runner.ResumeError as e:
+            error = e
+        distributed.agree("the checkpoint restore", error)
         b0, s0, wall0, rows = meta["batch"], meta["segment"], meta["wall_s"], {k: np.asarray(v) for k, v in restored["rows"].items()}
-        if meta["batch_size"] != batch:
-            raise runner.ResumeError(f"{out} was run in batches of {meta['batch_size']}, this machine plans {batch}; "
-                                     f"resume with --max-batch {meta['batch_size']} (or start the sweep anew)")
     t0 = time.perf_counter() - wall0
     n_batches, S = plan["batches"], sweep.segment_points
     bar = tqdm(total=n_batches * sweep.n_segments, initial=b0 * sweep.n_segments + s0, unit="segment",
-               disable=not progress, dynamic_ncols=True)
+               disable=not (progress and primary), dynamic_ncols=True)
     try:
         for b in range(b0, n_batches):
             indices = sweep._batch_indices(batch, b)
             if b == b0 and s0 > 0:  # the batch's states come from the checkpoint (no offline phase reruns)
-                state = jax.device_put(restored["state"], NamedSharding(sweep.mesh, P("runs")))
+                state = restored["state"] if sweep.n_processes > 1 else \
+                    jax.device_put(restored["state"], NamedSharding(sweep.mesh, P("runs")))
                 hp = sweep.batch_hparams(indices)
             else:
                 state, hp = sweep.batch_inputs(indices)
             for s in range(s0 if b == b0 else 0, sweep.n_segments):
                 state, seg_rows = sweep.run_segment(state, hp, s)
-                seg_rows = jax.device_get(seg_rows)
+                distributed.sync(f"segment {s + 1} of batch {b + 1}")  # names a process that is gone
+                seg_rows = sweep.gather(seg_rows)
                 for k, v in seg_rows.items():
                     rows[k][b * batch:(b + 1) * batch, s * S:(s + 1) * S] = v
-                done = seg_rows["env_steps"][:, -1]
                 bar.update(1)
+                # process 0: the whole batch; another process (a line per segment): its own runs
+                view = slice(None) if primary else sweep.my_rows(batch)
+                done = seg_rows["env_steps"][view, -1]
                 status = dict(batch=f"{b + 1}/{n_batches}", steps=int(done.min()),
-                              success=f"{float(np.mean(seg_rows['success_rate'][:, -1])):.2f}")
+                              success=f"{float(np.mean(seg_rows['success_rate'][view, -1])):.2f}")
                 so_far = slice(b * batch, (b + 1) * batch), slice(0, (s + 1) * S)
                 diverged = sum(_diverged_at(dedupe_evaluations({k: v[so_far][j] for k, v in rows.items()})) is not None
-                               for j in range(batch))
+                               for j in range(batch)[view])
                 if diverged:
                     status["diverged"] = diverged
                 bar.set_postfix(status, refresh=False)
-                if not progress:  # a line per segment for logs
-                    print(f"segment {s + 1}/{sweep.n_segments} " + " ".join(f"{k}={v}" for k, v in status.items()),
+                if not progress or not primary:  # a line per segment for logs
+                    mine = "" if primary else f"its runs {view.start}-{view.stop - 1} of the batch: "
+                    print(f"{distributed.label()}segment {s + 1}/{sweep.n_segments} {mine}"
+                          + " ".join(f"{k}={v}" for k, v in status.items()),
                           f"wall={time.perf_counter() - t0:.0f}s", flush=True)
                 meta = {"batch": b, "segment": s + 1, "batch_size": batch, "wall_s": time.perf_counter() - t0}
                 if s + 1 == sweep.n_segments:  # batch done: the next one starts from its initial state
                     meta.update(batch=b + 1, segment=0)
                 ckpts.save(b * sweep.n_segments + s + 1, {"state": state, "rows": rows}, meta)
             s0 = 0
-            sweep_report.write_points(out, _point_records(sweep, rows)[: min((b + 1) * batch, len(sweep.points))])
+            if primary:
+                sweep_report.write_points(out, _point_records(sweep, rows)[: min((b + 1) * batch, len(sweep.points))])
     except KeyboardInterrupt:
-        runner.say(f"interrupted; the sweep continues from its last finished segment with "
-                   f"`python train.py --resume {out}`")
+        runner.say(f"{distributed.label()}interrupted; the sweep continues from its last finished segment with "
+                   f"`python train.py --resume {out}`" + (" (every process, with the flags it was started with)"
+                                                         if sweep.n_processes > 1 else ""))
         raise
     finally:
         bar.close()
         ckpts.close()
-    points = _point_records(sweep, rows)
     summary = {"sweep": grid.name, "out_dir": str(out), "wall_s": round(time.perf_counter() - t0, 1), "plan": plan,
                "backend": jax.default_backend()}
-    sweep_report.write_all(out, grid, points, summary)
-    return summary
+    if primary:
+        sweep_report.write_all(out, grid, _point_records(sweep, rows), summary)
+    distributed.sync("the sweep's report")  # then every process returns what process 0 wrote
+    return summary if primary else json.loads((out / "summary.json").read_text())
 
 
 def resume_sweep(run_dir: pathlib.Path, progress: bool = True, n_devices: int | None = None) -> dict:
-    saved = yaml.safe_load((run_dir / "sweep.yaml").read_text())
+    """Continues the sweep in ``run_dir`` as it was started (its grid, settings and, in several
+    processes, every process again with its flags: the same process and device counts)."""
+    error = saved = None
+    try:
+        saved = yaml.safe_load((run_dir / "sweep.yaml").read_text())
+    except OSError as e:
+        error = runner.ResumeError(f"no sweep to resume in {run_dir} ({e.strerror} : sweep.yaml)" + (
+            "; the sweep folder must be on a filesystem every process sees" if distributed.process_count() > 1 else ""))
+    distributed.agree("reading sweep.yaml", error)
     grid = Grid.from_dict(saved["grid"])
     s = saved["settings"]
     return run_sweep(grid, run_dir.parent, n_devices, s["segment_points"], s["max_batch"], progress, resume=True)
