@@ -23,8 +23,9 @@ method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On o
 not pay: the processes take turns on the card (7 at once made each sweep 7.4x slower on an
 H100). Outputs, under ``--docs``: ``reproduction.png`` (one panel per task, success vs env steps
 per method, mean and min-max over seeds), ``reproduction.md`` (final success, convergence step,
-next to the paper's numbers; the paper's claims, each with its verdict, and each sweep's time
-and cost: ``clfd_jax.claims``) and ``<task>_<method>.json`` (the raw per-seed curves and
+next to the paper's numbers; the paper's claims, each with its verdict (reproduced, not
+reproduced, undecidable here, not yet run) and its reason, and each sweep's time and cost:
+``clfd_jax.claims``) and ``<task>_<method>.json`` (the raw per-seed curves and
 summaries, in ``clfd_jax.running.curves``' record format, which ``clfd_jax.analysis.report``
 reads).
 """
