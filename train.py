@@ -43,14 +43,18 @@ def sweep_main(argv) -> int:
     args = p.parse_intermixed_args(argv)
     if (args.grid is None) == (args.resume is None) or (args.resume and (args.overrides or args.config)):
         p.error("give --grid (a new sweep, with --config and overrides if any) or --resume SWEEP_DIR (nothing else)")
+    try:  # before JAX starts, and before the slow imports: a process that cannot join says so at once
+        cluster = distributed.from_args(args)
+        if cluster:
+            distributed.initialize(cluster)
+    except distributed.DistributedError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
     from clfd_jax.running import runner, sweep
     from clfd_jax.config import ConfigError
     from clfd_jax.core.grid import load_grid
 
     try:
-        cluster = distributed.from_args(args)
-        if cluster:
-            distributed.initialize(cluster)
         if args.resume:
             summary = sweep.resume_sweep(pathlib.Path(args.resume), not args.no_progress, args.devices)
         else:
@@ -121,8 +125,20 @@ def main(argv=None) -> int:
     except (DemoPoolError, runner.TrainingDiverged, runner.ResumeError) as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
-    print("summary: " + json.dumps(summary))
+    print(human_summary(summary))
     return 0
+
+
+def human_summary(s: dict) -> str:
+    """What a run came to, in a few lines for the terminal (the whole record is ``summary.json``)."""
+    conv = (f"converged at {s['convergence_step']:,} env steps" if s.get("convergence_step") is not None
+            else f"not converged ({s.get('convergence_note') or 'no note'})")
+    lines = [f"{s['run']}: {s['method']} on {s['task']}, seed {s['seed']}, {s['env_steps']:,} env steps",
+             f"  success: final {s['final_success']:.2f}, best {s['best_success']:.2f}; {conv}"]
+    if "queries" in s:
+        lines.append(f"  queried demos: {len(s['queries'])}")
+    lines.append(f"  files: {s['out_dir']} (summary.json, metrics.jsonl, learning_curve.png)")
+    return "\n".join(lines)
 
 
 def _not_a_run(run_dir: pathlib.Path) -> str | None:

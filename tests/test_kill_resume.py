@@ -248,4 +248,4 @@ def test_a_train_py_run_prints_no_warning_lines(whole_run, tmp_path):
              and not line.startswith("ran ") and not line.startswith("offline phase: ")]
     assert noise == [], noise
     assert not any("warn" in line.lower() for line in lines)
-    assert proc.stdout.startswith("summary: ") and proc.stdout.count("\n") == 1
+    assert "success: final" in proc.stdout and proc.stdout.count("\n") <= 5

@@ -171,8 +171,9 @@ def test_train_py_short_run(method, tmp_path, capsys, tiny):
     rc = train.main(["--config", f"configs/reach_v0/{method}.yaml", *args])
     out, err = capsys.readouterr()
     assert rc == 0, err
-    summary = json.loads(out.split("summary: ", 1)[1])
     run_dir = tmp_path / runner.run_name(load_config(f"configs/reach_v0/{method}.yaml", args))
+    summary = json.loads((run_dir / "summary.json").read_text())
+    assert out.startswith(f"{run_dir.name}: {method} on {POINT_TASK}") and "success: final" in out
     assert summary["env_steps"] >= 100 and summary["method"] == method
     evals = metrics_log.read(run_dir / "metrics.jsonl", "eval")
     trains = metrics_log.read(run_dir / "metrics.jsonl", "train")
