@@ -28,7 +28,7 @@ CUBE_VELOCITY = slice(12, 15)  # Push observation: cube linear velocity
 def bench_preset(name: str, physics: str, batch_sizes: list[int], n_starts: int, log=print) -> dict:
     env = envs.make(name, physics=physics)
     kind = env.spec.kind
-    noise, speed = oracle.HUMAN_NOISE[kind], oracle.HUMAN_SPEED[kind]
+    noise, speed = oracle.human_like(env)
     demos = jax.jit(jax.vmap(lambda s, k: oracle.demonstrate(env, s, k, noise, speed)))
     n = max(n_starts, *batch_sizes)
     starts, ok = sampling.valid_uniform_starts(env, jax.random.PRNGKey(11), n)

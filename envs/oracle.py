@@ -25,16 +25,17 @@ from envs.rollout import run_episode
 from envs.trajectory import Trajectory
 
 NOISE_CORRELATION = 0.8  # AR(1) coefficient per control step (0.04 s)
-# The "human-like" noise level used for demo pools. Pushing is less forgiving (a perturbed
-# push loses contact and must be re-set), so its level is lower.
-HUMAN_NOISE = {"reach": 0.2, "push": 0.1}
-# The "human-like" pace (action cap) of demo pools, matched to the human pools of the authors'
-# code (ReachV0 54.1 steps a demo, PushV0 81.7: its joystick moves at most 1 cm a step an axis):
-# measured over 60 demos from rho_0 (`python -m bench demo_pace`), 0.18 gives ReachV0 demos of
-# 50.6 steps (all succeed) and 0.8 PushV0 demos of 78.2 (93 % of attempts succeed in 120 steps;
-# a pool keeps the successful ones, as a person repeats a failed attempt). Pushes are further
-# capped by PUSH_SPEED.
-HUMAN_SPEED = {"reach": 0.18, "push": 0.8}
+# The "human-like" noise of demo pools, as a share of the pace: a hand moving a joystick slowly
+# also wobbles less in metres (at a fixed level a slow Reach demo wandered into the obstacles).
+# Pushing is less forgiving (a perturbed push loses contact and must be re-set), so its share is
+# lower (0.1 in action units at its pace).
+HUMAN_NOISE_SHARE = {"reach": 0.4, "push": 0.125}
+# The "human-like" pace (action cap) of demo pools, matched to the lengths of the human pools of
+# the authors' code (ReachV0 54.1 steps a demo, PushV0 81.7; its joystick moves at most 1 cm a
+# step an axis): `python -m bench demo_pace` (docs/PERFORMANCE.md) measures the pools at each pace.
+# A Push attempt at this pace fails now and then within the 120 steps; a pool keeps the successful
+# ones, as a person repeats a failed attempt. Pushes are further capped by PUSH_SPEED.
+HUMAN_SPEED = {"reach": 0.12, "push": 0.8}
 NOISE_AXES = np.array([1.0, 1.0, 0.0], np.float32)  # people steer in the table plane; height stays deliberate
 # (numpy, like every module-level constant here: importing envs starts no JAX backend)
 NOISE_FADE = (0.01, 0.04)  # noise is 0 at this clearance (m) from an obstacle and full beyond
@@ -136,9 +137,11 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
 
 
 def human_like(env: ObstacleEnv, noise: float | None = None, speed: float | None = None) -> tuple[float, float]:
-    """(noise, speed), each defaulting to the task kind's human-like level."""
+    """(noise, speed): the pace defaults to the task kind's human-like one, the noise to its
+    human-like share of the pace."""
     kind = env.spec.kind
-    return (HUMAN_NOISE[kind] if noise is None else noise, HUMAN_SPEED[kind] if speed is None else speed)
+    speed = HUMAN_SPEED[kind] if speed is None else speed
+    return (HUMAN_NOISE_SHARE[kind] * speed if noise is None else noise, speed)
 
 
 def make_policy(env: ObstacleEnv, noise: float | jax.Array = 0.0, speed: float | jax.Array = 1.0):

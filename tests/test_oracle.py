@@ -26,10 +26,10 @@ def _check_oracle(fns, name: str, n: int, bound: float) -> None:
     f = fns(name)
     starts, ok = sampling.valid_uniform_starts(f.env, jax.random.PRNGKey(11), n)
     assert bool(ok.all())
-    speed = oracle.HUMAN_SPEED[f.env.spec.kind]
+    human_noise, speed = oracle.human_like(f.env)
     keys = jax.random.split(jax.random.PRNGKey(12), n)
     compiled_before = None
-    for noise in (0.0, oracle.HUMAN_NOISE[f.env.spec.kind]):
+    for noise in (0.0, human_noise):
         tr = f.demos(starts, keys, noise, speed)
         compiled_before = compiled_before or f.demos._cache_size()
         successes = int(np.sum(tr.success))  # counted, not a float32 mean compared with a double
@@ -78,6 +78,6 @@ def test_noise_makes_demos_differ_but_not_fail(fns):
     start = f.env.start_line(jax.numpy.array(0.0))
     starts = jax.numpy.stack([start] * N_STARTS_QUICK)
     keys = jax.random.split(jax.random.PRNGKey(1), N_STARTS_QUICK)
-    tr = f.demos(starts, keys, oracle.HUMAN_NOISE["reach"], 0.5)
+    tr = f.demos(starts, keys, *oracle.human_like(f.env))
     assert int(np.sum(tr.success)) >= round(0.98 * N_STARTS_QUICK)
     assert len({tuple(np.asarray(x).round(4)) for x in tr.states[:, 3]}) > 1
