@@ -32,7 +32,7 @@ NOISE_CORRELATION = 0.8  # AR(1) coefficient per control step (0.04 s)
 HUMAN_NOISE_SHARE = {"reach": 0.4, "push": 0.125}
 # The "human-like" pace (action cap) of demo pools, matched to the lengths of the human pools of
 # the authors' code (ReachV0 54.1 steps a demo, PushV0 81.7; its joystick moves at most 1 cm a
-# step an axis): `python -m bench demo_pace` (docs/PERFORMANCE.md) measures the pools at each pace.
+# step an axis): `python -m bench demo_pace` (docs/results/demonstrator.md) measures pools per pace.
 # A Push attempt at this pace fails now and then within the 120 steps; a pool keeps the successful
 # ones, as a person repeats a failed attempt. Pushes are further capped by PUSH_SPEED.
 HUMAN_SPEED = {"reach": 0.12, "push": 0.8}
