@@ -16,9 +16,14 @@ is gone:
   coordinator's port to accept a connection, and says which address it could not reach
   (``DistributedError``); process 0 first checks that it can serve on that port.
 - ``exchange`` / ``agree``: every process posts a text (the sweep it was asked to run, the
-  error it hit at start-up) and reads every other one's; a process that does not post within
-  ``--barrier-timeout`` is named (``ProcessLost``).
-- ``sync``: a barrier (after each segment), with the same timeout and message.
+  error it hit at start-up, the batch its memory allows) and reads every other one's; a process
+  that does not post in time is named (``ProcessLost``).
+- ``sync``: a barrier (after each segment), with the same message.
+
+A barrier between segments waits ``--barrier-timeout``; the points around them (``patient``:
+the start-up checks, the plan after each process compiled, the restore, a batch's first segment,
+which includes its initial states, the final report) wait at least ``STARTUP_TIMEOUT``, since
+compile times differ between hosts (one may find a program in its compile cache).
 - a process that dies (killed, its host gone) stops sending heartbeats; after
   ``--heartbeat-timeout`` JAX's coordination service stops every other process with an error
   that names it.
@@ -41,6 +46,7 @@ from typing import Any
 
 CONNECT_TIMEOUT = 120  # s a process waits for the coordinator (and JAX for every process to join)
 BARRIER_TIMEOUT = 3600  # s a process waits at a barrier for the others (the skew of a segment between hosts)
+STARTUP_TIMEOUT = 1800  # s at least at the points before the first segment and after the last (compiles, restores, report)
 HEARTBEAT_TIMEOUT = 100  # s of silence after which JAX's coordination service declares a process dead (JAX's default)
 EXIT_LOST = 3  # the exit status after another process was lost
 
@@ -85,8 +91,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT,
                    help="seconds to wait for the coordinator and for every process to join")
     g.add_argument("--barrier-timeout", type=float, default=BARRIER_TIMEOUT,
-                   help="seconds a process waits for the others at a sync point (after each segment) before it "
-                        "stops, naming the missing ones")
+                   help="seconds a process waits for the others after each segment before it stops, naming the "
+                        f"missing ones (before the first segment and after the last: at least {STARTUP_TIMEOUT} s)")
     g.add_argument("--heartbeat-timeout", type=int, default=HEARTBEAT_TIMEOUT,
                    help="seconds without a heartbeat after which JAX declares a process dead and stops the others")
 
@@ -158,9 +164,6 @@ def initialize(cluster: Cluster, log=None) -> tuple[int, int]:
 
     if jax_distributed.global_state.client is not None:  # joined already (a second sweep of one command)
         return jax.process_index(), jax.process_count()
-    if xla_bridge.backends_are_initialized():
-        raise DistributedError("a process must join the others before JAX starts (jax.distributed.initialize "
-                               "comes first); call distributed.initialize before anything that uses JAX")
     address, n, pid = _detected(cluster)
     missing = [flag for flag, v in (("--coordinator", address), ("--num-processes", n), ("--process-id", pid))
                if v is None]
@@ -174,6 +177,9 @@ def initialize(cluster: Cluster, log=None) -> tuple[int, int]:
         _check_port_free(address, who)
     else:
         _wait_for_coordinator(address, cluster.connect_timeout, who)
+    if xla_bridge.backends_are_initialized():
+        raise DistributedError("a process must join the others before JAX starts (jax.distributed.initialize "
+                               "comes first); call distributed.initialize before anything that uses JAX")
     if jax.config.jax_cpu_collectives_implementation is None:  # CPU processes talk through gloo (TCP)
         jax.config.update("jax_cpu_collectives_implementation", "gloo")
     (log or _stderr)(f"{who}: joining the coordinator at {address} (every process has {cluster.connect_timeout:g} s "
@@ -240,23 +246,27 @@ def _lost(what: str, missing: list[int], timeout: float, error: BaseException | 
         missing)
 
 
-def sync(what: str, timeout: float | None = None) -> None:
+def _timeout(patient: bool) -> float:
+    return max(_state["barrier_timeout"], STARTUP_TIMEOUT) if patient else _state["barrier_timeout"]
+
+
+def sync(what: str, patient: bool = False) -> None:
     """A barrier of every process; ``ProcessLost`` naming those that did not arrive in time.
     Nothing in one process."""
     if process_count() == 1:
         return
-    timeout = _state["barrier_timeout"] if timeout is None else timeout
+    timeout = _timeout(patient)
     try:
         _client().wait_at_barrier(_name(what), int(timeout * 1000))
     except Exception as e:  # noqa: BLE001  (the runtime raises its own error type)
         raise _lost(what, _missing_from(e), timeout, e) from None
 
 
-def exchange(what: str, text: str, timeout: float | None = None) -> list[str]:
+def exchange(what: str, text: str, patient: bool = True) -> list[str]:
     """Every process's ``text``, by process id (through the coordinator's key-value store)."""
     if process_count() == 1:
         return [text]
-    timeout = _state["barrier_timeout"] if timeout is None else timeout
+    timeout = _timeout(patient)
     client, key = _client(), _name(what)
     client.key_value_set(f"{key}/{process_index()}", text)
     deadline, out = time.monotonic() + timeout, []

@@ -2,6 +2,7 @@
 
     python train.py sweep --config configs/reach_v0/clfd.yaml --grid configs/sweeps/reach_v0_w_delta_g.yaml
     python train.py --resume runs/<sweep>          # continues an interrupted sweep
+    python train.py sweep --grid G --coordinator host-a:9876 --num-processes 2 --process-id 0   # (and 1 on host-b)
 
 How it runs:
 
@@ -17,7 +18,13 @@ How it runs:
   plan is printed before anything runs;
 - each batch runs in segments of ``--segment-points`` evaluation points; after each segment
   the progress bar moves and a checkpoint (orbax) holds the batch's state and every row so far,
-  so an interrupted sweep continues from its last segment with the same results.
+  so an interrupted sweep continues from its last segment with the same results;
+- in several processes (``running/distributed.py``: ``--coordinator``, ``--num-processes``,
+  ``--process-id``, or ``--distributed`` on SLURM / Open MPI / Kubernetes) the mesh spans every
+  process's devices, each process builds and holds a block of whole runs (``Sweep.my_rows``), the
+  rows of each segment are gathered to every process, process 0 writes the files below and every
+  process its shards of each checkpoint; the results are those of one process with as many
+  devices.
 
 Outputs in ``runs/<sweep>/``: ``sweep.yaml`` (the grid and the static config), ``points.jsonl``
 (one line per point: its knobs, its evaluation curve, its summary), ``table.csv`` / ``table.md``
@@ -340,8 +347,13 @@ def _check_same_everywhere(sweep: Sweep, record: dict, out: pathlib.Path, resume
             continue
         other = json.loads(text)
         a, b = first["record"], other["record"]
-        changes = (["the grid"] if a["grid"] != b["grid"] else []) + runner.config_changes(
-            a["static_config"], b["static_config"])
+        changes = [f"grid {k}: {a['grid'][k]!r} -> {v!r}" for k, v in b["grid"].items()
+                   if k != "overrides" and a["grid"].get(k) != v]
+        added = [o for o in b["grid"]["overrides"] if o not in a["grid"]["overrides"]]
+        missing = [o for o in a["grid"]["overrides"] if o not in b["grid"]["overrides"]]
+        changes += ([f"overrides it adds: {' '.join(added)}"] if added else []) + (
+            [f"overrides it lacks: {' '.join(missing)}"] if missing else [])
+        changes += runner.config_changes(a["static_config"], b["static_config"])
         changes += [f"{k}: {a['settings'].get(k)!r} -> {v!r}" for k, v in b["settings"].items() if a["settings"].get(k) != v]
         changes += [f"{k}: {first[k]!r} -> {other[k]!r}" for k in ("out", "resume") if first[k] != other[k]]
         digest = [hashlib.sha256(t.encode()).hexdigest()[:12] for t in (texts[0], text)]
@@ -440,7 +452,9 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                 state, hp = sweep.batch_inputs(indices)
             for s in range(s0 if b == b0 else 0, sweep.n_segments):
                 state, seg_rows = sweep.run_segment(state, hp, s)
-                distributed.sync(f"segment {s + 1} of batch {b + 1}")  # names a process that is gone
+                # names a process that is gone; the batch's first segment also waits for every process's
+                # initial states (demo pools, offline phases: compiles of their own)
+                distributed.sync(f"segment {s + 1} of batch {b + 1}", patient=s == (s0 if b == b0 else 0))
                 seg_rows = sweep.gather(seg_rows)
                 for k, v in seg_rows.items():
                     rows[k][b * batch:(b + 1) * batch, s * S:(s + 1) * S] = v
@@ -480,7 +494,7 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                "backend": jax.default_backend()}
     if primary:
         sweep_report.write_all(out, grid, _point_records(sweep, rows), summary)
-    distributed.sync("the sweep's report")  # then every process returns what process 0 wrote
+    distributed.sync("the sweep's report", patient=True)  # then every process returns what process 0 wrote
     return summary if primary else json.loads((out / "summary.json").read_text())
 
 
