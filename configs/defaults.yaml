@@ -1,6 +1,6 @@
 # Every config key with its default. Other files in configs/ are merged over this one and hold
 # only what differs; `section.key=value` overrides on the command line come last.
-# Help for each key: the field definitions in clfd_jax/config.py. Step counts are env steps.
+# Help for each key: the field definitions in clfd_jax/schema.py. Step counts are env steps.
 
 run:
   name: null               # null: <task>_<method>_s<seed>
