@@ -17,7 +17,8 @@ found. A deliberately tiny change, the critic learning rate nudged by 1e-3 of it
 of each run's 34-48 floats by more than RTOL, the largest by 2.5e-3 (EARLY) to 1.7e-2
 (DDPGfD-BC). RTOL = 1e-4 sits between the two: 40x above the processors' difference, 25x below
 the smallest of the nudge's largest changes (measured on the AMD VM;
-``test_a_nudged_learning_rate_is_caught`` repeats the nudge, ``-m slow``).
+``test_a_nudged_learning_rate_is_caught`` repeats the nudge, ``-m slow``). The current record was
+made on the Intel Xeon VM.
 
 A change meant to alter behaviour records them again:
 
