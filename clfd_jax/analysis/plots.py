@@ -190,10 +190,12 @@ def curriculum_trace(spec, rows: Sequence[Mapping], path: str | pathlib.Path, w:
                    for xy, o, s in zip(r["candidate_xy"], r["candidate_origin"], r["candidate_success"]) if o >= 0]
             it, dist, origin, q = (np.array(v, float) for v in zip(*pts)) if pts else (np.zeros(0),) * 4
             q = np.nan_to_num(q, nan=0.0)
-            for o, marker, name in ((0, "o", "from the base demo"), (1, "*", "from a query")):
+            for o, marker, name in ((0, "o", "from the base demo"), (1, "*", "from a query"), (2, "s", "start-line segment")):
                 m = origin == o
+                if o == 2 and not m.any():  # only the in-place base candidate becomes one
+                    continue
                 sc = ax.scatter(it[m], dist[m], c=q[m], cmap="RdYlGn", vmin=0, vmax=1, marker=marker,
-                                s=25 if o == 0 else 70, edgecolors="k", linewidths=0.3, label=name)
+                                s=70 if o == 1 else 25, edgecolors="k", linewidths=0.3, label=name)
             fig.colorbar(sc, ax=ax, label=f"candidate success q (removed at q' >= w = {w})")
             ax.legend(fontsize=7)
         start = np.linalg.norm(np.array([spec.start_x, 0.0]) - goal)
