@@ -44,7 +44,7 @@ import optax
 from flax import struct
 
 from clfd_jax import config_keys
-from clfd_jax.agents.learner import Bound
+from clfd_jax.agents.learner import Bound, StaticConfig
 from clfd_jax.agents.networks import MLP, Batch, Params, as_batch, log_prob, make_critic, q_values
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
@@ -56,7 +56,7 @@ WEIGHTINGS = ("softmax", "clip", "standardised")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class AWACConfig:
+class AWACConfig(StaticConfig):
     """Static settings: they fix shapes or code paths (changing one recompiles). A field with a
     config key has no default here: its value is the run config's (``learner(cfg)``), so its one
     default is the YAML's; the others are AWAC's own constants."""
@@ -78,8 +78,9 @@ class AWACConfig:
     # (Trainer.init); the AWAC paper's code runs 25,000 on its dexterous-hand tasks
     offline_updates: int = config_keys.field("learner.offline_updates")
     offline_batch_size: int | None = config_keys.field("learner.offline_batch_size")  # None: the online batch
+    LAYER_FIELDS = ("policy_hidden", "critic_hidden")
 
-    def __post_init__(self):
+    def check(self):
         if self.offline_updates < 0:
             raise ValueError(f"offline_updates must be >= 0, got {self.offline_updates}")
         if self.offline_batch_size is not None and self.offline_batch_size < 1:
@@ -94,13 +95,6 @@ class AWACConfig:
             raise ValueError(f"max_weight must be > 0, got {self.max_weight}")
         if not self.log_std_min < self.log_std_max:
             raise ValueError("log_std_min must be below log_std_max")
-        # lists (e.g. from YAML) would make the config unhashable, hence unusable as a jit static.
-        object.__setattr__(self, "policy_hidden", tuple(int(h) for h in self.policy_hidden))
-        object.__setattr__(self, "critic_hidden", tuple(int(h) for h in self.critic_hidden))
-
-    def td_error(self, state, batch, key, hp):
-        """``td_error`` with this config: the form ``Learner.td_error`` and EARLY take."""
-        return td_error(state, batch, key, hp, self)
 
 
 @struct.dataclass

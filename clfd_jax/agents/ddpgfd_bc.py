@@ -3,7 +3,7 @@
 Pure functions, like ``awac``, on the shared ``networks`` and ``optim``:
 
     bound = learner(load_config("configs/reach_v0/ddpgfd_bc.yaml"))   # every value from the run config
-    cfg, hp = bound.static, bound.hparams   # DDPGfDBCConfig (static: shapes, exploration), DDPGfDBCHparams (traced)
+    cfg, hp = bound.static, bound.hparams   # DDPGfDBCAgentConfig (static: shapes, exploration), DDPGfDBCHparams (traced)
     state = init(key, obs_size, action_size, cfg)
     state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: [B] bool
 
@@ -33,13 +33,13 @@ from flax import struct
 
 from clfd_jax import config_keys
 from clfd_jax.agents import networks
-from clfd_jax.agents.learner import Bound
+from clfd_jax.agents.learner import Bound, StaticConfig
 from clfd_jax.agents.networks import Params
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class DDPGfDBCConfig:
+class DDPGfDBCAgentConfig(StaticConfig):
     """Static settings: they fix shapes or code paths (changing one recompiles). A field with a
     config key has no default here: its value is the run config's (``learner(cfg)``)."""
 
@@ -52,21 +52,15 @@ class DDPGfDBCConfig:
     # probability that a training roll-out action is uniform in [-1, 1]^A
     random_eps: float = config_keys.field("ddpgfd_bc.random_eps")
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale)
+    LAYER_FIELDS = ("actor_hidden", "critic_hidden")
 
-    def __post_init__(self):
+    def check(self):
         if self.num_critics < 1:
             raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
         if self.exploration_std < 0:
             raise ValueError(f"exploration_std must be >= 0, got {self.exploration_std}")
         if not 0 <= self.random_eps <= 1:
             raise ValueError(f"random_eps must be in [0, 1], got {self.random_eps}")
-        # lists (e.g. from YAML) would make the config unhashable, hence unusable as a jit static.
-        object.__setattr__(self, "actor_hidden", tuple(int(h) for h in self.actor_hidden))
-        object.__setattr__(self, "critic_hidden", tuple(int(h) for h in self.critic_hidden))
-
-    def td_error(self, state, batch, key, hp):
-        """``td_error`` with this config: the form ``Learner.td_error`` and EARLY take."""
-        return td_error(state, batch, key, hp, self)
 
 
 @struct.dataclass
@@ -111,22 +105,22 @@ class DDPGfDBCMetrics:
     finite: jax.Array  # () bool: losses and gradient norms all finite
 
 
-def _actor(cfg: DDPGfDBCConfig, action_size: int) -> networks.MLP:
+def _actor(cfg: DDPGfDBCAgentConfig, action_size: int) -> networks.MLP:
     return networks.MLP(cfg.actor_hidden, action_size, False, cfg.out_init_scale)
 
 
-def policy(actor_params: Params, obs: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
+def policy(actor_params: Params, obs: jax.Array, cfg: DDPGfDBCAgentConfig) -> jax.Array:
     """pi(obs) = tanh(MLP(obs)), [..., A]."""
     action_size = actor_params["params"]["out"]["bias"].shape[-1]
     return jnp.tanh(_actor(cfg, action_size).apply(actor_params, obs))
 
 
-def min_q(critic_params: Params, obs: jax.Array, action: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
+def min_q(critic_params: Params, obs: jax.Array, action: jax.Array, cfg: DDPGfDBCAgentConfig) -> jax.Array:
     """min_i Q_i(obs, action), [...]."""
     return jnp.min(networks.q_values(critic_params, obs, action, cfg), axis=0)
 
 
-def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCConfig) -> LearnerState:
+def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCAgentConfig) -> LearnerState:
     k_actor, k_critic = jax.random.split(key)
     obs = jnp.zeros((1, obs_size), jnp.float32)
     action = jnp.zeros((1, action_size), jnp.float32)
@@ -156,7 +150,7 @@ def critic_loss(critic_params, target_actor_params, target_critic_params, batch,
     return jnp.sum(jnp.mean((q - target) ** 2, axis=-1)), (jnp.mean(q), jnp.mean(target))
 
 
-def td_error(state: LearnerState, batch, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCConfig) -> jax.Array:
+def td_error(state: LearnerState, batch, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCAgentConfig) -> jax.Array:
     """|td_target - min_i Q_i(s, a)| [B]; ``key`` is unused (the target is deterministic)."""
     del key
     batch = networks.as_batch(batch)
@@ -189,7 +183,7 @@ def actor_loss(actor_params, critic_params, batch, is_demo, hp, cfg):
 
 
 def update(
-    state: LearnerState, batch, is_demo: jax.Array, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCConfig
+    state: LearnerState, batch, is_demo: jax.Array, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCAgentConfig
 ) -> tuple[LearnerState, DDPGfDBCMetrics]:
     """One update: both losses from the current parameters, one Adam step each, then Polyak on
     both targets. ``key`` is unused (DDPG's update is deterministic) and kept for the seam."""
@@ -218,13 +212,13 @@ def update(
     return new, metrics
 
 
-def _gaussian_noise(pi: jax.Array, key: jax.Array, cfg: DDPGfDBCConfig) -> jax.Array:
+def _gaussian_noise(pi: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig) -> jax.Array:
     """pi + N(0, exploration_std^2) clipped to [-1, 1]."""
     return jnp.clip(pi + cfg.exploration_std * jax.random.normal(key, pi.shape, pi.dtype), -1.0, 1.0)
 
 
 def act(
-    state: LearnerState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCConfig, deterministic: bool | jax.Array = False
+    state: LearnerState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig, deterministic: bool | jax.Array = False
 ) -> jax.Array:
     """pi(obs) if ``deterministic`` (may be traced), else pi(obs) + N(0, exploration_std^2) clipped, each
     action [..., A] uniform in [-1, 1]^A instead with probability ``random_eps``. ``random_eps`` is static:
@@ -243,7 +237,7 @@ def act(
 # --------------------------------------------------------------------------- the learner of a run
 
 
-KEYS = config_keys.keys(DDPGfDBCConfig, DDPGfDBCHparams)  # the config keys DDPGfD-BC reads
+KEYS = config_keys.keys(DDPGfDBCAgentConfig, DDPGfDBCHparams)  # the config keys DDPGfD-BC reads
 TRACED = config_keys.keys(DDPGfDBCHparams)  # the traced ones (sweepable)
 # What to change when its losses become NaN/inf (``Learner.divergence_advice``): smaller steps, or
 # TD targets clipped to the task's return range, which bounds what the critics can chase.
@@ -258,6 +252,6 @@ def learner(cfg) -> Bound:
     bounds = {"target_low": cfg.ddpgfd_bc.target_low, "target_high": cfg.ddpgfd_bc.target_high}
     unbounded = {"target_low": -jnp.inf, "target_high": jnp.inf}  # null in the config: no clip
     given = {k: unbounded[k] if v is None else v for k, v in bounds.items()}  # (their order: the loader's check)
-    return Bound(init, update, act, td_error, config_keys.from_config(DDPGfDBCConfig, cfg),
+    return Bound(init, update, act, td_error, config_keys.from_config(DDPGfDBCAgentConfig, cfg),
                  config_keys.from_config(DDPGfDBCHparams, cfg, **given),
                  DDPGfDBCMetrics, DIVERGENCE_ADVICE)

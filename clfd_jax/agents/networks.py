@@ -4,7 +4,7 @@ critics the same module (same parameter tree, same initialisation) wherever the 
 
 A critic is built from any static config with ``critic_hidden``, ``num_critics``,
 ``critic_layer_norm`` and ``out_init_scale`` (``awac.AWACConfig``, ``sac.SACConfig``,
-``ddpgfd_bc.DDPGfDBCConfig`` all have them).
+``ddpgfd_bc.DDPGfDBCAgentConfig`` all have them).
 """
 
 from __future__ import annotations

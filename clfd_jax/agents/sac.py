@@ -34,7 +34,7 @@ from flax import struct
 
 from clfd_jax import config_keys
 from clfd_jax.agents import networks
-from clfd_jax.agents.learner import Bound
+from clfd_jax.agents.learner import Bound, StaticConfig
 from clfd_jax.agents.networks import Params
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
@@ -42,7 +42,7 @@ _TANH_EPS = 1e-6  # log(1 - tanh(u)^2 + eps) in log pi: EARLY's code; bounds the
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class SACConfig:
+class SACConfig(StaticConfig):
     """Static settings: they fix shapes or code paths (changing one recompiles). The critic fields
     are the ones ``networks.make_critic`` / ``networks.q_values`` build the Q's from. A field with
     a config key has no default here: its value is the run config's (``learner(cfg)``); the others
@@ -58,21 +58,15 @@ class SACConfig:
     # weight of the policy's mean^2 and log_std^2 penalties
     policy_reg: float = config_keys.field("sac.policy_reg")
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale) (EARLY's init_w)
+    LAYER_FIELDS = ("policy_hidden", "critic_hidden")
 
-    def __post_init__(self):
+    def check(self):
         if self.num_critics < 1:
             raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
         if not self.log_std_min < self.log_std_max:
             raise ValueError("log_std_min must be below log_std_max")
         if self.policy_reg < 0:
             raise ValueError(f"policy_reg must be >= 0, got {self.policy_reg}")
-        # lists (e.g. from YAML) would make the config unhashable, hence unusable as a jit static.
-        object.__setattr__(self, "policy_hidden", tuple(int(h) for h in self.policy_hidden))
-        object.__setattr__(self, "critic_hidden", tuple(int(h) for h in self.critic_hidden))
-
-    def td_error(self, state, batch, key, hp):
-        """``td_error`` with this config: the form ``Learner.td_error`` and EARLY take."""
-        return td_error(state, batch, key, hp, self)
 
 
 @struct.dataclass
