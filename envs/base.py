@@ -85,7 +85,7 @@ class ObstacleEnv(PipelineEnv):
         del rng
         start = jnp.asarray(start, dtype=jnp.float32)
         qpos = self._qpos_from_start(start)
-        ps = self.pipeline_init(qpos, jnp.zeros(self.sys.nv), ctrl=start[self._ee_slice])
+        ps = self.pipeline_init(qpos, jnp.zeros(self.mj_model.nv), ctrl=start[self._ee_slice])
         zero = jnp.zeros(())
         metrics = {"success": zero, "touched": zero, "truncated": zero}
         info = {"steps": zero, "truncation": zero, "achieved": self._achieved(ps)}

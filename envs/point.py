@@ -30,7 +30,6 @@ import functools
 import jax
 import jax.numpy as jnp
 from brax.base import Transform
-from brax.envs.base import State
 from brax.io import mjcf
 from flax import struct
 
@@ -55,8 +54,8 @@ class PointState:
 class PointReach(ReachWithObstacle):
     """Reach with the MJX pipeline replaced by ``pipeline_step`` below (``TaskSpec.sim="point"``).
 
-    It inherits Reach's ``step`` (rewards, termination, metrics), observation, touching and
-    starts; it never initialises the Brax ``PipelineEnv`` (``sys`` is built only for viewing)."""
+    It inherits Reach's ``reset_to`` and ``step`` (rewards, termination, metrics), observation,
+    touching and starts; it never initialises the Brax ``PipelineEnv`` (``sys`` is built only for viewing)."""
 
     _backend = "point"
 
@@ -84,13 +83,3 @@ class PointReach(ReachWithObstacle):
     def pipeline_step(self, pipeline_state: PointState, target: jax.Array) -> PointState:
         """The EE lands on ``target`` (``step`` already clipped it into the workspace box)."""
         return PointState(qpos=target, qvel=(target - pipeline_state.qpos) / self.dt)
-
-    def reset_to(self, rng: jax.Array, start: jax.Array) -> State:
-        """As ``ObstacleEnv.reset_to``: an episode at ``start``, at rest."""
-        del rng
-        start = jnp.asarray(start, dtype=jnp.float32)
-        ps = self.pipeline_init(self._qpos_from_start(start), jnp.zeros(3))
-        zero = jnp.zeros(())
-        metrics = {"success": zero, "touched": zero, "truncated": zero}
-        info = {"steps": zero, "truncation": zero, "achieved": self._achieved(ps)}
-        return State(ps, self._obs(ps, zero), zero, zero, metrics, info)
