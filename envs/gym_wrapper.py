@@ -123,6 +123,28 @@ class _BraxBacked:
         """The current Brax state, batched for the vector env (e.g. for ``env.state_of``)."""
         return self._state
 
+    def _start(self, options: dict | None, shape: tuple[int, ...]) -> np.ndarray | None:
+        """``options["start"]`` as float32 of ``shape``; None where none is given."""
+        start = (options or {}).get("start")
+        if start is None:
+            return None
+        start = np.asarray(start, dtype=np.float32)
+        if start.shape != shape:
+            raise ValueError(f"options['start'] must have shape {shape}, got {start.shape}")
+        return start
+
+    def _stepped(self, action):
+        """The Brax state after ``action`` (float32, in the action space's shape) from the current one."""
+        if self._state is None:
+            raise RuntimeError("call reset() before step()")
+        return self._step(self._state, np.asarray(action, dtype=np.float32).reshape(self.action_space.shape))
+
+
+def _flags(metrics) -> tuple[np.ndarray, np.ndarray]:
+    """(terminated, truncated) from a step's host metrics: success or touch; the task's time limit."""
+    terminated = (np.asarray(metrics["success"]) > 0) | (np.asarray(metrics["touched"]) > 0)
+    return terminated, np.asarray(metrics["truncated"]) > 0
+
 
 class GymnasiumEnv(_BraxBacked, gymnasium.Env):
     """One task as a ``gymnasium.Env``.
@@ -155,26 +177,16 @@ class GymnasiumEnv(_BraxBacked, gymnasium.Env):
         if seed is not None:
             self._key = jax.random.PRNGKey(seed)
         self._key, key = jax.random.split(self._key)
-        start = (options or {}).get("start")
-        if start is None:
-            self._state = self._reset(key)
-        else:
-            start = np.asarray(start, dtype=np.float32)
-            if start.shape != (self.env.start_size,):
-                raise ValueError(f"options['start'] must have shape ({self.env.start_size},), got {start.shape}")
-            self._state = self._reset_to(key, start)
+        start = self._start(options, (self.env.start_size,))
+        self._state = self._reset(key) if start is None else self._reset_to(key, start)
         obs, info, _, _ = _host(self._state)
         return obs, info
 
     def step(self, action):
-        if self._state is None:
-            raise RuntimeError("call reset() before step()")
-        action = np.asarray(action, dtype=np.float32).reshape(self.action_space.shape)
-        self._state = self._step(self._state, action)
+        self._state = self._stepped(action)
         obs, info, reward, metrics = _host(self._state)
-        terminated = bool(metrics["success"] > 0 or metrics["touched"] > 0)
-        truncated = bool(metrics["truncated"] > 0)
-        return obs, float(reward), terminated, truncated, info
+        terminated, truncated = _flags(metrics)
+        return obs, float(reward), bool(terminated), bool(truncated), info
 
     def render(self) -> np.ndarray | None:
         """The current state as an RGB frame [height, width, 3] (``render_mode="rgb_array"``), seen
@@ -252,16 +264,8 @@ class GymnasiumVectorEnv(_BraxBacked, gymnasium.vector.VectorEnv):
             self._key = jax.random.PRNGKey(seed)
         options = options or {}
         keys = self._keys()
-        start = options.get("start")
-        if start is None:
-            fresh = self._reset(keys)
-        else:
-            start = np.asarray(start, dtype=np.float32)
-            if start.shape != (self.num_envs, self.env.start_size):
-                raise ValueError(
-                    f"options['start'] must have shape ({self.num_envs}, {self.env.start_size}), got {start.shape}"
-                )
-            fresh = self._reset_to(keys, start)
+        start = self._start(options, (self.num_envs, self.env.start_size))
+        fresh = self._reset(keys) if start is None else self._reset_to(keys, start)
         mask = options.get("reset_mask")
         if mask is None or self._state is None:
             self._state = fresh
@@ -274,17 +278,13 @@ class GymnasiumVectorEnv(_BraxBacked, gymnasium.vector.VectorEnv):
         return obs, info
 
     def step(self, actions):
-        if self._state is None:
-            raise RuntimeError("call reset() before step()")
-        actions = np.asarray(actions, dtype=np.float32).reshape(self.action_space.shape)
-        state = self._step(self._state, actions)
+        state = self._stepped(actions)
         redo = self._autoreset.copy()
         if redo.any():
             state = self._select(redo, self._reset(self._keys()), state)
         self._state = state
         obs, info, reward, metrics = _host(state)
-        terminated = (np.asarray(metrics["success"]) > 0) | (np.asarray(metrics["touched"]) > 0)
-        truncated = np.asarray(metrics["truncated"]) > 0
+        terminated, truncated = _flags(metrics)
         # A fresh reset state already has reward 0 and all flags 0; make it explicit anyway.
         reward = np.where(redo, 0.0, np.asarray(reward)).astype(np.float32)
         terminated &= ~redo
