@@ -31,7 +31,8 @@ def sweep_main(argv) -> int:
                    help="continue the sweep in SWEEP_DIR as it was started (in several processes: every process)")
     p.add_argument("--config", default=None, help="run config (default: the grid file's `config:`)")
     p.add_argument("overrides", nargs="*", help="section.key=value for every point, e.g. run.total_env_steps=40000")
-    p.add_argument("--devices", type=int, default=None, help="local devices to shard the runs over (default: all)")
+    p.add_argument("--devices", type=int, default=None,
+                   help="local devices to shard the runs over, per process (default: all; a resume: as started)")
     p.add_argument("--segment-points", type=int, default=None,
                    help="evaluation points per compiled call (progress and checkpoints in between; default: 1/10 of the run)")
     p.add_argument("--max-batch", type=int, default=None, help="at most this many runs at once (default: what fits)")

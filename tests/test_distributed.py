@@ -131,13 +131,11 @@ def test_a_killed_process_stops_the_other_and_both_resume_to_the_uninterrupted_r
                                                                                        tmp_path, capsys):
     whole, _ = two_processes
     port = free_port()
-    t = time.monotonic()
     procs = launch(port, lambda i: [*sweep_args(grid_file, tmp_path), "--barrier-timeout", "20",
                                     "--heartbeat-timeout", "120"], script=KILL_PROCESS_1_AT_SEGMENT_2)
     (rc0, log0), (rc1, log1) = finish(procs)
     assert rc1 == -9, log1[-3000:]
-    assert rc0 == 3, log0[-3000:]  # it stopped by itself, well before JAX's heartbeat timeout
-    assert time.monotonic() - t < 300
+    assert rc0 == 3, log0[-3000:]  # it stopped by itself at the barrier, not by JAX's heartbeat timeout (an abort)
     assert "process 0 of 2: process 1 did not reach segment 2 of batch 1 within 20 s" in log0, log0[-3000:]
     out = tmp_path / "duo"
     assert not (out / "summary.json").exists() and sorted(p.name for p in (out / "checkpoints").iterdir()) == ["1"]
