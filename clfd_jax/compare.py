@@ -22,7 +22,7 @@ import pathlib
 
 from clfd_jax.analysis import report
 from clfd_jax.running import compile_cache
-from clfd_jax.running.cli import HelpFormatter, run_main
+from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
 from clfd_jax import tasks
 from clfd_jax import config
 from clfd_jax.config import PROTOCOLS, runs_of, under_other_protocols
@@ -35,13 +35,10 @@ def main(argv=None) -> str:
     p.add_argument("--task", required=True, choices=list(tasks.TASKS), help="short task name")
     p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 for every method")
     p.add_argument("--methods", default=",".join(config.METHODS), help="comma-separated methods")
-    p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
-                   help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
-    p.add_argument("--out", default=None,
-                   help="folder for the records, runs, figure and table (default: runs/compare/<protocol>/<task>)")
-    p.add_argument("--no-progress", action="store_true", help="no progress bars (e.g. for logs)")
-    p.add_argument("overrides", nargs="*", metavar="section.key=value",
-                   help="config overrides for every method and seed, e.g. run.total_env_steps=40000")
+    add_comparison_arguments(
+        p, PROTOCOLS, out_help="folder for the records, runs, figure and table (default: runs/compare/<protocol>/<task>)",
+        progress_help="no progress bars (e.g. for logs)",
+        overrides_help="config overrides for every method and seed, e.g. run.total_env_steps=40000")
     a = p.parse_args(argv)
     compile_cache.enable()
     methods = [m for m in a.methods.split(",") if m]

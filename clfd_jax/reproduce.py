@@ -49,7 +49,7 @@ from tqdm.auto import tqdm
 from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.running import compile_cache, runner, sweep
-from clfd_jax.running.cli import HelpFormatter, run_main
+from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
 from clfd_jax import tasks as task_records
 from clfd_jax import config
 from clfd_jax.config import PROTOCOLS, protocol_free, runs_of, under_other_protocols
@@ -249,13 +249,14 @@ def main(argv=None) -> str:
     p.add_argument("--methods", default=",".join(m for m in config.METHODS if m == "clfd" or m in claims.BASELINES),
                    help="comma-separated methods (default: clfd and the paper's baselines)")
     p.add_argument("--seeds", type=int, default=10, help="seeds 0..N-1 of every (task, method), one sweep each")
-    p.add_argument("--protocol", choices=PROTOCOLS, default="paper",
-                   help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
+    add_comparison_arguments(
+        p, PROTOCOLS, out_help="where the sweep folders go (default: runs/reproduce/<protocol>)",
+        progress_help="no progress bars: a line per segment (e.g. for logs)",
+        overrides_help="config overrides for every run, e.g. learner.batch_size=512")
     p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS",
                    help=f"env-step budget of a task, repeatable (defaults: {', '.join(f'{t}={b}' for t, b in ((r.short, r.budget) for r in task_records.TASKS.values()))})")
     p.add_argument("--budget-axis", choices=BUDGET_AXES, default="all",
                    help="all: clfd's budget counts every simulated step; training: its training and demo steps only")
-    p.add_argument("--out", default=None, help="where the sweep folders go (default: runs/reproduce/<protocol>)")
     p.add_argument("--docs", default=None,
                    help="where the figure, table and raw JSON go (default: docs/reproduction/<protocol>)")
     p.add_argument("--compile-ahead", type=int, default=None, metavar="K",
@@ -269,9 +270,6 @@ def main(argv=None) -> str:
                    help="run nothing: the figure and table from the sweeps finished under --out, the others listed "
                         "as not run yet (e.g. after a sitting that finished some of them)")
     p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
-    p.add_argument("--no-progress", action="store_true", help="no progress bars: a line per segment (e.g. for logs)")
-    p.add_argument("overrides", nargs="*", metavar="section.key=value",
-                   help="config overrides for every run, e.g. learner.batch_size=512")
     a = p.parse_args(argv)
     compile_cache.enable()
     tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]

@@ -19,6 +19,17 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefau
         return super()._get_help_string(action)
 
 
+def add_comparison_arguments(p: argparse.ArgumentParser, protocols, *, out_help: str, progress_help: str,
+                             overrides_help: str) -> None:
+    """What both comparison commands (``compare``, ``reproduce``) take: ``--protocol`` (one of
+    ``protocols``), ``--out``, ``--no-progress`` and the ``section.key=value`` overrides."""
+    p.add_argument("--protocol", choices=protocols, default="paper",
+                   help="paper: each baseline on its own paper's learner; shared: every method on clfd's learner")
+    p.add_argument("--out", default=None, help=out_help)
+    p.add_argument("--no-progress", action="store_true", help=progress_help)
+    p.add_argument("overrides", nargs="*", metavar="section.key=value", help=overrides_help)
+
+
 def run_main(main: Callable[[], Any]) -> None:
     """Runs a command's ``main`` as the process. SIGTERM (a scheduler's preemption, ``timeout``,
     ``kill``) stops it as Ctrl-C does, so the run in progress saves its last complete iteration
