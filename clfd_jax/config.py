@@ -30,7 +30,7 @@ import pathlib
 
 from clfd_jax import tasks
 from clfd_jax.schema import (
-    CONFIG_DIR, DEFAULTS_PATH, PROTOCOLS, Config, ConfigError, build, config_to_dict, merge,
+    CONFIG_DIR, DEFAULTS_PATH, PROTOCOLS, REGISTRIES, Config, ConfigError, build, config_to_dict, merge,
     parse_override, protocol_free, protocol_layer, read_yaml, runs_of, save_config, under_other_protocols,
 )
 
@@ -70,20 +70,21 @@ def _weightings() -> tuple[str, ...]:
     return awac.WEIGHTINGS
 
 
-_DERIVED = {"METHODS": _methods, "DEMONSTRATORS": _demonstrators, "EARLY_LEARNERS": _early_learners,
-            "WEIGHTINGS": _weightings}
+# Each of the schema's ``REGISTRIES`` -> the function that reads its names from the code defining them.
+_READERS = {"methods": _methods, "demonstrators": _demonstrators, "early_learners": _early_learners,
+            "weightings": _weightings, "physics": _physics}
 
 
 def _names() -> dict[str, tuple[str, ...]]:
-    """The allowed values of the schema's ``REGISTRIES``, from the code that defines them."""
-    return {"methods": _methods(), "demonstrators": _demonstrators(), "early_learners": _early_learners(),
-            "weightings": _weightings(), "physics": _physics()}
+    """The allowed values of each of the schema's ``REGISTRIES``, from the code that defines them."""
+    return {registry: _READERS[registry]() for registry in REGISTRIES}
 
 
 def __getattr__(name: str):
-    """``METHODS``, ``DEMONSTRATORS``, ``EARLY_LEARNERS``, ``WEIGHTINGS``, from the code that defines them."""
-    if name in _DERIVED:
-        return _DERIVED[name]()
+    """Each of the schema's ``REGISTRIES`` in capitals (``METHODS``, ``DEMONSTRATORS``,
+    ``EARLY_LEARNERS``, ``WEIGHTINGS``, ``PHYSICS``), from the code that defines it."""
+    if name.isupper() and name.lower() in REGISTRIES:
+        return _READERS[name.lower()]()
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 

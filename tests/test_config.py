@@ -289,6 +289,10 @@ def test_the_lists_of_names_come_from_the_code_that_defines_them():
 
     assert C.METHODS == tuple(methods.REGISTRY) and C.WEIGHTINGS == awac.WEIGHTINGS
     assert C.DEMONSTRATORS == tuple(demonstrators.REGISTRY) and C.EARLY_LEARNERS == tuple(Early.LEARNERS)
+    assert C.PHYSICS == tuple(envs.PHYSICS)
+    # one list of the plug-ins' registries (the schema's), each of them some key's allowed values
+    used = {f.metadata["registry"] for cls in schema.SECTIONS.values() for f in dataclasses.fields(cls)} - {None}
+    assert used == set(schema.REGISTRIES)
     traced = {f"{k}" for m in methods.REGISTRY.values() if m.Hparams for k in
               [f.metadata["config_key"] for f in dataclasses.fields(m.Hparams)]}
     traced |= {k for agent in LEARNERS.values() for k in agent.TRACED}
