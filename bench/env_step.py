@@ -85,7 +85,7 @@ def raw_init(env, starts):
 
     def one(start):
         d = mjx.make_data(mx)
-        d = d.replace(qpos=env._qpos_from_start(start), ctrl=start[env._ee_slice])
+        d = d.replace(qpos=env.qpos_from_start(start), ctrl=start[env.ee_slice])
         return mjx.forward(mx, d)
 
     return jax.jit(jax.vmap(one))(starts)

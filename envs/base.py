@@ -50,7 +50,7 @@ class ObstacleEnv(PipelineEnv):
         self.ee_high = jnp.asarray(spec.ee_high, dtype=jnp.float32)
 
     # ----- task-specific hooks -------------------------------------------------------------
-    def _qpos_from_start(self, start: jax.Array) -> jax.Array:
+    def qpos_from_start(self, start: jax.Array) -> jax.Array:
         raise NotImplementedError
 
     def state_of(self, pipeline_state) -> jax.Array:
@@ -84,8 +84,8 @@ class ObstacleEnv(PipelineEnv):
         """Starts an episode exactly at ``start`` (at rest). ``rng`` is kept for API symmetry."""
         del rng
         start = jnp.asarray(start, dtype=jnp.float32)
-        qpos = self._qpos_from_start(start)
-        ps = self.pipeline_init(qpos, jnp.zeros(self.mj_model.nv), ctrl=start[self._ee_slice])
+        qpos = self.qpos_from_start(start)
+        ps = self.pipeline_init(qpos, jnp.zeros(self.mj_model.nv), ctrl=start[self.ee_slice])
         zero = jnp.zeros(())
         metrics = {"success": zero, "touched": zero, "truncated": zero}
         info = {"steps": zero, "truncation": zero, "achieved": self._achieved(ps)}
@@ -115,7 +115,7 @@ class ObstacleEnv(PipelineEnv):
         )
 
     # ----- helpers ------------------------------------------------------------------------
-    _ee_slice = slice(0, 3)
+    ee_slice = slice(0, 3)
 
     def _achieved(self, pipeline_state) -> jax.Array:
         return self.state_of(pipeline_state)[:3]

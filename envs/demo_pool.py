@@ -54,7 +54,7 @@ def build(
     ``max_rounds`` batches), as a person would repeat a failed attempt.
     """
     noise, speed = oracle.human_like(env, noise, speed)
-    demo = _demonstrator(env, noise, speed)
+    demo = demonstrator(env, noise, speed)
     kept: list[Trajectory] = []
     n_kept = 0
     for _ in range(max_rounds):
@@ -73,7 +73,7 @@ def build(
 
 
 @functools.cache
-def _demonstrator(env: ObstacleEnv, noise: float, speed: float):
+def demonstrator(env: ObstacleEnv, noise: float, speed: float):
     """The jitted batch of oracle demos from rho_0, one per env and demo style: a sweep builds a
     pool per seed, and a new ``jax.jit`` each time traced and compiled it again (~3-8 s a seed)."""
     return jax.jit(jax.vmap(lambda k: oracle.demonstrate(env, env.sample_start(k), k, noise, speed)))

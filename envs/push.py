@@ -25,9 +25,9 @@ class PushWithObstacle(ObstacleEnv):
     start_size = 6
     time_index = 18
     _obs_size = 22
-    _ee_slice = slice(3, 6)
+    ee_slice = slice(3, 6)
 
-    def _qpos_from_start(self, start):
+    def qpos_from_start(self, start):
         # qpos layout: hand slides (3), cube free joint (pos 3, quat 4).
         return jnp.concatenate([start[3:6], start[0:3], _IDENTITY_QUAT])
 

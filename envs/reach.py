@@ -17,9 +17,9 @@ class ReachWithObstacle(ObstacleEnv):
     start_size = 3
     time_index = 6
     _obs_size = 10
-    _ee_slice = slice(0, 3)
+    ee_slice = slice(0, 3)
 
-    def _qpos_from_start(self, start):
+    def qpos_from_start(self, start):
         return start
 
     def state_of(self, pipeline_state):

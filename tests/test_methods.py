@@ -36,7 +36,7 @@ def _with(trainer, **method_hp):
 def test_a_second_demo_pool_reuses_the_compiled_demonstrator(clfd):
     """A sweep builds one pool per seed: the oracle roll-out compiles once, not once per pool."""
     trainer, _ = clfd
-    demonstrator = demo_pool._demonstrator(trainer.env, *oracle.human_like(trainer.env))
+    demonstrator = demo_pool.demonstrator(trainer.env, *oracle.human_like(trainer.env))
     assert demonstrator._cache_size() == 1  # the fixture's pool
     demo_pool.build(trainer.env, jax.random.PRNGKey(7), size=4)
     assert demonstrator._cache_size() == 1

@@ -78,8 +78,8 @@ class Trainer:
         self.learner: Learner = self.method.learner()
         self._metric_names = tuple(f.name for f in dataclasses.fields(self.learner.metrics))
         self.hp = self.hparams_for(cfg)
-        self.iteration = jax.jit(self._iteration)
-        self.evaluate = jax.jit(self._evaluate)
+        self.iteration = jax.jit(self.iteration_fn)
+        self.evaluate = jax.jit(self.evaluate_fn)
         self._offline_phase = jax.jit(self._offline_updates)
 
     def hparams_for(self, cfg: Config) -> Hparams:
@@ -166,7 +166,7 @@ class Trainer:
         return {**sums, "updates": jnp.zeros((), jnp.int32), "first_nonfinite_update": jnp.full((), -1, jnp.int32)}
 
     @staticmethod
-    def _means(tally: dict[str, jax.Array]) -> dict[str, jax.Array]:
+    def means(tally: dict[str, jax.Array]) -> dict[str, jax.Array]:
         """Per-update means over the finite updates; ``finite`` the fraction of finite updates (1
         when there was no update)."""
         n, n_ok = tally["updates"], tally["finite"]
@@ -178,7 +178,7 @@ class Trainer:
         return {**metrics, "updates": n, "first_nonfinite_update": tally["first_nonfinite_update"]}
 
     def _tally_of(self, metrics: dict[str, jax.Array]) -> dict[str, jax.Array]:
-        """The tally that ``_means`` made ``metrics`` from (to count more updates into them)."""
+        """The tally that ``means`` made ``metrics`` from (to count more updates into them)."""
         n = metrics["updates"]
         n_ok = jnp.round(metrics["finite"] * n)
         sums = {k: metrics[k] * n_ok for k in self._metric_names}
@@ -187,7 +187,7 @@ class Trainer:
     def train_on(self, state: TrainState, starts: jax.Array, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
         """Training episodes from ``starts`` [N, start_size], in batches of
         ``train.episodes_per_iteration`` (N must be a multiple), each batch followed by as many
-        updates as its real steps times ``utd``. Metrics: means over its finite updates (``_means``)."""
+        updates as its real steps times ``utd``. Metrics: means over its finite updates (``means``)."""
         return self.train_episodes(state, starts, hp)[:2]
 
     def train_episodes(
@@ -213,7 +213,7 @@ class Trainer:
         (learner, rollout_buffer, tally), traj = jax.lax.scan(chunk, init, (chunks, jax.random.split(sub, chunks.shape[0])))
         traj = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), traj)
         n_eps, n_steps = starts.shape[0], jnp.sum(traj.length).astype(jnp.int32)
-        metrics = self._means(tally)
+        metrics = self.means(tally)
         metrics.update(
             train_steps=n_steps,
             train_success=jnp.mean(traj.success), train_return=jnp.sum(traj.reward) / n_eps, train_length=n_steps / n_eps,
@@ -233,9 +233,10 @@ class Trainer:
         tally = self._tally_of(metrics)
         n_updates = jnp.where(state.live, n_updates, 0)
         learner, tally = self.update_loop(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp, tally)
-        return state.replace(learner=learner, key=key), {**metrics, **self._means(tally)}
+        return state.replace(learner=learner, key=key), {**metrics, **self.means(tally)}
 
-    def _iteration(self, state: TrainState, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
+    def iteration_fn(self, state: TrainState, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
+        """One iteration of the method, not jitted (``iteration`` is its jit; a whole run traces it in its loop)."""
         state, metrics = self.method.iteration(self, state, hp)
         metrics["env_steps"] = state.env_steps
         return state, metrics
@@ -246,7 +247,8 @@ class Trainer:
         w = self.env.spec.start_half_width
         return jax.vmap(self.env.start_line)(jnp.linspace(-w, w, self.cfg.run.eval_episodes))
 
-    def _evaluate(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
+    def evaluate_fn(self, state: TrainState) -> tuple[TrainState, dict[str, jax.Array]]:
+        """The evaluation protocol, not jitted (``evaluate`` is its jit)."""
         # Its own key, not drawn from the run's: evaluating (or not, or twice) never changes training.
         k = jax.random.fold_in(state.key, 0x5EED)
         traj = self.rollouts(state.learner, self.eval_starts(), k, deterministic=True)

@@ -45,9 +45,9 @@ class WholeRun:
         self.trainer = trainer
 
     def _zero_iteration_metrics(self, state: TrainState, hp: Hparams) -> dict[str, jax.Array]:
-        shapes = jax.eval_shape(self.trainer._iteration, state, hp)[1]
+        shapes = jax.eval_shape(self.trainer.iteration_fn, state, hp)[1]
         zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
-        return {**zeros, **self.trainer._means(self.trainer.new_tally())}  # the update metrics of no update
+        return {**zeros, **self.trainer.means(self.trainer.new_tally())}  # the update metrics of no update
 
     def segment(self, state: TrainState, hp: Hparams, targets: jax.Array) -> tuple[TrainState, dict]:
         trainer = self.trainer
@@ -57,10 +57,10 @@ class WholeRun:
                 return c[0].env_steps < target
 
             def iterate(c):  # under vmap every run executes this; the ones already there only speculatively
-                return trainer._iteration(c[0].replace(live=not_there(c)), hp)
+                return trainer.iteration_fn(c[0].replace(live=not_there(c)), hp)
 
             state, last = jax.lax.while_loop(not_there, iterate, carry)
-            state, evaluation = trainer._evaluate(state)
+            state, evaluation = trainer.evaluate_fn(state)
             row = {"env_steps": state.env_steps, "eval_env_steps": state.eval_env_steps, **evaluation,
                    **{f"iter/{k}": v for k, v in last.items()}}
             return (state, last), row

@@ -92,7 +92,7 @@ def _pool_shape(cfg: Config, env):
 
     if cfg.demos.pool_path:
         return demo_pool.load(cfg.demos.pool_path, env)
-    demonstrator = demo_pool._demonstrator(env, *oracle.human_like(env, cfg.demos.noise, cfg.demos.speed))
+    demonstrator = demo_pool.demonstrator(env, *oracle.human_like(env, cfg.demos.noise, cfg.demos.speed))
     return jax.eval_shape(demonstrator, jax.random.split(jax.random.PRNGKey(0), cfg.demos.pool_size))
 
 
