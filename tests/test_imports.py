@@ -156,3 +156,83 @@ def test_the_check_finds_an_upward_import():
     graph = {"clfd_jax.methods.clfd": {"clfd_jax.core.trainer"}, "clfd_jax.core.trainer": {"clfd_jax.methods"}}
     assert upward_imports(graph) == ["clfd_jax.methods.clfd (methods) -> clfd_jax.core.trainer (core)"]
     assert layer_of("clfd_jax.study.session") > layer_of("clfd_jax.running.runner") > layer_of("clfd_jax.human.live")
+
+
+# ------------------------------------------------------------------ private names stay in their module
+SOURCES = ("clfd_jax", "envs", "bench", "train.py")
+
+
+def _private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _defined_privates(tree: ast.AST) -> set[str]:
+    """The private names a file defines: its functions, classes and assignments at any depth
+    (module level, class bodies: methods and class attributes) and the ``self._x`` it sets."""
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, (ast.FunctionDef, ast.AsyncFunctionDef, ast.ClassDef)):
+            names.add(node.name)
+        elif isinstance(node, ast.Name) and isinstance(node.ctx, ast.Store):
+            names.add(node.id)
+        elif isinstance(node, ast.Attribute) and isinstance(node.ctx, ast.Store):
+            names.add(node.attr)
+    return {n for n in names if _private(n)}
+
+
+def _own_object(value: ast.expr) -> bool:
+    """``self``, ``cls`` or ``super()``: a class reading its own (or its base's) private names."""
+    if isinstance(value, ast.Name):
+        return value.id in ("self", "cls")
+    return isinstance(value, ast.Call) and isinstance(value.func, ast.Name) and value.func.id == "super"
+
+
+def private_reads(sources: dict[str, str]) -> list[str]:
+    """``x._name`` (``x`` a module alias or an object, ``self.trainer`` too; not ``self``, ``cls``,
+    ``super()``) in one file, where ``_name`` is private to another file of ``sources`` (path ->
+    text) and not defined in the reading file itself: one line each, ``path:line x._name (defined in ...)``."""
+    trees = {path: ast.parse(text) for path, text in sources.items()}
+    owners: dict[str, set[str]] = {}
+    for path, tree in trees.items():
+        for name in _defined_privates(tree):
+            owners.setdefault(name, set()).add(path)
+    found = []
+    for path, tree in trees.items():
+        own = _defined_privates(tree)
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Attribute) and _private(node.attr) and node.attr not in own
+                    and node.attr in owners and not _own_object(node.value)):
+                found.append(f"{path}:{node.lineno} {ast.unparse(node.value)}.{node.attr} "
+                             f"(defined in {', '.join(sorted(owners[node.attr]))})")
+    return sorted(found)
+
+
+def _project_sources() -> dict[str, str]:
+    paths = []
+    for entry in SOURCES:
+        p = ROOT / entry
+        paths += sorted(p.rglob("*.py")) if p.is_dir() else [p]
+    return {str(p.relative_to(ROOT)): p.read_text() for p in paths}
+
+
+# (file, read) still made across modules: ``Sweep._batch_indices`` is to be named publicly in
+# running/sweep.py, then this goes.
+KNOWN_PRIVATE_READS = {("bench/sweep_scaling.py", "sweep._batch_indices")}
+
+
+def test_no_module_reads_another_modules_private_name():
+    """A private name is its module's to change: another module calling it (a module alias's
+    ``demo_pool._demonstrator``, an object's ``trainer._iteration``) uses what has no promise."""
+    reads = private_reads(_project_sources())
+    known = [r for r in reads if (r.partition(":")[0], r.split(" ")[1]) in KNOWN_PRIVATE_READS]
+    assert len(known) == len(KNOWN_PRIVATE_READS)  # one made public: drop it from KNOWN_PRIVATE_READS
+    assert [r for r in reads if r not in known] == []
+
+
+def test_the_check_finds_a_private_read():
+    sources = {"a.py": "def _helper():\n    pass\n\nclass T:\n    def _step(self):\n        self._n = 1\n",
+               "b.py": "import a\n\ndef f(t):\n    a._helper()\n    t._step()\n    return t._n, t._own\n\n_own = 1\n"}
+    assert private_reads(sources) == ["b.py:4 a._helper (defined in a.py)", "b.py:5 t._step (defined in a.py)",
+                                      "b.py:6 t._n (defined in a.py)"]
+    assert private_reads({**sources, "c.py": "import a\n\nclass U(a.T):\n    def g(self):\n        return self.t._step, super()._step\n"}) == [
+        *private_reads(sources), "c.py:5 self.t._step (defined in a.py)"]
