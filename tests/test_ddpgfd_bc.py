@@ -155,11 +155,16 @@ def test_method_learns_with_ddpgfd_bc_from_offline_demos(ddpgfd):
     trainer, state = ddpgfd
     assert isinstance(state.learner, G.LearnerState) and isinstance(trainer.hp.learner, G.DDPGfDBCHparams)
     assert int(state.demo_buffer.size) > 0 and int(state.env_steps) == 0  # 2 offline demos (tiny), not counted
+    rates = []
     for lam in (1e-3, 0.1):
         hp = trainer.hp.replace(learner=trainer.hp.learner.replace(lambda1=jnp.float32(lam)))
         state, m = trainer.iteration(state, hp)
         assert float(m["finite"]) == 1.0 and int(m["updates"]) == int(m["train_steps"]) > 0
-        assert 0.0 <= float(m["q_filter_rate"]) <= 1.0 and float(m["bc_loss"]) > 0.0  # demo rows reached the update
+        rate = float(m["q_filter_rate"])
+        assert 0.0 <= rate <= 1.0
+        assert (float(m["bc_loss"]) > 0.0) == (rate > 0.0)  # the BC term covers the demo rows the Q-filter passes
+        rates.append(rate)
+    assert rates[0] > 0.0  # demo rows reached the update
     assert trainer.iteration._cache_size() == 1
 
 
