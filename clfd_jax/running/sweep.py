@@ -169,6 +169,8 @@ class Sweep:
         first = self.my_rows(batch).start
 
         def leaf(x):
+            x = np.asarray(x)  # sliced on the host: slicing a device array compiles a program per shape
+
             def rows(index):
                 s = index[0]
                 return x[(s.start or 0) - first:(batch if s.stop is None else s.stop) - first]
@@ -452,8 +454,10 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                 state, hp = sweep.batch_inputs(indices)
             for s in range(s0 if b == b0 else 0, sweep.n_segments):
                 state, seg_rows = sweep.run_segment(state, hp, s)
-                # names a process that is gone; the batch's first segment also waits for every process's
-                # initial states (demo pools, offline phases: compiles of their own)
+                if sweep.n_processes > 1:  # the barrier comes after this process's runs finished the segment,
+                    jax.block_until_ready(seg_rows)  # so it names a process that died while computing it too
+                # the batch's first segment also waits for every process's initial states (demo pools,
+                # offline phases: compiles of their own)
                 distributed.sync(f"segment {s + 1} of batch {b + 1}", patient=s == (s0 if b == b0 else 0))
                 seg_rows = sweep.gather(seg_rows)
                 for k, v in seg_rows.items():
