@@ -100,4 +100,4 @@ def test_a_pool_that_cannot_be_built_says_why_in_one_line(capsys):
         demo_pool.main(["--task", "PointReachV0", "--out", "/tmp/never.npz", "--size", "2", "--speed", "0.01"])
     message = str(e.value)
     assert re.match(r"error: only [01] of 2 PointReachV0 demos reached the goal", message) and "pace 0.01" in message
-    assert "noise 0.2" in message and "\n" not in message
+    assert "noise 0.004" in message and "\n" not in message  # the human-like share (0.4) of the pace

@@ -30,7 +30,8 @@ def toy(tmp_path, monkeypatch):
                                                        paper={"toy": "~50 %"}, configs=tmp_path / "configs" / "toy"))
     folder = tmp_path / "configs" / "toy"
     folder.mkdir(parents=True)
-    (folder / "toy.yaml").write_text("env:\n  task: ToyReach\nmethod:\n  name: toy\n")
+    # its 30-step episodes need a demonstrator faster than the human-like pace
+    (folder / "toy.yaml").write_text("env:\n  task: ToyReach\nmethod:\n  name: toy\ndemos:\n  speed: 0.5\n")
     return tmp_path
 
 
