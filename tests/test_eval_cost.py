@@ -7,13 +7,13 @@ import pathlib
 
 import pytest
 
-from clfd_jax.analysis import eval_cost
+from clfd_jax.analysis import eval_cost, run_table
 
 DATA = pathlib.Path(__file__).parents[1] / "docs" / "data" / "push-v0-clfd-cpu"
 
 
-def _rows(name):
-    return [json.loads(line) for line in (DATA / name / "metrics.jsonl").read_text().splitlines() if line.strip()]
+def _rows(name, data=DATA):
+    return [json.loads(line) for line in (data / name / "metrics.jsonl").read_text().splitlines() if line.strip()]
 
 
 def test_unreached_candidates_fill_the_evaluation_budget():
@@ -27,3 +27,23 @@ def test_unreached_candidates_fill_the_evaluation_budget():
 def test_rows_of_another_method_are_refused():
     with pytest.raises(ValueError, match="no clfd iteration rows"):
         eval_cost.cost([{"kind": "train", "env_steps": 10}], 0.7)
+
+
+HUMAN_PACE = DATA.parent / "push-v0-clfd-cpu-human-pace"
+
+
+def test_a_run_read_at_a_budget_is_the_run_of_that_budget():
+    """Reading the 347k-step run up to 30k gives its rows as a 30k-budget run writes them: up to
+    the iteration that crosses the budget, then that iteration's evaluation."""
+    rows = _rows("alg1_s0", HUMAN_PACE)
+    cut = run_table.within_budget(rows, 30000)
+    assert cut[-1]["kind"] == "eval" and cut[-1]["env_steps"] == cut[-2]["env_steps"] >= 30000
+    assert all(r["env_steps"] < 30000 for r in cut[:-2] if r["kind"] == "train")
+    r = run_table.row(cut, 0.7)
+    assert r["env_steps"] < 40000 < run_table.row(rows, 0.7)["env_steps"]
+    assert r["stage"] <= r["base_length"] and 0 <= r["eval_best"] <= 1
+
+
+def test_the_table_names_a_missing_run_folder(tmp_path):
+    with pytest.raises(SystemExit, match="does not exist"):
+        run_table.main([str(tmp_path)])
