@@ -5,13 +5,18 @@ becomes them (read, merge, coerce, check), and back (save).
     schema.merge(tree, schema.read_yaml(schema.DEFAULTS_PATH), origin, "defaults.yaml")
     cfg = schema.build(tree, origin, names)  # names: the allowed values the plug-ins define
 
-Every key is checked here: an unknown section or key, a value of the wrong type, a choice outside
-its allowed values, a non-positive size raise ``ConfigError`` naming the key, where it came from
-(file or override) and what is allowed. Lists become tuples, so a ``Config`` is hashable and can
-be a static argument to ``jax.jit``. The values a key may take that the plug-ins define (the
-methods, demonstrators, learners, physics presets: a field's ``registry``) come in as ``names``
-from the loader (``clfd_jax.config``), which sits above the plug-ins; so this module imports
-nothing of them, and methods and learners can name ``Config`` in their signatures.
+A key is declared once, as a field of its section here: its type, default, range check, allowed
+values and help. ``configs/defaults.yaml`` is written from these fields (``python -m
+clfd_jax.schema --write-defaults``; a test checks that the file is what they give), and the
+settings classes of the learners and methods read a key by its section and field name
+(``clfd_jax.config_keys``). Every key is checked here: an unknown section or key, a value of the
+wrong type, a choice outside its allowed values, a non-positive size raise ``ConfigError`` naming
+the key, where it came from (file or override) and what is allowed. Lists become tuples, so a
+``Config`` is hashable and can be a static argument to ``jax.jit``. The values a key may take
+that the plug-ins define (the methods, demonstrators, learners, physics presets: a field's
+``registry``) come in as ``names`` from the loader (``clfd_jax.config.registries``), which sits
+above the plug-ins; so this module imports nothing of them, and methods and learners can name
+``Config`` in their signatures.
 """
 
 from __future__ import annotations
@@ -45,179 +50,183 @@ class ConfigError(ValueError):
     """A config file, override or value that is malformed or not allowed."""
 
 
-def _f(help: str, *, check: str | None = None, choices: tuple | None = None, registry: str | None = None):
-    """A field with a help string, an optional range check ("positive", "nonnegative",
-    "unit" = in [0, 1], "unit_open" = in (0, 1]) and optional allowed values: a tuple, or the
-    name of a list the plug-ins define (``registry``, one of ``REGISTRIES``), given to ``build``."""
-    return dataclasses.field(metadata={"help": help, "check": check, "choices": choices, "registry": registry})
-
-
-# The lists of allowed values that code above this module defines (``build``'s ``names``).
-REGISTRIES = ("methods", "demonstrators", "early_learners", "weightings", "physics")
+def _f(default: Any, help: str, *, check: str | None = None, choices: tuple | None = None,
+       registry: str | None = None):
+    """A key: its default, its help, an optional range check ("positive", "nonnegative", "unit" =
+    in [0, 1], "unit_open" = in (0, 1]) and optional allowed values: a tuple, or the name of a list
+    the plug-ins define (``registry``: one of ``build``'s ``names``)."""
+    return dataclasses.field(default=default,
+                             metadata={"help": help, "check": check, "choices": choices, "registry": registry})
 
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
-    name: Optional[str] = _f("run name (output folder under out_dir); null: <task>_<method>_s<seed>")
-    seed: int = _f("PRNG seed of the run", check="nonnegative")
-    out_dir: str = _f("root folder for run outputs")
-    total_env_steps: int = _f("stop after this many simulated env steps (all of them counted)", check="positive")
-    eval_every: int = _f("evaluate every this many env steps", check="positive")
-    eval_episodes: int = _f("evaluation episodes from the task's start distribution", check="positive")
-    checkpoint_every: int = _f("write a checkpoint every this many env steps", check="positive")
+    name: Optional[str] = _f(None, "run name (output folder under out_dir); null: <task>_<method>_s<seed>")
+    seed: int = _f(0, "PRNG seed of the run", check="nonnegative")
+    out_dir: str = _f("runs", "root folder for run outputs")
+    total_env_steps: int = _f(200_000, "stop after this many simulated env steps (all of them counted)",
+                                       check="positive")
+    eval_every: int = _f(1000, "evaluate every this many env steps", check="positive")
+    eval_episodes: int = _f(20, "evaluation episodes from the task's start distribution", check="positive")
+    checkpoint_every: int = _f(10_000, "write a checkpoint every this many env steps", check="positive")
 
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
-    task: str = _f("task: an env name (envs.names()) or its short name (reach_v0, ...)")
-    physics: str = _f("physics preset (envs.PHYSICS): default, what the tasks are tuned and tested with; lean and "
-                      "fast trade solver accuracy for speed, which Reach tolerates and Push does not "
-                      "(docs/PERFORMANCE.md)", registry="physics")
+    task: str = _f("ReachWithObstacleV0", "task: an env name (envs.names()) or its short name (reach_v0, ...)")
+    physics: str = _f("default", "physics preset (envs.PHYSICS): default, what the tasks are tuned and tested with; "
+                                 "lean and fast trade solver accuracy for speed, which Reach tolerates and Push does "
+                                 "not (docs/PERFORMANCE.md)", registry="physics")
 
 
 @dataclasses.dataclass(frozen=True)
 class MethodConfig:
-    name: str = _f("learning method", registry="methods")
-    protocol: str = _f("paper: each baseline on its own paper's learner and hyperparameters (configs/protocols/paper/); "
-                       "shared: every method on clfd's learner ([learner])", choices=PROTOCOLS)
+    name: str = _f("awac", "learning method", registry="methods")
+    protocol: str = _f("paper", "paper: each baseline on its own paper's learner and hyperparameters "
+                                "(configs/protocols/paper/); shared: every method on clfd's learner ([learner])",
+                                choices=PROTOCOLS)
 
 
 @dataclasses.dataclass(frozen=True)
 class DemosConfig:
-    pool_size: int = _f("demos in the task's demo pool", check="positive")
-    num_offline_demos: int = _f("pool demos given to the learner up front", check="nonnegative")
-    noise: Optional[float] = _f("oracle noise; null: the task's human-like default", check="nonnegative")
-    speed: Optional[float] = _f("oracle speed cap; null: the task's human-like default", check="positive")
-    pool_path: Optional[str] = _f("load the demo pool from this .npz; null: build it with the oracle")
+    pool_size: int = _f(60, "demos in the task's demo pool", check="positive")
+    num_offline_demos: int = _f(10, "pool demos given to the learner up front", check="nonnegative")
+    noise: Optional[float] = _f(None, "oracle noise; null: the task's human-like default", check="nonnegative")
+    speed: Optional[float] = _f(None, "oracle speed cap; null: the task's human-like default", check="positive")
+    pool_path: Optional[str] = _f(None, "load the demo pool from this .npz; null: build it with the oracle")
 
 
 @dataclasses.dataclass(frozen=True)
 class LearnerConfig:
-    policy_hidden: tuple[int, ...] = _f("policy MLP hidden widths", check="positive")
-    critic_hidden: tuple[int, ...] = _f("critic MLP hidden widths", check="positive")
-    num_critics: int = _f("critics in the ensemble (min over them for targets)", check="positive")
-    layer_norm: bool = _f("LayerNorm after each hidden layer of the critics")
-    weighting: str = _f("advantage weighting of the AWAC policy loss", registry="weightings")
-    max_weight: float = _f("clip of the advantage weights", check="positive")
-    lam: float = _f("AWAC temperature lambda", check="positive")
-    actor_lr: float = _f("policy learning rate", check="positive")
-    critic_lr: float = _f("critic learning rate", check="positive")
-    discount: float = _f("discount gamma", check="unit_open")
-    tau: float = _f("Polyak rate of the target critics", check="unit_open")
-    policy_weight_decay: float = _f("weight decay of the policy optimiser", check="nonnegative")
-    batch_size: int = _f("transitions per gradient update", check="positive")
-    demo_fraction: Optional[float] = _f(
-        "share of each batch drawn from the demo buffer; null: uniform over D and R together (vanilla AWAC)",
-        check="unit",
-    )
-    utd: int = _f("gradient updates per env step of training roll-outs", check="positive")
-    buffer_capacity: int = _f("roll-out replay buffer capacity (transitions)", check="positive")
-    offline_updates: int = _f("AWAC: updates on the demo buffer alone before the first roll-out (the AWAC paper's offline "
-                              "phase; no env step counts for it); 0: learning starts online", check="nonnegative")
-    offline_batch_size: Optional[int] = _f("AWAC: transitions per offline-phase update (the AWAC code's bc_batch_size, 128); "
-                                           "null: batch_size", check="positive")
+    policy_hidden: tuple[int, ...] = _f((256, 256, 256, 256), "policy MLP hidden widths", check="positive")
+    critic_hidden: tuple[int, ...] = _f((256, 256), "critic MLP hidden widths", check="positive")
+    num_critics: int = _f(2, "critics in the ensemble (min over them for targets)", check="positive")
+    layer_norm: bool = _f(True, "LayerNorm after each hidden layer of the critics")
+    weighting: str = _f("softmax", "advantage weighting of the AWAC policy loss", registry="weightings")
+    max_weight: float = _f(100.0, "clip of the advantage weights", check="positive")
+    lam: float = _f(0.3, "AWAC temperature lambda", check="positive")
+    actor_lr: float = _f(3e-4, "policy learning rate", check="positive")
+    critic_lr: float = _f(3e-4, "critic learning rate", check="positive")
+    discount: float = _f(0.99, "discount gamma", check="unit_open")
+    tau: float = _f(0.005, "Polyak rate of the target critics", check="unit_open")
+    policy_weight_decay: float = _f(1e-4, "weight decay of the policy optimiser", check="nonnegative")
+    batch_size: int = _f(1024, "transitions per gradient update", check="positive")
+    demo_fraction: Optional[float] = _f(0.5, "share of each batch drawn from the demo buffer; null: uniform over D and "
+                                             "R together (vanilla AWAC)", check="unit")
+    utd: int = _f(1, "gradient updates per env step of training roll-outs", check="positive")
+    buffer_capacity: int = _f(1_000_000, "roll-out replay buffer capacity (transitions)", check="positive")
+    offline_updates: int = _f(0, "AWAC: updates on the demo buffer alone before the first roll-out (the AWAC paper's "
+                                 "offline phase; no env step counts for it); 0: learning starts online",
+                                 check="nonnegative")
+    offline_batch_size: Optional[int] = _f(None, "AWAC: transitions per offline-phase update (the AWAC code's "
+                                                 "bc_batch_size, 128); null: batch_size", check="positive")
 
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
-    episodes_per_iteration: int = _f(
-        "training episodes rolled out in one vmapped call before their updates (awac, early, ddpgfd_bc: one "
-        "such call per iteration)",
-        check="positive",
-    )
-    rollout_chunk: int = _f(
-        "0: every roll-out simulates the whole horizon; k > 0: it stops after the first k-step chunk at whose end "
-        "every episode of its batch is over. Same results; on a GPU it skips the steps of finished episodes",
-        check="nonnegative",
-    )
+    episodes_per_iteration: int = _f(20, "training episodes rolled out in one vmapped call before their updates (awac, "
+                                         "early, ddpgfd_bc: one such call per iteration)", check="positive")
+    rollout_chunk: int = _f(0, "0: every roll-out simulates the whole horizon; k > 0: it stops after the first k-step "
+                               "chunk at whose end every episode of its batch is over. Same results; on a GPU it skips "
+                               "the steps of finished episodes", check="nonnegative")
 
 
 @dataclasses.dataclass(frozen=True)
 class CurriculumConfig:
-    n_eval: int = _f("N_eval: episodes per candidate curriculum evaluation", check="positive")
-    n_train: int = _f("N_train: training episodes from the selected curriculum per iteration", check="positive")
-    w: float = _f("success-rate threshold of the reachability score and of removal", check="unit_open")
-    delta_g: int = _f("stage update size of the base-demo and query-demo stages (steps)", check="positive")
-    demo_budget: int = _f("N_d: online demos the method may query", check="nonnegative")
-    query_every: int = _f("iterations between queries: n of the text's N_q = n N_train episodes (N_train = 20 episodes "
-                          "per iteration; the prototype's n = 5 is a query every 100 episodes); Algorithm 1's line "
-                          "k % N_train == 0 over iterations reads as query_every = 20", check="positive")
-    radius: Optional[float] = _f("curriculum disk radius (m); null: 0.10 for Reach (EE), 0.05 for Push (cube)", check="positive")
-    max_candidates: int = _f("capacity of the candidate curricula list (fixed shapes)", check="positive")
-    arc_samples: Optional[int] = _f("proposals on the arc per query (query_rule); null: 64 for uniform, 10 for farthest "
-                                    "(curriculum.ARC_SAMPLES)", check="positive")
-    query_rule: str = _f("query start on the arc: uniform over its valid part (the paper) | farthest: of arc_samples "
-                         "proposals within +-90 degrees, the valid one farthest from the base state (the prototype)",
-                         choices=("uniform", "farthest"))
-    push_hand: str = _f("Push curriculum disks and arc queries: behind: the hand behind each sampled cube, away from the goal, just clear "
-                        "of it | offset: the centre's hand-cube offset (invalid around a pushing-contact centre) | "
-                        "centre: the centre's offset where that start is valid, else behind",
-                        choices=("behind", "offset", "centre"))
-    base_start: str = _f("base demo start: random: from rho_0 (the paper) | centre: the centre of the start line (the "
-                         "prototype)", choices=("random", "centre"))
-    demonstrator: str = _f("who answers queries", registry="demonstrators")
-    max_stage: Optional[int] = _f("clfd: the base-demo stage g never passes this (steps back from the base demo's end); "
-                                  "null: T_b, Algorithm 1. 1 keeps the curriculum at its easiest stage (a diagnostic)",
-                                  check="positive")
-    count_eval_steps: bool = _f("clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
-                                "env-step axis (the paper does not say; false counts training and demo steps only)")
+    n_eval: int = _f(10, "N_eval: episodes per candidate curriculum evaluation", check="positive")
+    n_train: int = _f(20, "N_train: training episodes from the selected curriculum per iteration", check="positive")
+    w: float = _f(0.7, "success-rate threshold of the reachability score and of removal", check="unit_open")
+    delta_g: int = _f(10, "stage update size of the base-demo and query-demo stages (steps)", check="positive")
+    demo_budget: int = _f(10, "N_d: online demos the method may query", check="nonnegative")
+    query_every: int = _f(5, "iterations between queries: n of the text's N_q = n N_train episodes (N_train = 20 "
+                             "episodes per iteration; the prototype's n = 5 is a query every 100 episodes); Algorithm "
+                             "1's line k % N_train == 0 over iterations reads as query_every = 20", check="positive")
+    radius: Optional[float] = _f(None, "curriculum disk radius (m); null: 0.10 for Reach (EE), 0.05 for Push (cube)",
+                                       check="positive")
+    max_candidates: int = _f(16, "capacity of the candidate curricula list (fixed shapes)", check="positive")
+    arc_samples: Optional[int] = _f(None, "proposals on the arc per query (query_rule); null: 64 for uniform, 10 for "
+                                          "farthest (curriculum.ARC_SAMPLES)", check="positive")
+    query_rule: str = _f("uniform", "query start on the arc: uniform over its valid part (the paper) | farthest: of "
+                                    "arc_samples proposals within +-90 degrees, the valid one farthest from the base "
+                                    "state (the prototype)", choices=("uniform", "farthest"))
+    push_hand: str = _f("centre", "Push curriculum disks and arc queries: behind: the hand behind each sampled cube, "
+                                  "away from the goal, just clear of it | offset: the centre's hand-cube offset "
+                                  "(invalid around a pushing-contact centre) | centre: the centre's offset where that "
+                                  "start is valid, else behind", choices=("behind", "offset", "centre"))
+    base_start: str = _f("random", "base demo start: random: from rho_0 (the paper) | centre: the centre of the start "
+                                   "line (the prototype)", choices=("random", "centre"))
+    demonstrator: str = _f("pool", "who answers queries", registry="demonstrators")
+    max_stage: Optional[int] = _f(None, "clfd: the base-demo stage g never passes this (steps back from the base "
+                                        "demo's end); null: T_b, Algorithm 1. 1 keeps the curriculum at its easiest "
+                                        "stage (a diagnostic)", check="positive")
+    count_eval_steps: bool = _f(True, "clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
+                                      "env-step axis (the paper does not say; false counts training and demo steps "
+                                      "only)")
     # Rules where the authors' code differs from Algorithm 1 as written (configs/variants/clfd_authors.yaml sets them all)
-    update_on_eval: bool = _f("clfd: one learner update per curriculum-evaluation step too, candidate and post-update "
-                              "(the authors' code: every simulated step updates); false: after training roll-outs only "
-                              "(Algorithm 1)")
-    base_candidate: str = _f("clfd: added: each time the base candidate is trained g advances and a new candidate at "
-                             "s_base[T_b - g] is added (Algorithm 1) | in_place: the authors' code: one base candidate, "
-                             "moved by delta_g only when mastered (q' >= w), never removed; mastered at T_b it becomes "
-                             "the start line within line_width of the base start, widened by line_width at each mastery",
-                             choices=("added", "in_place"))
-    line_width: float = _f("clfd, base_candidate=in_place: the start-line candidate's half-width and its widening step (m)",
-                           check="positive")
-    fixed_eval_starts: bool = _f("clfd: each candidate's n_eval evaluation starts are drawn once (when it is added, moved "
-                                 "or widened) and reused by its evaluations (the authors' code); false: drawn anew each time")
-    score_at_w: str = _f("clfd: the reachability score of q == w: mastered (1; Algorithm 1's q >= w) | edge (3; the "
-                         "authors' code's 0 < q <= w)", choices=("mastered", "edge"))
-    budget_counts_base: bool = _f("clfd: N_d counts the base demo, so demo_budget - 1 demos are queried (the authors' "
-                                  "code); false: demo_budget queried demos besides the base demo")
-    disk_draw: str = _f("clfd: a disk start's distance from the centre: area: uniform over the disk | radius: r ~ "
-                        "U(0, radius), bunched near the centre (the authors' code)", choices=("area", "radius"))
+    update_on_eval: bool = _f(False, "clfd: one learner update per curriculum-evaluation step too, candidate and "
+                                     "post-update (the authors' code: every simulated step updates); false: after "
+                                     "training roll-outs only (Algorithm 1)")
+    base_candidate: str = _f("added", "clfd: added: each time the base candidate is trained g advances and a new "
+                                      "candidate at s_base[T_b - g] is added (Algorithm 1) | in_place: the authors' "
+                                      "code: one base candidate, moved by delta_g only when mastered (q' >= w), never "
+                                      "removed; mastered at T_b it becomes the start line within line_width of the "
+                                      "base start, widened by line_width at each mastery",
+                                      choices=("added", "in_place"))
+    line_width: float = _f(0.05, "clfd, base_candidate=in_place: the start-line candidate's half-width and its "
+                                 "widening step (m)", check="positive")
+    fixed_eval_starts: bool = _f(False, "clfd: each candidate's n_eval evaluation starts are drawn once (when it is "
+                                        "added, moved or widened) and reused by its evaluations (the authors' code); "
+                                        "false: drawn anew each time")
+    score_at_w: str = _f("mastered", "clfd: the reachability score of q == w: mastered (1; Algorithm 1's q >= w) | "
+                                     "edge (3; the authors' code's 0 < q <= w)", choices=("mastered", "edge"))
+    budget_counts_base: bool = _f(False, "clfd: N_d counts the base demo, so demo_budget - 1 demos are queried (the "
+                                         "authors' code); false: demo_budget queried demos besides the base demo")
+    disk_draw: str = _f("area", "clfd: a disk start's distance from the centre: area: uniform over the disk | radius: "
+                                "r ~ U(0, radius), bunched near the centre (the authors' code)",
+                                choices=("area", "radius"))
 
 
 @dataclasses.dataclass(frozen=True)
 class EarlyConfig:
-    rho: float = _f("EARLY: query when the episode's TD error is in the top rho of the pool", check="unit_open")
-    pool_size: int = _f("EARLY: FIFO pool of the last (TD error, start) pairs", check="positive")
-    learner: str = _f("EARLY: which learner it trains; sac = EARLY's own SAC-v1 ([sac]; networks and rates: "
-                      "[learner])", registry="early_learners")
+    rho: float = _f(0.3, "EARLY: query when the episode's TD error is in the top rho of the pool", check="unit_open")
+    pool_size: int = _f(20, "EARLY: FIFO pool of the last (TD error, start) pairs", check="positive")
+    learner: str = _f("awac", "EARLY: which learner it trains; sac = EARLY's own SAC-v1 ([sac]; networks and rates: "
+                              "[learner])", registry="early_learners")
 
 
 @dataclasses.dataclass(frozen=True)
 class SACSectionConfig:
-    alpha: float = _f("SAC (early.learner=sac): fixed entropy weight alpha (EARLY: 1.0)", check="nonnegative")
-    policy_reg: float = _f("SAC: weight of the policy's mean^2 and log_std^2 penalties (SAC-v1: 1e-3)",
-                           check="nonnegative")
+    alpha: float = _f(1.0, "SAC (early.learner=sac): fixed entropy weight alpha (EARLY: 1.0)", check="nonnegative")
+    policy_reg: float = _f(1e-3, "SAC: weight of the policy's mean^2 and log_std^2 penalties (SAC-v1: 1e-3)",
+                                 check="nonnegative")
 
 
 @dataclasses.dataclass(frozen=True)
 class DDPGfDBCConfig:
-    lambda1: float = _f("DDPGfD-BC: weight of the Q term of the actor loss", check="nonnegative")
-    exploration_std: float = _f("DDPGfD-BC: std of the Gaussian action noise in training roll-outs", check="nonnegative")
-    random_eps: float = _f("DDPGfD-BC: probability that a training roll-out action is uniform random in [-1, 1]^3 "
-                           "(HER baselines, which Nair et al. built on: 0.3)", check="unit")
-    action_l2: float = _f("DDPGfD-BC: weight of the action penalty mean(pi(s)^2) in the actor loss, times lambda1 "
-                          "(HER baselines: 1.0)", check="nonnegative")
-    target_low: Optional[float] = _f("DDPGfD-BC: lower clip of the critic's TD targets (the HER baselines' clip_return: "
-                                     "-1/(1-gamma) for their -1/0 rewards); null: none")
-    target_high: Optional[float] = _f("DDPGfD-BC: upper clip of the critic's TD targets (HER baselines: 0, their "
-                                      "largest return; these tasks: 1000, the success reward); null: none")
+    lambda1: float = _f(1e-3, "DDPGfD-BC: weight of the Q term of the actor loss", check="nonnegative")
+    exploration_std: float = _f(0.1, "DDPGfD-BC: std of the Gaussian action noise in training roll-outs",
+                                     check="nonnegative")
+    random_eps: float = _f(0.0, "DDPGfD-BC: probability that a training roll-out action is uniform random in [-1, 1]^3 "
+                                "(HER baselines, which Nair et al. built on: 0.3)", check="unit")
+    action_l2: float = _f(0.0, "DDPGfD-BC: weight of the action penalty mean(pi(s)^2) in the actor loss, times lambda1 "
+                               "(HER baselines: 1.0)", check="nonnegative")
+    target_low: Optional[float] = _f(None, "DDPGfD-BC: lower clip of the critic's TD targets (the HER baselines' "
+                                           "clip_return: -1/(1-gamma) for their -1/0 rewards); null: none")
+    target_high: Optional[float] = _f(None, "DDPGfD-BC: upper clip of the critic's TD targets (HER baselines: 0, their "
+                                            "largest return; these tasks: 1000, the success reward); null: none")
 
 
 @dataclasses.dataclass(frozen=True)
 class HumanConfig:
-    host: str = _f("demonstrator=human: interface address; anything but localhost needs token (or a generated one)")
-    port: int = _f("demonstrator=human: interface port (0: any free port)", check="nonnegative")
-    token: Optional[str] = _f("demonstrator=human: per-session token; null: none on localhost, generated otherwise")
-    rate: float = _f("demonstrator=human: control steps per second shown to the teacher (real time: 25)", check="positive")
-    max_attempts: int = _f("demonstrator=human: attempts per query before it is given up (skipped)", check="positive")
+    host: str = _f("127.0.0.1", "demonstrator=human: interface address; anything but localhost needs token (or a "
+                                "generated one)")
+    port: int = _f(8765, "demonstrator=human: interface port (0: any free port)", check="nonnegative")
+    token: Optional[str] = _f(None, "demonstrator=human: per-session token; null: none on localhost, generated "
+                                    "otherwise")
+    rate: float = _f(25.0, "demonstrator=human: control steps per second shown to the teacher (real time: 25)",
+                           check="positive")
+    max_attempts: int = _f(20, "demonstrator=human: attempts per query before it is given up (skipped)",
+                               check="positive")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -396,8 +405,8 @@ def _check(value: Any, field: dataclasses.Field, where: str, names: Mapping[str,
 
 def build(tree: dict, origin: dict, names: Mapping[str, Sequence[str]]) -> Config:
     """The ``Config`` of a merged ``tree`` (``origin``: each key's source, for the messages), every
-    key typed and checked; ``names``: the allowed values of each of ``REGISTRIES``. Checks across
-    keys and against the plug-ins' code are the loader's."""
+    key typed and checked; ``names``: the allowed values of each field's ``registry``. Checks
+    across keys and against the plug-ins' code are the loader's."""
     sections = {}
     for section, cls in SECTIONS.items():
         body, hints, kwargs = tree.get(section, {}), _hints(section), {}
@@ -457,12 +466,47 @@ def save_config(cfg: Config, path: str | pathlib.Path) -> None:
     path.write_text(yaml.safe_dump(config_to_dict(cfg), sort_keys=False, default_flow_style=None))
 
 
+_DEFAULTS_HEADER = """\
+# Every config key at its default, written from clfd_jax/schema.py (each key's type, range and help
+# are there) by `python -m clfd_jax.schema --write-defaults`; tests/test_config.py checks that the
+# two agree. Other files in configs/ are merged over this one and hold only what differs.
+"""
+
+
+class _DefaultsDumper(yaml.SafeDumper):
+    """A key a line, a list on its key's line (``policy_hidden: [256, 256]``)."""
+
+
+_DefaultsDumper.add_representer(
+    list, lambda dumper, value: dumper.represent_sequence("tag:yaml.org,2002:seq", value, flow_style=True))
+
+
+def defaults_yaml() -> str:
+    """The text of ``configs/defaults.yaml``: every section's keys at their defaults."""
+    tree = config_to_dict(Config(**{section: cls() for section, cls in SECTIONS.items()}))
+    return _DEFAULTS_HEADER + "".join(
+        "\n" + yaml.dump({section: body}, Dumper=_DefaultsDumper, sort_keys=False) for section, body in tree.items())
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """``python -m clfd_jax.schema``: prints ``defaults_yaml()``; ``--write-defaults`` writes it."""
+    import argparse
+
+    p = argparse.ArgumentParser(prog="python -m clfd_jax.schema", description="The config keys at their defaults.")
+    p.add_argument("--write-defaults", action="store_true", help=f"write them to {DEFAULTS_PATH} instead of printing")
+    if p.parse_args(argv).write_defaults:
+        DEFAULTS_PATH.write_text(defaults_yaml())
+    else:
+        print(defaults_yaml(), end="")
 
 
 __all__ = [
-    "BARE_ALIASES", "CONFIG_DIR", "DEFAULTS_PATH", "PROTOCOLS", "PROTOCOL_DIR", "REGISTRIES", "SECTIONS",
+    "BARE_ALIASES", "CONFIG_DIR", "DEFAULTS_PATH", "PROTOCOLS", "PROTOCOL_DIR", "SECTIONS",
     "Config", "ConfigError", "CurriculumConfig", "DDPGfDBCConfig", "DemosConfig", "EarlyConfig", "EnvConfig",
     "HumanConfig", "LearnerConfig", "MethodConfig", "RunConfig", "SACSectionConfig", "TrainConfig",
-    "build", "config_to_dict", "merge", "parse_override", "protocol_free", "protocol_layer", "read_yaml",
-    "runs_of", "save_config", "under_other_protocols",
+    "build", "config_to_dict", "defaults_yaml", "merge", "parse_override", "protocol_free", "protocol_layer",
+    "read_yaml", "runs_of", "save_config", "under_other_protocols",
 ]
+
+if __name__ == "__main__":
+    main()
