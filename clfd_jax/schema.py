@@ -24,6 +24,7 @@ from __future__ import annotations
 import dataclasses
 import difflib
 import pathlib
+import textwrap
 import types
 import typing
 from typing import Any, Mapping, Optional, Sequence, Union
@@ -61,6 +62,7 @@ def _f(default: Any, help: str, *, check: str | None = None, choices: tuple | No
 
 @dataclasses.dataclass(frozen=True)
 class RunConfig:
+    """Where a run writes, how long it runs and how often it evaluates (step counts are env steps)."""
     name: Optional[str] = _f(None, "run name (output folder under out_dir); null: <task>_<method>_s<seed>")
     seed: int = _f(0, "PRNG seed of the run", check="nonnegative")
     out_dir: str = _f("runs", "root folder for run outputs")
@@ -73,6 +75,7 @@ class RunConfig:
 
 @dataclasses.dataclass(frozen=True)
 class EnvConfig:
+    """The task and its physics."""
     task: str = _f("ReachWithObstacleV0", "task: an env name (envs.names()) or its short name (reach_v0, ...)")
     physics: str = _f("default", "physics preset (envs.PHYSICS): default, what the tasks are tuned and tested with; "
                                  "lean and fast trade solver accuracy for speed, which Reach tolerates and Push does "
@@ -81,6 +84,7 @@ class EnvConfig:
 
 @dataclasses.dataclass(frozen=True)
 class MethodConfig:
+    """The learning method, and the learners the baselines train (the protocol)."""
     name: str = _f("awac", "learning method", registry="methods")
     protocol: str = _f("paper", "paper: each baseline on its own paper's learner and hyperparameters "
                                 "(configs/protocols/paper/); shared: every method on clfd's learner ([learner])",
@@ -89,6 +93,7 @@ class MethodConfig:
 
 @dataclasses.dataclass(frozen=True)
 class DemosConfig:
+    """The task's demo pool and the demos given to the learner up front."""
     pool_size: int = _f(60, "demos in the task's demo pool", check="positive")
     num_offline_demos: int = _f(10, "pool demos given to the learner up front", check="nonnegative")
     noise: Optional[float] = _f(None, "oracle noise; null: the task's human-like default", check="nonnegative")
@@ -98,6 +103,8 @@ class DemosConfig:
 
 @dataclasses.dataclass(frozen=True)
 class LearnerConfig:
+    """clfd's learner (AWAC, LayerNorm critics, balanced batches); under protocol paper each baseline's
+    own settings are merged over it (configs/protocols/paper/)."""
     policy_hidden: tuple[int, ...] = _f((256, 256, 256, 256), "policy MLP hidden widths", check="positive")
     critic_hidden: tuple[int, ...] = _f((256, 256), "critic MLP hidden widths", check="positive")
     num_critics: int = _f(2, "critics in the ensemble (min over them for targets)", check="positive")
@@ -124,6 +131,7 @@ class LearnerConfig:
 
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
+    """How training roll-outs are batched."""
     episodes_per_iteration: int = _f(20, "training episodes rolled out in one vmapped call before their updates (awac, "
                                          "early, ddpgfd_bc: one such call per iteration)", check="positive")
     rollout_chunk: int = _f(0, "0: every roll-out simulates the whole horizon; k > 0: it stops after the first k-step "
@@ -133,6 +141,7 @@ class TrainConfig:
 
 @dataclasses.dataclass(frozen=True)
 class CurriculumConfig:
+    """Method clfd (the paper's Algorithm 1); early reads demo_budget and demonstrator."""
     n_eval: int = _f(10, "N_eval: episodes per candidate curriculum evaluation", check="positive")
     n_train: int = _f(20, "N_train: training episodes from the selected curriculum per iteration", check="positive")
     w: float = _f(0.7, "success-rate threshold of the reachability score and of removal", check="unit_open")
@@ -188,6 +197,7 @@ class CurriculumConfig:
 
 @dataclasses.dataclass(frozen=True)
 class EarlyConfig:
+    """Method early (EARLY, Hou et al. 2024)."""
     rho: float = _f(0.3, "EARLY: query when the episode's TD error is in the top rho of the pool", check="unit_open")
     pool_size: int = _f(20, "EARLY: FIFO pool of the last (TD error, start) pairs", check="positive")
     learner: str = _f("awac", "EARLY: which learner it trains; sac = EARLY's own SAC-v1 ([sac]; networks and rates: "
@@ -196,6 +206,8 @@ class EarlyConfig:
 
 @dataclasses.dataclass(frozen=True)
 class SACSectionConfig:
+    """early.learner=sac: SAC-v1 (Haarnoja et al. 2018a) as EARLY's code runs it; networks and rates:
+    [learner]."""
     alpha: float = _f(1.0, "SAC (early.learner=sac): fixed entropy weight alpha (EARLY: 1.0)", check="nonnegative")
     policy_reg: float = _f(1e-3, "SAC: weight of the policy's mean^2 and log_std^2 penalties (SAC-v1: 1e-3)",
                                  check="nonnegative")
@@ -203,6 +215,7 @@ class SACSectionConfig:
 
 @dataclasses.dataclass(frozen=True)
 class DDPGfDBCConfig:
+    """Method ddpgfd_bc (DDPGfD-BC, Nair et al. 2018); networks and rates: [learner]."""
     lambda1: float = _f(1e-3, "DDPGfD-BC: weight of the Q term of the actor loss", check="nonnegative")
     exploration_std: float = _f(0.1, "DDPGfD-BC: std of the Gaussian action noise in training roll-outs",
                                      check="nonnegative")
@@ -218,6 +231,7 @@ class DDPGfDBCConfig:
 
 @dataclasses.dataclass(frozen=True)
 class HumanConfig:
+    """demonstrator=human: the teacher's page (clfd_jax/human, docs/HUMAN_STUDY.md)."""
     host: str = _f("127.0.0.1", "demonstrator=human: interface address; anything but localhost needs token (or a "
                                 "generated one)")
     port: int = _f(8765, "demonstrator=human: interface port (0: any free port)", check="nonnegative")
@@ -482,10 +496,11 @@ _DefaultsDumper.add_representer(
 
 
 def defaults_yaml() -> str:
-    """The text of ``configs/defaults.yaml``: every section's keys at their defaults."""
+    """The text of ``configs/defaults.yaml``: every section (its docstring, then its keys at their defaults)."""
     tree = config_to_dict(Config(**{section: cls() for section, cls in SECTIONS.items()}))
     return _DEFAULTS_HEADER + "".join(
-        "\n" + yaml.dump({section: body}, Dumper=_DefaultsDumper, sort_keys=False) for section, body in tree.items())
+        "\n" + textwrap.fill(SECTIONS[section].__doc__, 100, initial_indent="# ", subsequent_indent="# ") + "\n"
+        + yaml.dump({section: body}, Dumper=_DefaultsDumper, sort_keys=False) for section, body in tree.items())
 
 
 def main(argv: Sequence[str] | None = None) -> None:
