@@ -129,7 +129,7 @@ def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_
     cfg, env, batch = trainer.learner.static, trainer.env, trainer.cfg.learner.batch_size
     obs_size, action_size = env.observation_size, env.action_size
     log(f"  policy {cfg.policy_hidden}, critics {cfg.num_critics} x {cfg.critic_hidden}, layer norm "
-        f"{cfg.critic_layer_norm}, demo fraction {trainer.cfg.learner.demo_fraction}")
+        f"{cfg.layer_norm}, demo fraction {trainer.cfg.learner.demo_fraction}")
     k_init, k_data, k_update = jax.random.split(jax.random.PRNGKey(seed), 3)
     fresh = jax.jit(lambda k: trainer.learner.init(k, obs_size, action_size))
     rollout_rows = min(trainer.cfg.learner.buffer_capacity, ROLLOUT_ROWS)
@@ -176,7 +176,7 @@ def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_
         "policy_hidden": list(cfg.policy_hidden),
         "critic_hidden": list(cfg.critic_hidden),
         "num_critics": cfg.num_critics,
-        "critic_layer_norm": cfg.critic_layer_norm,
+        "critic_layer_norm": cfg.layer_norm,
         "demo_fraction": trainer.cfg.learner.demo_fraction,
         "obs_size": obs_size,
         "action_size": action_size,

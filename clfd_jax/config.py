@@ -30,61 +30,34 @@ import pathlib
 
 from clfd_jax import tasks
 from clfd_jax.schema import (
-    CONFIG_DIR, DEFAULTS_PATH, PROTOCOLS, REGISTRIES, Config, ConfigError, build, config_to_dict, merge,
+    CONFIG_DIR, DEFAULTS_PATH, PROTOCOLS, Config, ConfigError, build, config_to_dict, merge,
     parse_override, protocol_free, protocol_layer, read_yaml, runs_of, save_config, under_other_protocols,
 )
 
 
-def _methods() -> tuple[str, ...]:
-    """Methods a run may name: ``clfd_jax.methods.REGISTRY``."""
+def registries() -> dict[str, tuple[str, ...]]:
+    """The names a schema field's ``registry`` allows, each read from the code that defines it (on
+    first use: the plug-ins import JAX and the envs)."""
+    import envs
     from clfd_jax import methods
-
-    return tuple(methods.REGISTRY)
-
-
-def _demonstrators() -> tuple[str, ...]:
-    """Who answers a query: ``clfd_jax.methods.demonstrators.REGISTRY`` (pool, oracle, human)."""
+    from clfd_jax.agents import awac
     from clfd_jax.methods import demonstrators
-
-    return tuple(demonstrators.REGISTRY)
-
-
-def _early_learners() -> tuple[str, ...]:
-    """Learners EARLY may train: ``clfd_jax.methods.early.Early.LEARNERS``."""
     from clfd_jax.methods.early import Early
 
-    return tuple(Early.LEARNERS)
-
-
-def _physics() -> tuple[str, ...]:
-    """Physics settings a task may be built with: ``envs.PHYSICS``."""
-    import envs
-
-    return tuple(envs.PHYSICS)
-
-
-def _weightings() -> tuple[str, ...]:
-    """How AWAC turns advantages into policy weights: ``clfd_jax.agents.awac.WEIGHTINGS``."""
-    from clfd_jax.agents import awac
-
-    return awac.WEIGHTINGS
-
-
-# Each of the schema's ``REGISTRIES`` -> the function that reads its names from the code defining them.
-_READERS = {"methods": _methods, "demonstrators": _demonstrators, "early_learners": _early_learners,
-            "weightings": _weightings, "physics": _physics}
-
-
-def _names() -> dict[str, tuple[str, ...]]:
-    """The allowed values of each of the schema's ``REGISTRIES``, from the code that defines them."""
-    return {registry: _READERS[registry]() for registry in REGISTRIES}
+    return {
+        "methods": tuple(methods.REGISTRY),
+        "demonstrators": tuple(demonstrators.REGISTRY),  # who answers a query: pool, oracle, human
+        "early_learners": tuple(Early.LEARNERS),
+        "weightings": tuple(awac.WEIGHTINGS),  # how AWAC turns advantages into policy weights
+        "physics": tuple(envs.PHYSICS),  # the physics presets a task may be built with
+    }
 
 
 def __getattr__(name: str):
-    """Each of the schema's ``REGISTRIES`` in capitals (``METHODS``, ``DEMONSTRATORS``,
-    ``EARLY_LEARNERS``, ``WEIGHTINGS``, ``PHYSICS``), from the code that defines it."""
-    if name.isupper() and name.lower() in REGISTRIES:
-        return _READERS[name.lower()]()
+    """Each of ``registries()`` in capitals (``METHODS``, ``DEMONSTRATORS``, ``EARLY_LEARNERS``,
+    ``WEIGHTINGS``, ``PHYSICS``)."""
+    if name.isupper() and name.lower() in (found := registries()):
+        return found[name.lower()]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
@@ -103,7 +76,7 @@ def _resolve_task(task: str, where: str) -> str:
 
 def _build(tree: dict, origin: dict) -> Config:
     """The schema's ``build``, then the task's name and the checks across keys."""
-    cfg = build(tree, origin, _names())
+    cfg = build(tree, origin, registries())
     env = dataclasses.replace(cfg.env, task=_resolve_task(cfg.env.task, f"env.task (set in {origin[('env', 'task')]})"))
     cur, train, dd = cfg.curriculum, cfg.train, cfg.ddpgfd_bc
     if cur.n_train % train.episodes_per_iteration:
@@ -197,10 +170,10 @@ def _readers(cfg: Config, name: str) -> list[str]:
     """The settings (method, demonstrator, EARLY's learner) under which a run reads key ``name``."""
     from clfd_jax import methods
 
-    found = []
-    for method in _methods():
-        for demonstrator in _demonstrators():
-            for learner in _early_learners():
+    found, names = [], registries()
+    for method in names["methods"]:
+        for demonstrator in names["demonstrators"]:
+            for learner in names["early_learners"]:
                 variant = dataclasses.replace(
                     cfg, method=dataclasses.replace(cfg.method, name=method),
                     curriculum=dataclasses.replace(cfg.curriculum, demonstrator=demonstrator),
@@ -225,5 +198,5 @@ def run_name(cfg: Config) -> str:
 __all__ = [
     "CONFIG_DIR", "DEFAULTS_PATH", "DEMONSTRATORS", "EARLY_LEARNERS", "METHODS", "PROTOCOLS", "WEIGHTINGS",
     "Config", "ConfigError", "config_to_dict", "load_config", "parse_override", "protocol_free", "protocol_layer",
-    "read_yaml", "run_name", "runs_of", "save_config", "under_other_protocols",
+    "read_yaml", "registries", "run_name", "runs_of", "save_config", "under_other_protocols",
 ]

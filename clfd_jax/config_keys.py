@@ -1,15 +1,18 @@
-"""Settings dataclasses that declare, field by field, the config key each value comes from.
+"""Settings dataclasses that declare, field by field, which config keys they read.
 
     @struct.dataclass
     class CLfDHparams:
-        w: jax.Array = config_keys.field("curriculum.w", jnp.float32)
+        SECTION = "curriculum"
+        w: jax.Array = config_keys.field(jnp.float32)   # reads curriculum.w, traced as float32
 
-``from_config(CLfDHparams, cfg)`` builds one from a run config, ``keys(CLfDHparams)`` lists the
-keys it reads. The declaration beside the field is the one place a key is tied to the code that
-reads it: the sweepable keys (``grid.TRACED_KEYS``) and the keys each method reads (the check
-that refuses a key a run would ignore, ``clfd_jax.config.load_config``) are derived from it.
-A field declared with a ``dtype`` becomes a traced array of that dtype (a sweep vmaps over it);
-one without stays a Python value (a static setting that fixes shapes or code).
+A declared field reads the key of its own name in the class's ``SECTION`` (or in its own
+``section=``); the key's type, default, range and help are its field in ``clfd_jax.schema``, so a
+settings class says only which keys it reads and which of them are traced. ``from_config(cls,
+cfg)`` builds one from a run config, ``keys(cls)`` lists the keys it reads: the sweepable keys
+(``grid.TRACED_KEYS``) and the keys each method reads (the check that refuses a key a run would
+ignore, ``clfd_jax.config.load_config``) are derived from these declarations. A field declared
+with a ``dtype`` becomes a traced array of that dtype (a sweep vmaps over it); one without stays
+a Python value (a static setting that fixes shapes or code).
 
 This module imports nothing of the project, so the agents can use it without knowing the config.
 """
@@ -21,19 +24,25 @@ from typing import Any
 
 import jax.numpy as jnp
 
-_KEY, _DTYPE = "config_key", "config_dtype"
+_SECTION, _DTYPE = "config_section", "config_dtype"
 
 
-def field(key: str, dtype: Any = None, **kwargs) -> Any:
-    """A dataclass field read from config key ``key`` ("section.name"); ``dtype``: a traced value
-    (``jnp.asarray(value, dtype)``). ``kwargs`` go to ``dataclasses.field`` (e.g. ``default``)."""
-    return dataclasses.field(**kwargs, metadata={_KEY: key, _DTYPE: dtype, "pytree_node": True})
+def field(dtype: Any = None, *, section: str | None = None, **kwargs) -> Any:
+    """A dataclass field read from the config key ``<section>.<its name>`` (``section``: the class's
+    ``SECTION`` unless given); ``dtype``: a traced value (``jnp.asarray(value, dtype)``). ``kwargs``
+    go to ``dataclasses.field``."""
+    return dataclasses.field(**kwargs, metadata={_SECTION: section, _DTYPE: dtype, "pytree_node": True})
+
+
+def declared(cls: type) -> dict[str, tuple[str, Any]]:
+    """{field name: (its config key, its dtype or None)} of the declared fields of ``cls``."""
+    return {f.name: (f"{f.metadata[_SECTION] or cls.SECTION}.{f.name}", f.metadata[_DTYPE])
+            for f in dataclasses.fields(cls) if _DTYPE in f.metadata}
 
 
 def keys(*classes: type) -> tuple[str, ...]:
     """The config keys the fields of ``classes`` are read from, in field order, each once."""
-    found = [f.metadata[_KEY] for cls in classes for f in dataclasses.fields(cls) if _KEY in f.metadata]
-    return tuple(dict.fromkeys(found))
+    return tuple(dict.fromkeys(key for cls in classes for key, _ in declared(cls).values()))
 
 
 def value(cfg: Any, key: str) -> Any:
@@ -47,9 +56,7 @@ def from_config(cls: type, cfg: Any, **given: Any) -> Any:
     ``given`` replaces the config's value of a field computed from more than its key (e.g. a
     default that depends on the task). Undeclared fields keep their defaults."""
     kwargs = {}
-    for f in dataclasses.fields(cls):
-        if _KEY not in f.metadata:
-            continue
-        v = given[f.name] if f.name in given else value(cfg, f.metadata[_KEY])
-        kwargs[f.name] = v if f.metadata[_DTYPE] is None else jnp.asarray(v, f.metadata[_DTYPE])
+    for name, (key, dtype) in declared(cls).items():
+        v = given[name] if name in given else value(cfg, key)
+        kwargs[name] = v if dtype is None else jnp.asarray(v, dtype)
     return cls(**kwargs)

@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 
 from clfd_jax.agents import awac, networks
-from clfd_jax.config import load_config
+from clfd_jax.config import ConfigError, load_config
 
 OBS, ACT, B = 5, 3, 16
 LN_EPS = 1e-6  # flax LayerNorm default
@@ -31,7 +31,7 @@ TINY, HP = LEARNER.static, LEARNER.hparams
 CFGS = {
     "softmax": TINY,
     "clip": dataclasses.replace(TINY, weighting="clip", max_weight=1.5, value_samples=2),
-    "policy_ln": dataclasses.replace(TINY, policy_layer_norm=True, critic_layer_norm=False),
+    "policy_ln": dataclasses.replace(TINY, policy_layer_norm=True, layer_norm=False),
 }
 
 jit_update = jax.jit(awac.update, static_argnames="cfg")
@@ -85,7 +85,7 @@ def np_mlp_backward(p, cache, dout, ln):
 def np_critic_i(cp, i, obs, action, cfg):
     """Q_i(obs, action) -> (q [...], cache); cp is the critic variables dict."""
     p = jax.tree.map(lambda x: x[i], cp["params"]["ensemble"]["mlp"])
-    out, cache = np_mlp(p, np.concatenate([obs, action], -1), len(cfg.critic_hidden), cfg.critic_layer_norm)
+    out, cache = np_mlp(p, np.concatenate([obs, action], -1), len(cfg.critic_hidden), cfg.layer_norm)
     return out[..., 0], (p, cache)
 
 
@@ -106,7 +106,7 @@ def np_critic_loss(cp, tp, pp, b, noise, discount, cfg):
     for i in range(cfg.num_critics):
         q, (p, cache) = np_critic_i(cp, i, b["obs"], b["action"], cfg)
         loss += np.mean((q - y) ** 2)
-        grads.append(np_mlp_backward(p, cache, (2 * (q - y) / len(y))[:, None], cfg.critic_layer_norm))
+        grads.append(np_mlp_backward(p, cache, (2 * (q - y) / len(y))[:, None], cfg.layer_norm))
     stacked = jax.tree.map(lambda *xs: np.stack(xs), *grads)
     return loss, {"params": {"ensemble": {"mlp": stacked}}}
 
@@ -378,8 +378,8 @@ def test_weighting_modes():
     np.testing.assert_allclose(clip[small], np.exp(np.asarray(adv)[small] / 0.3), rtol=1e-5)
     np.testing.assert_allclose(clip[adv > 10], 100.0, rtol=1e-6)
 
-    with pytest.raises(ValueError):
-        dataclasses.replace(TINY, weighting="exp")
+    with pytest.raises(ConfigError, match="learner.weighting must be one of 'softmax', 'clip', 'standardised'"):
+        load_config(overrides=["learner.weighting=exp"])  # the config's choices are awac.WEIGHTINGS
 
 
 # --------------------------------------------------------------------------- (d) target network

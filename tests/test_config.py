@@ -9,7 +9,7 @@ import pytest
 
 import envs
 from clfd_jax import config as C
-from clfd_jax import schema, tasks
+from clfd_jax import config_keys, schema, tasks
 from clfd_jax.config import ConfigError, load_config
 
 SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "sweeps")  # (grids: test_sweep.py)
@@ -290,11 +290,10 @@ def test_the_lists_of_names_come_from_the_code_that_defines_them():
     assert C.METHODS == tuple(methods.REGISTRY) and C.WEIGHTINGS == awac.WEIGHTINGS
     assert C.DEMONSTRATORS == tuple(demonstrators.REGISTRY) and C.EARLY_LEARNERS == tuple(Early.LEARNERS)
     assert C.PHYSICS == tuple(envs.PHYSICS)
-    # one list of the plug-ins' registries (the schema's), each of them some key's allowed values
+    # one list of the plug-ins' registries (the loader's), each of them some key's allowed values
     used = {f.metadata["registry"] for cls in schema.SECTIONS.values() for f in dataclasses.fields(cls)} - {None}
-    assert used == set(schema.REGISTRIES)
-    traced = {f"{k}" for m in methods.REGISTRY.values() if m.Hparams for k in
-              [f.metadata["config_key"] for f in dataclasses.fields(m.Hparams)]}
+    assert used == set(C.registries())
+    traced = {k for m in methods.REGISTRY.values() if m.Hparams for k in config_keys.keys(m.Hparams)}
     traced |= {k for agent in LEARNERS.values() for k in agent.TRACED}
     assert set(grid.TRACED_KEYS) == {"run.seed", *traced}
     assert {"curriculum.w", "early.rho", "learner.lam", "sac.alpha", "ddpgfd_bc.lambda1"} <= set(grid.TRACED_KEYS)

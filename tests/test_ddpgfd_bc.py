@@ -40,7 +40,7 @@ def _batch(key) -> networks.Batch:
     )
 
 
-def _state(key=0) -> G.LearnerState:
+def _state(key=0) -> G.DDPGfDBCState:
     """A learner whose output layers are not near zero (rlkit-style init makes Q and pi ~ 0)."""
     s = G.init(jax.random.key(key), OBS, ACT, CFG)
     bump = lambda p, k: jax.tree.map(lambda x: x + 0.5 * jax.random.normal(k, x.shape), p)  # noqa: E731
@@ -153,7 +153,7 @@ def ddpgfd(tiny):
 
 def test_method_learns_with_ddpgfd_bc_from_offline_demos(ddpgfd):
     trainer, state = ddpgfd
-    assert isinstance(state.learner, G.LearnerState) and isinstance(trainer.hp.learner, G.DDPGfDBCHparams)
+    assert isinstance(state.learner, G.DDPGfDBCState) and isinstance(trainer.hp.learner, G.DDPGfDBCHparams)
     assert int(state.demo_buffer.size) > 0 and int(state.env_steps) == 0  # 2 offline demos (tiny), not counted
     rates = []
     for lam in (1e-3, 0.1):

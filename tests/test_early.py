@@ -124,7 +124,7 @@ def test_episode_uncertainty_on_constant_critics():
         done=jnp.array([0.0, 0.0, 1.0, 0.0]), valid=jnp.array([True, True, True, False]),
         states=jnp.zeros((T + 1, 3)), length=jnp.int32(3), success=jnp.array(True),
     )
-    u = E.episode_uncertainty(state, traj, jax.random.key(1), learner.hparams, cfg)
+    u = E.episode_uncertainty(state, traj, jax.random.key(1), learner.hparams, learner)
     td = [abs(-1 + 0.99 * 1 - 2), abs(-1 + 0.99 * 1 - 2), abs(1000 - 2)]
     assert float(u) == pytest.approx(np.mean(td), rel=1e-6)
 
@@ -228,7 +228,7 @@ def test_episode_uncertainty_with_sac_uses_the_value_target():
     traj = Trajectory(obs=obs, action=jnp.tanh(action), reward=jnp.array([-1.0, -1.0, 1000.0, 0.0]), next_obs=next_obs,
                       done=jnp.array([0.0, 0.0, 1.0, 0.0]), valid=jnp.arange(T) < 3, states=jnp.zeros((T + 1, 3)),
                       length=jnp.int32(3), success=jnp.array(True))
-    u = E.episode_uncertainty(state, traj, jax.random.key(1), learner.hparams, cfg)
+    u = E.episode_uncertainty(state, traj, jax.random.key(1), learner.hparams, learner)
     assert float(u) == pytest.approx(np.mean([abs(-1 + 0.99 - 2), abs(-1 + 0.99 - 2), abs(1000 - 2)]), rel=1e-6)
 
 
@@ -246,7 +246,7 @@ def test_an_iteration_trains_sac(early, tiny):
     cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2", "early.learner=sac", POINT))
     trainer = trainer.for_config(cfg)  # the fixture's compiled program when it already trains SAC
     state = trainer.init(jax.random.PRNGKey(1), pool)
-    assert isinstance(state.learner, sac.LearnerState) and isinstance(trainer.hp.learner, sac.SACHparams)
+    assert isinstance(state.learner, sac.SACState) and isinstance(trainer.hp.learner, sac.SACHparams)
     queried, updates = 0, 0
     for _ in range(6):  # rho 1 on a full pool: a query within a few iterations, then the budget is spent
         state, m = trainer.iteration(state, _with(trainer, rho=1.0, demo_budget=1))

@@ -1,8 +1,9 @@
-"""Each learner setting has one default, the YAML's: for every task config x method x protocol the
-learner a run trains (``Method.learner()``, as the Trainer builds it) holds exactly the values that
-the YAML files give, read here with ``yaml.safe_load`` in the documented merge order, not through
-``clfd_jax.config``; no agent class holds a Python default for a config key; and each learner's
-divergence advice names only keys it reads. No env is built: a learner depends on the config alone."""
+"""Each learner setting has one default, the schema's (``configs/defaults.yaml`` is written from it):
+for every task config x method x protocol the learner a run trains (``Method.learner()``, as the
+Trainer builds it) holds exactly the values that the YAML files give, read here with
+``yaml.safe_load`` in the documented merge order, not through ``clfd_jax.config``; no agent class
+holds a Python default for a config key; and each learner's divergence advice names only keys it
+reads. No env is built: a learner depends on the config alone."""
 
 from __future__ import annotations
 
@@ -68,12 +69,9 @@ def mismatches(learner, values: dict[str, dict]) -> tuple[dict[str, tuple], list
     with a config key of the learner's static config and traced hyperparameters."""
     found, compared = {}, []
     for settings in (learner.static, learner.hparams):
-        for f in dataclasses.fields(settings):
-            key = f.metadata.get(config_keys._KEY)
-            if key is None:
-                continue
+        for field, (key, dtype) in config_keys.declared(type(settings)).items():
             section, name = key.split(".")
-            want, got, dtype = values[section][name], getattr(settings, f.name), f.metadata[config_keys._DTYPE]
+            want, got = values[section][name], getattr(settings, field)
             if dtype is None:
                 same = got == (tuple(want) if isinstance(want, list) else want)
             else:
@@ -127,7 +125,7 @@ def test_a_value_the_yaml_does_not_give_is_caught(name, key):
 
 def python_defaults(cls: type) -> list[str]:
     """The fields of ``cls`` with a config key and a default of their own."""
-    return [f.name for f in dataclasses.fields(cls) if config_keys._KEY in f.metadata
+    return [f.name for f in dataclasses.fields(cls) if f.name in config_keys.declared(cls)
             and (f.default is not dataclasses.MISSING or f.default_factory is not dataclasses.MISSING)]
 
 
@@ -148,7 +146,8 @@ def test_no_agent_class_has_a_default_for_a_config_key(name):
 def test_a_python_default_is_caught():
     @struct.dataclass
     class WithDefaults:
-        tau: jnp.ndarray = config_keys.field("learner.tau", jnp.float32, default=0.005)
+        SECTION = "learner"
+        tau: jnp.ndarray = config_keys.field(jnp.float32, default=0.005)
         scale: float = 3e-3  # a constant of the code, no config key
 
         @classmethod

@@ -37,7 +37,7 @@ def _noisy(state, key, scale=0.5):
                                               for x, k in zip(leaves, keys)]))
 
 
-def _state(key=0) -> S.LearnerState:
+def _state(key=0) -> S.SACState:
     return _noisy(S.init(jax.random.key(key), OBS, ACT, CFG), jax.random.key(100 + key))
 
 
@@ -53,7 +53,7 @@ def _np(x):
 
 
 def np_v(vp, obs, cfg):
-    return np_mlp(_np_tree(vp)["params"], obs, len(cfg.critic_hidden), cfg.critic_layer_norm)[0][..., 0]
+    return np_mlp(_np_tree(vp)["params"], obs, len(cfg.critic_hidden), cfg.layer_norm)[0][..., 0]
 
 
 def np_min_q(cp, obs, action, cfg):
@@ -191,7 +191,7 @@ def _learner_case(name):
     learner = LEARNERS[name].learner(cfg)
     state = _noisy(learner.init(jax.random.key(0), OBS, ACT), jax.random.key(1))
     L = cfg.learner
-    shapes = types.SimpleNamespace(critic_hidden=L.critic_hidden, critic_layer_norm=L.layer_norm, num_critics=L.num_critics)
+    shapes = types.SimpleNamespace(critic_hidden=L.critic_hidden, layer_norm=L.layer_norm, num_critics=L.num_critics)
     return cfg, learner, state, shapes
 
 

@@ -44,7 +44,7 @@ import optax
 from flax import struct
 
 from clfd_jax import config_keys
-from clfd_jax.agents.learner import Bound, StaticConfig
+from clfd_jax.agents.learner import Bound
 from clfd_jax.agents.networks import MLP, Batch, Params, as_batch, log_prob, make_critic, q_values
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
@@ -56,45 +56,28 @@ WEIGHTINGS = ("softmax", "clip", "standardised")
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class AWACConfig(StaticConfig):
-    """Static settings: they fix shapes or code paths (changing one recompiles). A field with a
-    config key has no default here: its value is the run config's (``learner(cfg)``), so its one
-    default is the YAML's; the others are AWAC's own constants."""
+class AWACConfig:
+    """Static settings: they fix shapes or code paths (changing one recompiles). A declared field
+    reads its ``[learner]`` key (``learner(cfg)``), whose one default is the schema's; the others
+    are AWAC's own constants."""
 
-    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden")
-    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden")
-    num_critics: int = config_keys.field("learner.num_critics")
-    # RLPD: LayerNorm after every hidden Dense of the critic
-    critic_layer_norm: bool = config_keys.field("learner.layer_norm")
+    SECTION = "learner"
+    policy_hidden: tuple[int, ...] = config_keys.field()
+    critic_hidden: tuple[int, ...] = config_keys.field()
+    num_critics: int = config_keys.field()
+    layer_norm: bool = config_keys.field()  # RLPD: LayerNorm after every hidden Dense of the critic
     policy_layer_norm: bool = False  # the AWAC policy has none
     # "softmax": softmax(A / lam) * B; "clip": min(exp(A / lam), max_weight)
-    weighting: str = config_keys.field("learner.weighting")
-    max_weight: float = config_keys.field("learner.max_weight")  # cap of "clip" (unused by "softmax")
+    weighting: str = config_keys.field()
+    max_weight: float = config_keys.field()  # cap of "clip" (unused by "softmax")
     log_std_min: float = -6.0  # log std = min + (max - min) * sigmoid(param)
     log_std_max: float = 0.0
     value_samples: int = 1  # a' ~ pi(s) samples averaged into V(s)
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale) (rlkit init_w)
     # AWAC's offline phase: this many updates on the demo buffer alone before the first roll-out
     # (Trainer.init); the AWAC paper's code runs 25,000 on its dexterous-hand tasks
-    offline_updates: int = config_keys.field("learner.offline_updates")
-    offline_batch_size: int | None = config_keys.field("learner.offline_batch_size")  # None: the online batch
-    LAYER_FIELDS = ("policy_hidden", "critic_hidden")
-
-    def check(self):
-        if self.offline_updates < 0:
-            raise ValueError(f"offline_updates must be >= 0, got {self.offline_updates}")
-        if self.offline_batch_size is not None and self.offline_batch_size < 1:
-            raise ValueError(f"offline_batch_size must be >= 1 or None, got {self.offline_batch_size}")
-        if self.weighting not in WEIGHTINGS:
-            raise ValueError(f"weighting must be one of {WEIGHTINGS}, got {self.weighting!r}")
-        if self.num_critics < 1:
-            raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
-        if self.value_samples < 1:
-            raise ValueError(f"value_samples must be >= 1, got {self.value_samples}")
-        if not self.max_weight > 0:
-            raise ValueError(f"max_weight must be > 0, got {self.max_weight}")
-        if not self.log_std_min < self.log_std_max:
-            raise ValueError("log_std_min must be below log_std_max")
+    offline_updates: int = config_keys.field()
+    offline_batch_size: int | None = config_keys.field()  # None: the online batch
 
 
 @struct.dataclass
@@ -104,14 +87,13 @@ class AWACHparams:
     (``learner(cfg).hparams``); ``create`` makes one from plain numbers, every field named, as
     arrays of one dtype (a Python float would be weakly typed and recompile once)."""
 
-    lam: jax.Array = config_keys.field("learner.lam", jnp.float32)  # AWAC temperature lambda
-    actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
-    critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)
-    discount: jax.Array = config_keys.field("learner.discount", jnp.float32)
-    # Polyak rate: target <- (1 - tau) target + tau online
-    tau: jax.Array = config_keys.field("learner.tau", jnp.float32)
-    # coupled L2 on the policy (torch Adam weight_decay)
-    policy_weight_decay: jax.Array = config_keys.field("learner.policy_weight_decay", jnp.float32)
+    SECTION = "learner"
+    lam: jax.Array = config_keys.field(jnp.float32)  # AWAC temperature lambda
+    actor_lr: jax.Array = config_keys.field(jnp.float32)
+    critic_lr: jax.Array = config_keys.field(jnp.float32)
+    discount: jax.Array = config_keys.field(jnp.float32)
+    tau: jax.Array = config_keys.field(jnp.float32)  # Polyak rate: target <- (1 - tau) target + tau online
+    policy_weight_decay: jax.Array = config_keys.field(jnp.float32)  # coupled L2 on the policy (torch Adam's)
 
     @classmethod
     def create(
@@ -164,7 +146,7 @@ def policy_dist(policy_params: Params, obs: jax.Array, cfg: AWACConfig) -> tuple
 
 
 @struct.dataclass
-class LearnerState:
+class AWACState:
     policy_params: Params
     critic_params: Params
     target_critic_params: Params
@@ -173,7 +155,7 @@ class LearnerState:
     step: jax.Array  # () int32, number of updates done
 
 
-def init(key: jax.Array, obs_size: int, action_size: int, cfg: AWACConfig) -> LearnerState:
+def init(key: jax.Array, obs_size: int, action_size: int, cfg: AWACConfig) -> AWACState:
     """Fresh learner. No part of the state depends on hyperparameter values (learning rates are
     applied at update time)."""
     k_policy, k_critic = jax.random.split(key)
@@ -181,7 +163,7 @@ def init(key: jax.Array, obs_size: int, action_size: int, cfg: AWACConfig) -> Le
     action = jnp.zeros((1, action_size), jnp.float32)
     policy_params = make_policy(cfg, action_size).init(k_policy, obs)
     critic_params = make_critic(cfg).init(k_critic, obs, action)
-    return LearnerState(
+    return AWACState(
         policy_params=policy_params,
         critic_params=critic_params,
         target_critic_params=jax.tree.map(jnp.copy, critic_params),
@@ -263,7 +245,7 @@ def critic_loss(
 
 
 def td_error(
-    state: LearnerState, batch: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
+    state: AWACState, batch: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
 ) -> jax.Array:
     """|td_target - min_i Q_i(s, a)| [B] (``key`` draws a' as in ``td_target``): EARLY's uncertainty."""
     batch = as_batch(batch)
@@ -340,8 +322,8 @@ def policy_loss(
 
 
 def update(
-    state: LearnerState, batch: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
-) -> tuple[LearnerState, AWACMetrics]:
+    state: AWACState, batch: Batch | Mapping, key: jax.Array, hp: AWACHparams, cfg: AWACConfig
+) -> tuple[AWACState, AWACMetrics]:
     """One AWAC update: critic and policy losses from the current parameters, one Adam step
     each, then the Polyak target update. Jit with ``static_argnames="cfg"``.
 
@@ -358,7 +340,7 @@ def update(
     policy_params, policy_opt_state = adam_step(
         state.policy_params, p_grads, state.policy_opt_state, hp.actor_lr, hp.policy_weight_decay
     )
-    new_state = LearnerState(
+    new_state = AWACState(
         policy_params=policy_params,
         critic_params=critic_params,
         target_critic_params=polyak(state.target_critic_params, critic_params, hp.tau),
@@ -400,7 +382,7 @@ def sample_action(
 
 
 def act(
-    state: LearnerState, obs: jax.Array, key: jax.Array, cfg: AWACConfig, deterministic: bool | jax.Array = False
+    state: AWACState, obs: jax.Array, key: jax.Array, cfg: AWACConfig, deterministic: bool | jax.Array = False
 ) -> jax.Array:
     return sample_action(state.policy_params, obs, key, cfg, deterministic)
 

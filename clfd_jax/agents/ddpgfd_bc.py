@@ -33,34 +33,26 @@ from flax import struct
 
 from clfd_jax import config_keys
 from clfd_jax.agents import networks
-from clfd_jax.agents.learner import Bound, StaticConfig
+from clfd_jax.agents.learner import Bound
 from clfd_jax.agents.networks import Params
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class DDPGfDBCAgentConfig(StaticConfig):
-    """Static settings: they fix shapes or code paths (changing one recompiles). A field with a
-    config key has no default here: its value is the run config's (``learner(cfg)``)."""
+class DDPGfDBCAgentConfig:
+    """Static settings: they fix shapes or code paths (changing one recompiles). A declared field
+    reads its ``[learner]`` or ``[ddpgfd_bc]`` key (``learner(cfg)``)."""
 
-    actor_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden")
-    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden")
-    num_critics: int = config_keys.field("learner.num_critics")
-    critic_layer_norm: bool = config_keys.field("learner.layer_norm")
+    SECTION = "learner"
+    policy_hidden: tuple[int, ...] = config_keys.field()  # the actor's
+    critic_hidden: tuple[int, ...] = config_keys.field()
+    num_critics: int = config_keys.field()
+    layer_norm: bool = config_keys.field()  # the critics'
     # Gaussian action noise of training roll-outs
-    exploration_std: float = config_keys.field("ddpgfd_bc.exploration_std")
+    exploration_std: float = config_keys.field(section="ddpgfd_bc")
     # probability that a training roll-out action is uniform in [-1, 1]^A
-    random_eps: float = config_keys.field("ddpgfd_bc.random_eps")
+    random_eps: float = config_keys.field(section="ddpgfd_bc")
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale)
-    LAYER_FIELDS = ("actor_hidden", "critic_hidden")
-
-    def check(self):
-        if self.num_critics < 1:
-            raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
-        if self.exploration_std < 0:
-            raise ValueError(f"exploration_std must be >= 0, got {self.exploration_std}")
-        if not 0 <= self.random_eps <= 1:
-            raise ValueError(f"random_eps must be in [0, 1], got {self.random_eps}")
 
 
 @struct.dataclass
@@ -68,20 +60,21 @@ class DDPGfDBCHparams:
     """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack. A run's
     come from its config (``learner(cfg).hparams``)."""
 
-    actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
-    critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)
-    discount: jax.Array = config_keys.field("learner.discount", jnp.float32)
-    tau: jax.Array = config_keys.field("learner.tau", jnp.float32)  # Polyak rate of both targets
-    lambda1: jax.Array = config_keys.field("ddpgfd_bc.lambda1", jnp.float32)  # weight of the actor loss's Q term
+    SECTION = "learner"
+    actor_lr: jax.Array = config_keys.field(jnp.float32)
+    critic_lr: jax.Array = config_keys.field(jnp.float32)
+    discount: jax.Array = config_keys.field(jnp.float32)
+    tau: jax.Array = config_keys.field(jnp.float32)  # Polyak rate of both targets
+    lambda1: jax.Array = config_keys.field(jnp.float32, section="ddpgfd_bc")  # weight of the actor loss's Q term
     # weight of the action penalty, relative to lambda1
-    action_l2: jax.Array = config_keys.field("ddpgfd_bc.action_l2", jnp.float32)
+    action_l2: jax.Array = config_keys.field(jnp.float32, section="ddpgfd_bc")
     # TD targets are clipped to [target_low, target_high]; -inf / inf: no clip
-    target_low: jax.Array = config_keys.field("ddpgfd_bc.target_low", jnp.float32)
-    target_high: jax.Array = config_keys.field("ddpgfd_bc.target_high", jnp.float32)
+    target_low: jax.Array = config_keys.field(jnp.float32, section="ddpgfd_bc")
+    target_high: jax.Array = config_keys.field(jnp.float32, section="ddpgfd_bc")
 
 
 @struct.dataclass
-class LearnerState:
+class DDPGfDBCState:
     actor_params: Params
     critic_params: Params
     target_actor_params: Params
@@ -106,7 +99,7 @@ class DDPGfDBCMetrics:
 
 
 def _actor(cfg: DDPGfDBCAgentConfig, action_size: int) -> networks.MLP:
-    return networks.MLP(cfg.actor_hidden, action_size, False, cfg.out_init_scale)
+    return networks.MLP(cfg.policy_hidden, action_size, False, cfg.out_init_scale)
 
 
 def policy(actor_params: Params, obs: jax.Array, cfg: DDPGfDBCAgentConfig) -> jax.Array:
@@ -120,13 +113,13 @@ def min_q(critic_params: Params, obs: jax.Array, action: jax.Array, cfg: DDPGfDB
     return jnp.min(networks.q_values(critic_params, obs, action, cfg), axis=0)
 
 
-def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCAgentConfig) -> LearnerState:
+def init(key: jax.Array, obs_size: int, action_size: int, cfg: DDPGfDBCAgentConfig) -> DDPGfDBCState:
     k_actor, k_critic = jax.random.split(key)
     obs = jnp.zeros((1, obs_size), jnp.float32)
     action = jnp.zeros((1, action_size), jnp.float32)
     actor_params = _actor(cfg, action_size).init(k_actor, obs)
     critic_params = networks.make_critic(cfg).init(k_critic, obs, action)
-    return LearnerState(
+    return DDPGfDBCState(
         actor_params=actor_params, critic_params=critic_params,
         target_actor_params=jax.tree.map(jnp.copy, actor_params),
         target_critic_params=jax.tree.map(jnp.copy, critic_params),
@@ -150,7 +143,7 @@ def critic_loss(critic_params, target_actor_params, target_critic_params, batch,
     return jnp.sum(jnp.mean((q - target) ** 2, axis=-1)), (jnp.mean(q), jnp.mean(target))
 
 
-def td_error(state: LearnerState, batch, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCAgentConfig) -> jax.Array:
+def td_error(state: DDPGfDBCState, batch, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCAgentConfig) -> jax.Array:
     """|td_target - min_i Q_i(s, a)| [B]; ``key`` is unused (the target is deterministic)."""
     del key
     batch = networks.as_batch(batch)
@@ -183,8 +176,8 @@ def actor_loss(actor_params, critic_params, batch, is_demo, hp, cfg):
 
 
 def update(
-    state: LearnerState, batch, is_demo: jax.Array, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCAgentConfig
-) -> tuple[LearnerState, DDPGfDBCMetrics]:
+    state: DDPGfDBCState, batch, is_demo: jax.Array, key: jax.Array, hp: DDPGfDBCHparams, cfg: DDPGfDBCAgentConfig
+) -> tuple[DDPGfDBCState, DDPGfDBCMetrics]:
     """One update: both losses from the current parameters, one Adam step each, then Polyak on
     both targets. ``key`` is unused (DDPG's update is deterministic) and kept for the seam."""
     del key
@@ -197,7 +190,7 @@ def update(
     )
     critic_params, critic_opt = adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
     actor_params, actor_opt = adam_step(state.actor_params, a_grads, state.actor_opt_state, hp.actor_lr, None)
-    new = LearnerState(
+    new = DDPGfDBCState(
         actor_params=actor_params, critic_params=critic_params,
         target_actor_params=polyak(state.target_actor_params, actor_params, hp.tau),
         target_critic_params=polyak(state.target_critic_params, critic_params, hp.tau),
@@ -218,7 +211,7 @@ def _gaussian_noise(pi: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig) -> 
 
 
 def act(
-    state: LearnerState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig, deterministic: bool | jax.Array = False
+    state: DDPGfDBCState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig, deterministic: bool | jax.Array = False
 ) -> jax.Array:
     """pi(obs) if ``deterministic`` (may be traced), else pi(obs) + N(0, exploration_std^2) clipped, each
     action [..., A] uniform in [-1, 1]^A instead with probability ``random_eps``. ``random_eps`` is static:

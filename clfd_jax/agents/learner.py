@@ -1,12 +1,10 @@
 """The seam the Trainer calls a learner through: ``Learner``, and ``Bound``, which makes one of an
-agent module's pure functions and its static config; ``StaticConfig``, what every agent's static
-config shares."""
+agent module's pure functions and its static config."""
 
 from __future__ import annotations
 
 import dataclasses
-import sys
-from typing import Any, Callable, ClassVar, Protocol
+from typing import Any, Callable, Protocol
 
 import jax
 
@@ -84,24 +82,3 @@ class Bound:
         """Transitions per offline-phase update (AWAC's ``learner.offline_batch_size``); None:
         the online batch size."""
         return getattr(self.static, "offline_batch_size", None)
-
-
-class StaticConfig:
-    """The base of an agent's static config (a frozen dataclass in the agent's module): after the
-    agent's own ``check``, its layer-size fields (``LAYER_FIELDS``) become tuples of ints (lists,
-    e.g. from YAML, would make the config unhashable, hence unusable as a jit static); ``td_error``
-    binds the config into its module's ``td_error(state, batch, key, hp, cfg)``."""
-
-    LAYER_FIELDS: ClassVar[tuple[str, ...]] = ()
-
-    def __post_init__(self):
-        self.check()
-        for name in self.LAYER_FIELDS:
-            object.__setattr__(self, name, tuple(int(h) for h in getattr(self, name)))
-
-    def check(self) -> None:
-        """Raise ``ValueError`` for a setting out of range."""
-
-    def td_error(self, state, batch, key, hp):
-        """The agent module's ``td_error`` with this config: the form ``Learner.td_error`` and EARLY take."""
-        return sys.modules[type(self).__module__].td_error(state, batch, key, hp, self)

@@ -3,7 +3,7 @@ batch and the Gaussian log-density. Keeping them in one place makes AWAC's, SAC'
 critics the same module (same parameter tree, same initialisation) wherever the learners agree.
 
 A critic is built from any static config with ``critic_hidden``, ``num_critics``,
-``critic_layer_norm`` and ``out_init_scale`` (``awac.AWACConfig``, ``sac.SACConfig``,
+``layer_norm`` and ``out_init_scale`` (``awac.AWACConfig``, ``sac.SACConfig``,
 ``ddpgfd_bc.DDPGfDBCAgentConfig`` all have them).
 """
 
@@ -88,7 +88,7 @@ class CriticEnsemble(nn.Module):
 
 def make_critic(cfg) -> CriticEnsemble:
     """The critic ensemble of a learner's static config (see the module docstring)."""
-    return CriticEnsemble(cfg.critic_hidden, cfg.num_critics, cfg.critic_layer_norm, cfg.out_init_scale)
+    return CriticEnsemble(cfg.critic_hidden, cfg.num_critics, cfg.layer_norm, cfg.out_init_scale)
 
 
 def q_values(critic_params: Params, obs: jax.Array, action: jax.Array, cfg) -> jax.Array:

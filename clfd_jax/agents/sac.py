@@ -34,7 +34,7 @@ from flax import struct
 
 from clfd_jax import config_keys
 from clfd_jax.agents import networks
-from clfd_jax.agents.learner import Bound, StaticConfig
+from clfd_jax.agents.learner import Bound
 from clfd_jax.agents.networks import Params
 from clfd_jax.agents.optim import ADAM, adam_step, polyak
 
@@ -42,31 +42,21 @@ _TANH_EPS = 1e-6  # log(1 - tanh(u)^2 + eps) in log pi: EARLY's code; bounds the
 
 
 @dataclasses.dataclass(frozen=True, kw_only=True)
-class SACConfig(StaticConfig):
+class SACConfig:
     """Static settings: they fix shapes or code paths (changing one recompiles). The critic fields
-    are the ones ``networks.make_critic`` / ``networks.q_values`` build the Q's from. A field with
-    a config key has no default here: its value is the run config's (``learner(cfg)``); the others
-    are SAC-v1's own constants."""
+    are the ones ``networks.make_critic`` / ``networks.q_values`` build the Q's from. A declared
+    field reads its ``[learner]`` or ``[sac]`` key (``learner(cfg)``); the others are SAC-v1's own
+    constants."""
 
-    policy_hidden: tuple[int, ...] = config_keys.field("learner.policy_hidden")
-    critic_hidden: tuple[int, ...] = config_keys.field("learner.critic_hidden")  # the Q's and V
-    num_critics: int = config_keys.field("learner.num_critics")
-    # LayerNorm after every hidden Dense of the Q networks and V
-    critic_layer_norm: bool = config_keys.field("learner.layer_norm")
+    SECTION = "learner"
+    policy_hidden: tuple[int, ...] = config_keys.field()
+    critic_hidden: tuple[int, ...] = config_keys.field()  # the Q's and V
+    num_critics: int = config_keys.field()
+    layer_norm: bool = config_keys.field()  # LayerNorm after every hidden Dense of the Q networks and V
     log_std_min: float = -20.0
     log_std_max: float = 2.0
-    # weight of the policy's mean^2 and log_std^2 penalties
-    policy_reg: float = config_keys.field("sac.policy_reg")
+    policy_reg: float = config_keys.field(section="sac")  # weight of the policy's mean^2 and log_std^2 penalties
     out_init_scale: float = 3e-3  # output Dense kernels ~ U(-scale, scale) (EARLY's init_w)
-    LAYER_FIELDS = ("policy_hidden", "critic_hidden")
-
-    def check(self):
-        if self.num_critics < 1:
-            raise ValueError(f"num_critics must be >= 1, got {self.num_critics}")
-        if not self.log_std_min < self.log_std_max:
-            raise ValueError("log_std_min must be below log_std_max")
-        if self.policy_reg < 0:
-            raise ValueError(f"policy_reg must be >= 0, got {self.policy_reg}")
 
 
 @struct.dataclass
@@ -74,11 +64,12 @@ class SACHparams:
     """Traced scalars (float32): new values never recompile; a sweep vmaps over a stack. A run's
     come from its config (``learner(cfg).hparams``); ``create`` makes one from plain numbers."""
 
-    actor_lr: jax.Array = config_keys.field("learner.actor_lr", jnp.float32)
-    critic_lr: jax.Array = config_keys.field("learner.critic_lr", jnp.float32)  # the Q networks and V
-    discount: jax.Array = config_keys.field("learner.discount", jnp.float32)
-    tau: jax.Array = config_keys.field("learner.tau", jnp.float32)  # Polyak rate of V'
-    alpha: jax.Array = config_keys.field("sac.alpha", jnp.float32)  # entropy weight
+    SECTION = "learner"
+    actor_lr: jax.Array = config_keys.field(jnp.float32)
+    critic_lr: jax.Array = config_keys.field(jnp.float32)  # the Q networks and V
+    discount: jax.Array = config_keys.field(jnp.float32)
+    tau: jax.Array = config_keys.field(jnp.float32)  # Polyak rate of V'
+    alpha: jax.Array = config_keys.field(jnp.float32, section="sac")  # entropy weight
 
     @classmethod
     def create(cls, *, actor_lr: float, critic_lr: float, discount: float, tau: float, alpha: float) -> SACHparams:
@@ -87,7 +78,7 @@ class SACHparams:
 
 
 @struct.dataclass
-class LearnerState:
+class SACState:
     policy_params: Params
     critic_params: Params  # the Q ensemble
     value_params: Params
@@ -123,7 +114,7 @@ def _policy_net(cfg: SACConfig, action_size: int) -> networks.MLP:
 
 
 def _value_net(cfg: SACConfig) -> networks.MLP:
-    return networks.MLP(cfg.critic_hidden, 1, cfg.critic_layer_norm, cfg.out_init_scale)
+    return networks.MLP(cfg.critic_hidden, 1, cfg.layer_norm, cfg.out_init_scale)
 
 
 def policy_dist(policy_params: Params, obs: jax.Array, cfg: SACConfig) -> tuple[jax.Array, jax.Array]:
@@ -155,14 +146,14 @@ def value(value_params: Params, obs: jax.Array, cfg: SACConfig) -> jax.Array:
     return _value_net(cfg).apply(value_params, obs)[..., 0]
 
 
-def init(key: jax.Array, obs_size: int, action_size: int, cfg: SACConfig) -> LearnerState:
+def init(key: jax.Array, obs_size: int, action_size: int, cfg: SACConfig) -> SACState:
     k_policy, k_critic, k_value = jax.random.split(key, 3)
     obs = jnp.zeros((1, obs_size), jnp.float32)
     action = jnp.zeros((1, action_size), jnp.float32)
     policy_params = _policy_net(cfg, action_size).init(k_policy, obs)
     critic_params = networks.make_critic(cfg).init(k_critic, obs, action)
     value_params = _value_net(cfg).init(k_value, obs)
-    return LearnerState(
+    return SACState(
         policy_params=policy_params, critic_params=critic_params, value_params=value_params,
         target_value_params=jax.tree.map(jnp.copy, value_params),
         policy_opt_state=ADAM.init(policy_params), critic_opt_state=ADAM.init(critic_params),
@@ -179,7 +170,7 @@ def td_target(target_value_params: Params, batch: networks.Batch, hp: SACHparams
     return jax.lax.stop_gradient(batch.reward + hp.discount * (1.0 - batch.done.astype(next_v.dtype)) * next_v)
 
 
-def td_error(state: LearnerState, batch, key: jax.Array, hp: SACHparams, cfg: SACConfig) -> jax.Array:
+def td_error(state: SACState, batch, key: jax.Array, hp: SACHparams, cfg: SACConfig) -> jax.Array:
     """|td_target - min_i Q_i(s, a)| [B] (EARLY's uncertainty, as its code computes it); ``key`` is
     unused (the target is deterministic)."""
     del key
@@ -215,8 +206,8 @@ def value_loss(value_params, obs, v_target, cfg):
 
 
 def update(
-    state: LearnerState, batch, is_demo: jax.Array, key: jax.Array, hp: SACHparams, cfg: SACConfig
-) -> tuple[LearnerState, SACMetrics]:
+    state: SACState, batch, is_demo: jax.Array, key: jax.Array, hp: SACHparams, cfg: SACConfig
+) -> tuple[SACState, SACMetrics]:
     """One update: the Q, policy and V losses from the current parameters (``key`` draws a~), one
     Adam step each, then Polyak on V'. ``is_demo`` is unused (SAC treats D's rows like R's)."""
     del is_demo
@@ -233,7 +224,7 @@ def update(
     critic_params, critic_opt = adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
     policy_params, policy_opt = adam_step(state.policy_params, p_grads, state.policy_opt_state, hp.actor_lr, None)
     value_params, value_opt = adam_step(state.value_params, v_grads, state.value_opt_state, hp.critic_lr, None)
-    new = LearnerState(
+    new = SACState(
         policy_params=policy_params, critic_params=critic_params, value_params=value_params,
         target_value_params=polyak(state.target_value_params, value_params, hp.tau),
         policy_opt_state=policy_opt, critic_opt_state=critic_opt, value_opt_state=value_opt, step=state.step + 1,
@@ -253,7 +244,7 @@ def update(
 
 
 def act(
-    state: LearnerState, obs: jax.Array, key: jax.Array, cfg: SACConfig, deterministic: bool | jax.Array = False
+    state: SACState, obs: jax.Array, key: jax.Array, cfg: SACConfig, deterministic: bool | jax.Array = False
 ) -> jax.Array:
     """tanh(mean) if ``deterministic`` (may be traced), else a~ = tanh(mean + std * N(0, 1))."""
     action, _, mean, _ = sample(state.policy_params, obs, key, cfg)

@@ -45,7 +45,7 @@ from envs.trajectory import Trajectory
 
 @struct.dataclass
 class TrainState:
-    learner: Any  # the learner's state (e.g. awac.LearnerState)
+    learner: Any  # the learner's state (e.g. awac.AWACState)
     demo_buffer: buffers.ReplayBuffer
     rollout_buffer: buffers.ReplayBuffer
     strategy: Any  # the method's own state (a pytree; empty for offline-demo methods)

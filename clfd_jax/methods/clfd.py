@@ -72,17 +72,16 @@ if TYPE_CHECKING:
 class CLfDHparams:
     """The traced knobs of Algorithm 1 (a sweep vmaps over them)."""
 
-    w: jax.Array = config_keys.field("curriculum.w", jnp.float32)
-    delta_g: jax.Array = config_keys.field("curriculum.delta_g", jnp.int32)
-    # null in the config: the task kind's default (C.DEFAULT_RADIUS)
-    radius: jax.Array = config_keys.field("curriculum.radius", jnp.float32)
+    SECTION = "curriculum"
+    w: jax.Array = config_keys.field(jnp.float32)
+    delta_g: jax.Array = config_keys.field(jnp.int32)
+    radius: jax.Array = config_keys.field(jnp.float32)  # null in the config: the task kind's default (C.DEFAULT_RADIUS)
     # at most curriculum.demo_budget of the program (the static capacity)
-    demo_budget: jax.Array = config_keys.field("curriculum.demo_budget", jnp.int32)
-    query_every: jax.Array = config_keys.field("curriculum.query_every", jnp.int32)  # iterations between queries
-    # evaluation roll-outs count toward the env-step budget
-    count_eval_steps: jax.Array = config_keys.field("curriculum.count_eval_steps", jnp.bool_)
+    demo_budget: jax.Array = config_keys.field(jnp.int32)
+    query_every: jax.Array = config_keys.field(jnp.int32)  # iterations between queries
+    count_eval_steps: jax.Array = config_keys.field(jnp.bool_)  # evaluation roll-outs count toward the env-step budget
     # the base-demo stage g stops here (null in the config: at T_b, Algorithm 1)
-    max_stage: jax.Array = config_keys.field("curriculum.max_stage", jnp.int32)
+    max_stage: jax.Array = config_keys.field(jnp.int32)
 
 
 @struct.dataclass

@@ -126,8 +126,7 @@ def episode_uncertainty(learner_state, traj: Trajectory, key: jax.Array, hp, lea
     """U = mean_t |y_t - min_i Q_i(s_t, a_t)| over the real steps of one episode [T], y_t the
     learner's own critic target (``learner.td_error``): r_t + gamma (1 - d_t) V'(s_{t+1}) with
     V'(s') = V_target(s') for SAC-v1 (EARLY's definition), min_i Q_target_i(s', a'), a' ~ pi(s') for
-    AWAC, min_i Q_target_i(s', pi_target(s')) for DDPGfD-BC. ``learner``: the run's ``Learner`` or
-    an agent's static config (``awac.AWACConfig`` ...), both have ``td_error(state, batch, key, hp)``."""
+    AWAC, min_i Q_target_i(s', pi_target(s')) for DDPGfD-BC. ``learner``: the run's ``Learner``."""
     return valid_mean(learner.td_error(learner_state, traj, key, hp), traj.valid)
 
 
@@ -136,9 +135,10 @@ def episode_uncertainty(learner_state, traj: Trajectory, key: jax.Array, hp, lea
 
 @struct.dataclass
 class EarlyHparams:
-    rho: jax.Array = config_keys.field("early.rho", jnp.float32)
+    SECTION = "early"
+    rho: jax.Array = config_keys.field(jnp.float32)
     # at most curriculum.demo_budget of the program (the static capacity)
-    demo_budget: jax.Array = config_keys.field("curriculum.demo_budget", jnp.int32)
+    demo_budget: jax.Array = config_keys.field(jnp.int32, section="curriculum")
 
 
 @struct.dataclass
