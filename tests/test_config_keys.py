@@ -19,6 +19,7 @@ from clfd_jax import config_keys, schema
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 SOURCES = sorted(p for folder in ("clfd_jax", "envs", "bench") for p in (ROOT / folder).rglob("*.py"))
+REWRITE = "the text (run python -m clfd_jax.schema --write-defaults)"
 SETTINGS_MODULES = ("clfd_jax.agents.awac", "clfd_jax.agents.sac", "clfd_jax.agents.ddpgfd_bc",
                     "clfd_jax.methods.clfd", "clfd_jax.methods.early")
 
@@ -29,7 +30,7 @@ def drift(text: str) -> list[str]:
     doc, want = yaml.safe_load(text) or {}, yaml.safe_load(schema.defaults_yaml())
     keys = {(s, k) for tree in (doc, want) for s, body in tree.items() for k in (body or {})}
     found = sorted(f"{s}.{k}" for s, k in keys if doc.get(s, {}).get(k, ...) != want.get(s, {}).get(k, ...))
-    return found or ([] if text == schema.defaults_yaml() else ["the text (run python -m clfd_jax.schema --write-defaults)"])
+    return found or ([] if text == schema.defaults_yaml() else [REWRITE])
 
 
 def test_defaults_yaml_is_what_the_schema_writes():
@@ -41,8 +42,7 @@ def test_a_drifted_defaults_file_is_caught():
     assert drift(text.replace("  lam: 0.3\n", "  lam: 0.4\n")) == ["learner.lam"]
     assert drift(text.replace("  utd: 1\n", "")) == ["learner.utd"]
     assert drift(text.replace("  utd: 1\n", "  utd: 1\n  gamma: 0.9\n")) == ["learner.gamma"]
-    assert drift(text.replace("  lam: 0.3\n", "  lam: 0.3  # lambda\n")) == [
-        "the text (run python -m clfd_jax.schema --write-defaults)"]
+    assert drift(text.replace("  lam: 0.3\n", "  lam: 0.3  # lambda\n")) == [REWRITE]
 
 
 def duplicate_fields(source: str) -> list[str]:
@@ -71,8 +71,8 @@ def test_each_key_is_declared_once_in_the_schema():
 
 
 def test_a_second_declaration_is_caught():
-    assert duplicate_fields("class LearnerConfig:\n    lam: float = 0.3\n    tau: float = 0.1\n    lam: float = 1.0\n") == [
-        "LearnerConfig.lam"]
+    twice = "class LearnerConfig:\n    lam: float = 0.3\n    tau: float = 0.1\n    lam: float = 1.0\n"
+    assert duplicate_fields(twice) == ["LearnerConfig.lam"]
     assert key_strings_in_declarations('x: float = config_keys.field("learner.lam", jnp.float32)') == ["learner.lam"]
 
 
@@ -97,7 +97,8 @@ def test_settings_read_schema_keys_each_static_or_traced_alike():
     for cls in classes:
         for key, dtype in config_keys.declared(cls).values():
             dtypes.setdefault(key, set()).add(dtype)
-    schema_types = {f"{s}.{k}": _kind(tp) for s, cls in schema.SECTIONS.items() for k, tp in typing.get_type_hints(cls).items()}
+    schema_types = {f"{s}.{k}": _kind(tp) for s, cls in schema.SECTIONS.items()
+                    for k, tp in typing.get_type_hints(cls).items()}
     assert set(dtypes) <= set(schema_types), set(dtypes) - set(schema_types)
     assert {k: v for k, v in dtypes.items() if len(v) > 1} == {}  # one way to read a key
     like = {float: np.floating, int: np.integer, bool: np.bool_}

@@ -211,7 +211,8 @@ def _gaussian_noise(pi: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig) -> 
 
 
 def act(
-    state: DDPGfDBCState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig, deterministic: bool | jax.Array = False
+    state: DDPGfDBCState, obs: jax.Array, key: jax.Array, cfg: DDPGfDBCAgentConfig,
+    deterministic: bool | jax.Array = False,
 ) -> jax.Array:
     """pi(obs) if ``deterministic`` (may be traced), else pi(obs) + N(0, exploration_std^2) clipped, each
     action [..., A] uniform in [-1, 1]^A instead with probability ``random_eps``. ``random_eps`` is static:
