@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import pathlib
 
+import numpy as np
 import pytest
 
 from clfd_jax.analysis import eval_cost, run_table
@@ -39,9 +40,12 @@ def test_a_run_read_at_a_budget_is_the_run_of_that_budget():
     cut = run_table.within_budget(rows, 30000)
     assert cut[-1]["kind"] == "eval" and cut[-1]["env_steps"] == cut[-2]["env_steps"] >= 30000
     assert all(r["env_steps"] < 30000 for r in cut[:-2] if r["kind"] == "train")
-    r = run_table.row(cut, 0.7)
-    assert r["env_steps"] < 40000 < run_table.row(rows, 0.7)["env_steps"]
+    goal = np.array([0.1, 0.0])
+    r = run_table.row(cut, 0.7, goal)
+    full = run_table.row(rows, 0.7, goal)
+    assert r["env_steps"] < 40000 < full["env_steps"]
     assert r["stage"] <= r["base_length"] and 0 <= r["eval_best"] <= 1
+    assert 0 <= r["mastered_cm"] <= full["mastered_cm"] < 40
 
 
 def test_the_table_names_a_missing_run_folder(tmp_path):

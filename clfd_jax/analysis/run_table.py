@@ -12,10 +12,14 @@ import argparse
 import json
 import pathlib
 
+import numpy as np
+import yaml
+
+import envs
 from clfd_jax.analysis.eval_cost import cost
 
 HEADER = ("| run | env steps | updates | candidate / post-update evaluation | stage g of T_b reached | "
-          "queries | evaluation success: last, best | training success: best (env steps) |")
+          "farthest candidate at q >= w (cm from the goal) | queries | evaluation success: last, best | training success: best (env steps) |")
 
 
 def within_budget(rows: list[dict], budget: float | None) -> list[dict]:
@@ -32,7 +36,18 @@ def within_budget(rows: list[dict], budget: float | None) -> list[dict]:
     return kept + [r for r in rows[len(kept):] if r.get("kind") == "eval" and r["env_steps"] == end]
 
 
-def row(rows: list[dict], w: float) -> dict:
+def farthest_mastered(train: list[dict], goal_xy: np.ndarray, w: float) -> float:
+    """The largest distance from the goal of a candidate scored q >= w (0: none was): how far back
+    from the goal the learner has mastered, whichever rule placed the candidates."""
+    far = 0.0
+    for r in train:
+        for xy, q in zip(r["candidate_xy"], r["candidate_success"]):
+            if q is not None and q >= w - 1e-6:  # q is k/10 stored as float32 (0.7 -> 0.6999999)
+                far = max(far, float(np.linalg.norm(np.asarray(xy) - goal_xy)))
+    return far
+
+
+def row(rows: list[dict], w: float, goal_xy: np.ndarray) -> dict:
     """The table's fields of one run."""
     train = [r for r in rows if r.get("kind") == "train"]
     evals = [r["success_rate"] for r in rows if r.get("kind") == "eval"]
@@ -42,6 +57,7 @@ def row(rows: list[dict], w: float) -> dict:
         "env_steps": c["env_steps"], "updates": c["updates"],
         "candidate_eval": c["share_candidate_eval"], "post_eval": c["share_post_eval"],
         "stage": max(r["stage"] for r in train), "base_length": train[-1]["base_length"],
+        "mastered_cm": 100 * farthest_mastered(train, goal_xy, w),
         "queries": train[-1]["n_queried"], "eval_last": evals[-1], "eval_best": max(evals),
         "train_best": best["train_success"], "train_best_at": best["env_steps"],
     }
@@ -49,7 +65,7 @@ def row(rows: list[dict], w: float) -> dict:
 
 def markdown(name: str, r: dict) -> str:
     return (f"| {name} | {r['env_steps']:,.0f} | {r['updates']:,} | {r['candidate_eval']:.0%} / {r['post_eval']:.0%} | "
-            f"{r['stage']} of {r['base_length']} | {r['queries']} | {r['eval_last']:.2f}, {r['eval_best']:.2f} | "
+            f"{r['stage']} of {r['base_length']} | {r['mastered_cm']:.1f} | {r['queries']} | {r['eval_last']:.2f}, {r['eval_best']:.2f} | "
             f"{r['train_best']:.2f} ({r['train_best_at']:,}) |")
 
 
@@ -66,8 +82,9 @@ def main(argv: list[str] | None = None) -> None:
         if not log.exists():
             raise SystemExit(f"error: {log} does not exist; give run folders written by train.py")
         rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        task = yaml.safe_load((run / "config.yaml").read_text())["env"]["task"]
         try:
-            print(markdown(run.name, row(within_budget(rows, a.budget), a.w)))
+            print(markdown(run.name, row(within_budget(rows, a.budget), a.w, np.asarray(envs.spec(task).goal[:2]))))
         except (ValueError, KeyError) as e:
             raise SystemExit(f"error: {run}: not a clfd run's metrics ({e})")
 
