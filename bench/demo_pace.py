@@ -23,9 +23,9 @@ import numpy as np
 from bench import common
 
 DELTA_G = 10
-# Paces measured when --paces is not given: each task kind's former default first (0.5 and 1.0),
-# then slower ones around the human pools' lengths.
-PACES = {"reach": (0.5, 0.2, 0.16, 0.13, 0.12, 0.11), "push": (1.0, 0.9, 0.8, 0.7, 0.6)}
+# Paces measured when --paces is not given, by the task's kind (its env class): the kind's former
+# default first (0.5 and 1.0), then slower ones around the human pools' lengths.
+PACES = {"ReachWithObstacle": (0.5, 0.2, 0.16, 0.13, 0.12, 0.11), "PushWithObstacle": (1.0, 0.9, 0.8, 0.7, 0.6)}
 
 
 def _stage_distances(env, demo, delta_g: int = DELTA_G) -> list[float]:
@@ -60,7 +60,7 @@ def main(argv: list[str]) -> dict:
         area_starts, _ = sampling.valid_uniform_starts(env, jax.random.PRNGKey(a.seed + 1), a.demos)
         centre = jax.jit(lambda k, n, s: oracle.demonstrate(env, env.start_line(jnp.zeros(())), k, n, s))
         keys = jax.random.split(jax.random.PRNGKey(a.seed), a.demos)
-        for pace in given or PACES[env.spec.kind]:
+        for pace in given or PACES[type(env).__name__]:
             noise, _ = oracle.human_like(env, a.noise, pace)
             (t, demos) = common.timed(batch, keys, jnp.float32(noise), jnp.float32(pace), repeats=0)
             ok = np.asarray(demos.success)

@@ -20,6 +20,7 @@ import numpy as np
 import envs
 from bench import common
 from envs import oracle, sampling
+from envs.push import PushWithObstacle
 
 REPEATS = 3
 CUBE_VELOCITY = slice(12, 15)  # Push observation: cube linear velocity
@@ -27,7 +28,6 @@ CUBE_VELOCITY = slice(12, 15)  # Push observation: cube linear velocity
 
 def bench_preset(name: str, physics: str, batch_sizes: list[int], n_starts: int, log=print) -> dict:
     env = envs.make(name, physics=physics)
-    kind = env.spec.kind
     noise, speed = oracle.human_like(env)
     demos = jax.jit(jax.vmap(lambda s, k: oracle.demonstrate(env, s, k, noise, speed)))
     n = max(n_starts, *batch_sizes)
@@ -40,7 +40,7 @@ def bench_preset(name: str, physics: str, batch_sizes: list[int], n_starts: int,
         log(f"[{name} {physics}] batch {b:>5}: {timing[str(b)]['ms_per_control_step']:.3f} ms per control step")
     tr = demos(starts[:n_starts], keys[:n_starts])
     fidelity = {"starts": n_starts, "valid_starts": int(ok[:n_starts].sum()), "oracle_successes": int(np.sum(tr.success))}
-    if kind == "push":
+    if isinstance(env, PushWithObstacle):  # the cube is never launched
         valid = np.asarray(tr.valid, bool)
         v = np.linalg.norm(np.asarray(tr.obs[..., CUBE_VELOCITY]), axis=-1)
         fidelity["max_cube_speed"] = float(v[valid].max())

@@ -42,8 +42,8 @@ from typing import Mapping, NamedTuple
 import numpy as np
 from scipy import stats as sps
 
+from envs import tasks as task_records
 from clfd_jax import methods
-from clfd_jax import tasks as task_records
 from clfd_jax.analysis import stats
 from clfd_jax.analysis.stats import TRAINING_AXIS
 

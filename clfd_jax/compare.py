@@ -2,7 +2,7 @@
 
     python -m clfd_jax.compare --task reach_v0 --seeds 3 [--methods clfd,awac] [--protocol shared] [section.key=value ...]
 
-Runs the task's ``configs/<task>/<method>.yaml`` (``clfd_jax.tasks``) under ``--protocol`` (``method.protocol``; default
+Runs the task's ``configs/<task>/<method>.yaml`` (``envs.tasks``) under ``--protocol`` (``method.protocol``; default
 ``paper``: each baseline on its own paper's learner) + the overrides, applied to every method
 alike, for seeds 0..N-1 with ``clfd_jax.running.curves.run_seeds`` and writes, under ``--out`` (default
 ``runs/compare/<protocol>/<task>``): ``<method>.json`` (the learning-curve record, rewritten after every
@@ -23,10 +23,10 @@ import pathlib
 from clfd_jax.analysis import report
 from clfd_jax.running import compile_cache
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
-from clfd_jax import tasks
 from clfd_jax import config
 from clfd_jax.config import PROTOCOLS, runs_of, under_other_protocols
 from clfd_jax.running.curves import run_seeds
+from envs import tasks
 
 
 def main(argv=None) -> str:

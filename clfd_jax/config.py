@@ -14,7 +14,7 @@ is None).
 The schema (``clfd_jax.schema``) types and checks each key; this loader adds what needs the
 plug-ins' code and the other keys: the names a key may take that code defines (``METHODS``,
 ``DEMONSTRATORS``, ``EARLY_LEARNERS``, ``WEIGHTINGS``, the physics presets), the task (an env
-name or a short name of ``clfd_jax.tasks.TASKS``; ``env.task`` always holds the env name after
+name or a short name of ``envs.tasks.TASKS``; ``env.task`` always holds the env name after
 loading), the checks across keys, and the keys a run would ignore: a key that the run's method
 does not read (``learner.lam`` under ``ddpgfd_bc``), set to another value than the defaults give
 it, is refused (``unread``). Which keys a method reads is declared where they are read
@@ -28,7 +28,6 @@ from __future__ import annotations
 import dataclasses
 import pathlib
 
-from clfd_jax import tasks
 from clfd_jax.schema import (
     CONFIG_DIR, DEFAULTS_PATH, PROTOCOLS, Config, ConfigError, build, config_to_dict, merge,
     parse_override, protocol_free, protocol_layer, read_yaml, runs_of, save_config, under_other_protocols,
@@ -62,16 +61,13 @@ def __getattr__(name: str):
 
 
 def _resolve_task(task: str, where: str) -> str:
-    import envs  # lazily: it pulls in MuJoCo / MJX
+    """The env name of ``task``, an env or a short name (``envs.tasks.find``)."""
+    from envs import tasks  # lazily: it pulls in MuJoCo / MJX
 
-    if task in tasks.TASKS:
-        task = tasks.TASKS[task].env
-    if task not in envs.names():
-        raise ConfigError(
-            f"{where}: unknown task {task!r}; valid tasks: {', '.join(envs.names())} "
-            f"(or their short names {', '.join(tasks.TASKS)})"
-        )
-    return task
+    try:
+        return tasks.find(task).env
+    except ValueError as e:
+        raise ConfigError(f"{where}: {e}") from None
 
 
 def _build(tree: dict, origin: dict) -> Config:
@@ -192,7 +188,9 @@ def run_name(cfg: Config) -> str:
     """``run.name``, or ``<task>_<method>_s<seed>`` when it is null."""
     if cfg.run.name:
         return cfg.run.name
-    return f"{tasks.short_name(cfg.env.task)}_{cfg.method.name}_s{cfg.run.seed}"
+    from envs import tasks  # lazily: it pulls in MuJoCo / MJX
+
+    return f"{tasks.find(cfg.env.task).short}_{cfg.method.name}_s{cfg.run.seed}"
 
 
 __all__ = [

@@ -9,7 +9,7 @@
 Each (task, method) is ``train.py sweep`` over ``run.seed`` with
 ``configs/<task>/<method>.yaml`` under ``--protocol`` (``method.protocol``: ``paper``, each
 baseline on its own paper's learner, or ``shared``, every method on clfd's) and the task's
-env-step budget (``clfd_jax.tasks``), so its seeds run as one vmapped program. ``--budget-axis
+env-step budget (``envs.tasks``), so its seeds run as one vmapped program. ``--budget-axis
 training`` counts clfd's budget in training and demo steps only
 (``curriculum.count_eval_steps=false``); the baselines simulate no other steps, so for them both
 axes are one. Rerunning the command continues: a finished sweep (its ``summary.json``) is kept,
@@ -46,11 +46,11 @@ import numpy as np
 import yaml
 from tqdm.auto import tqdm
 
+from envs import tasks as task_records
 from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.running import compile_cache, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
-from clfd_jax import tasks as task_records
 from clfd_jax import config
 from clfd_jax.config import PROTOCOLS, protocol_free, runs_of, under_other_protocols
 from clfd_jax.analysis.stats import TRAINING_AXIS

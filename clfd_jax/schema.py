@@ -31,8 +31,7 @@ from typing import Any, Mapping, Optional, Sequence, Union
 
 import yaml
 
-from clfd_jax.tasks import CONFIG_DIR
-
+CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
 DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 
 # Which learner each baseline trains (``method.protocol``): ``paper`` gives every baseline its own

@@ -180,8 +180,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--task", required=True, help=f"one of {', '.join(envs.names())}")
     p.add_argument("--out", required=True, help="output .npz path")
     p.add_argument("--size", type=int, default=POOL_SIZE)
-    p.add_argument("--noise", type=float, default=None, help="default: the task kind's human-like share of the pace, oracle.HUMAN_NOISE_SHARE")
-    p.add_argument("--speed", type=float, default=None, help="default: oracle.HUMAN_SPEED of the task kind")
+    p.add_argument("--noise", type=float, default=None, help="default: the task kind's human-like share of the pace, its human_noise_share")
+    p.add_argument("--speed", type=float, default=None, help="default: the task kind's human-like pace, its human_speed")
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
     try:
@@ -193,7 +193,7 @@ def main(argv: list[str] | None = None) -> None:
     except DemoPoolError as e:
         raise SystemExit(f"error: {e}")
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
-    save(a.out, pool, a.task)
+    save(a.out, pool, env.spec.name)
     lengths = np.asarray(pool.length)
     print(f"wrote {a.out}: {a.size} demos of {a.task}, length {lengths.min()}-{lengths.max()} (mean {lengths.mean():.1f})")
 

@@ -77,8 +77,7 @@ def observation_bounds(env: ObstacleEnv) -> tuple[np.ndarray, np.ndarray]:
     low[0:3], high[0:3] = hand_low, hand_high  # EE position
     low[n - 3:], high[n - 3:] = hand_low, hand_high  # the goal, which the hand must reach
     low[env.time_index], high[env.time_index] = -1e-6, 1.0 + 1e-6  # 1 - t / T, as float32 rounds it
-    if env.spec.kind == "push":
-        low[9:12], high[9:12] = -np.float32(np.pi), np.float32(np.pi)  # cube roll, pitch, yaw
+    low[env.angle_obs], high[env.angle_obs] = -np.float32(np.pi), np.float32(np.pi)  # Push: the cube's roll, pitch, yaw
     return low, high
 
 

@@ -3,7 +3,9 @@
 They stand in for the paper's human expert. Each control step the oracle re-plans the
 shortest planar path of the moving object (hand for Reach, cube for Push) around the
 obstacles (``geometry.shortest_path_next``) and steers toward its first waypoint, so it is
-closed-loop: noise, drift and an imperfect push are corrected on the next step.
+closed-loop: noise, drift and an imperfect push are corrected on the next step. A kind of task
+names its controller (``oracle_action``: ``reach_action``, ``push_action`` here), built from
+``plan`` and ``toward``.
 
 ``noise`` makes it human-like: an AR(1) (temporally correlated, like a hand on a joystick)
 perturbation of the action with standard deviation ``noise`` in action units, faded out within
@@ -25,17 +27,11 @@ from envs.rollout import run_episode
 from envs.trajectory import Trajectory
 
 NOISE_CORRELATION = 0.8  # AR(1) coefficient per control step (0.04 s)
-# The "human-like" noise of demo pools, as a share of the pace: a hand moving a joystick slowly
-# also wobbles less in metres (at a fixed level a slow Reach demo wandered into the obstacles).
-# Pushing is less forgiving (a perturbed push loses contact and must be re-set), so its share is
-# lower (0.1 in action units at its pace).
-HUMAN_NOISE_SHARE = {"reach": 0.4, "push": 0.125}
-# The "human-like" pace (action cap) of demo pools, matched to the lengths of the human pools of
-# the authors' code (ReachV0 54.1 steps a demo, PushV0 81.7; its joystick moves at most 1 cm a
-# step an axis): `python -m bench demo_pace` (docs/results/demonstrator.md) measures pools per pace.
-# A Push attempt at this pace fails now and then within the 120 steps; a pool keeps the successful
-# ones, as a person repeats a failed attempt. Pushes are further capped by PUSH_SPEED.
-HUMAN_SPEED = {"reach": 0.12, "push": 0.8}
+# The "human-like" pace and noise of demo pools are the task kind's (``human_speed``,
+# ``human_noise_share``: envs/reach.py, envs/push.py): the pace (action cap) matched to the lengths
+# of the human pools of the authors' code (its joystick moves at most 1 cm a step an axis;
+# `python -m bench demo_pace`, docs/results/demonstrator.md, measures pools per pace), the noise a
+# share of the pace (a hand moving a joystick slowly also wobbles less in metres).
 NOISE_AXES = np.array([1.0, 1.0, 0.0], np.float32)  # people steer in the table plane; height stays deliberate
 # (numpy, like every module-level constant here: importing envs starts no JAX backend)
 NOISE_FADE = (0.01, 0.04)  # noise is 0 at this clearance (m) from an obstacle and full beyond
@@ -57,13 +53,13 @@ REPULSION_GAIN = 1.5
 RETREAT = 0.02  # how far the hand backs away from the cube while lifting
 
 
-def _toward(env: ObstacleEnv, target: jax.Array, ee: jax.Array) -> jax.Array:
+def toward(env: ObstacleEnv, target: jax.Array, ee: jax.Array) -> jax.Array:
     """Action that moves the EE straight toward ``target``, at most one full step."""
     delta = (target - ee) / env.spec.action_scale
     return delta / jnp.maximum(1.0, jnp.max(jnp.abs(delta)))
 
 
-def _plan(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array, margins) -> tuple[jax.Array, jax.Array]:
+def plan(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array, margins) -> tuple[jax.Array, jax.Array]:
     """Next waypoint of the moving footprint, and its clearance to the nearest obstacle."""
     rect_c = env.obstacle_centers[:, :2]
     rect_h = env.obstacle_halves[:, :2] + footprint_half
@@ -80,8 +76,8 @@ def _hand_footprint(env: ObstacleEnv) -> jax.Array:
 
 def reach_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     ee = env.state_of(env_state.pipeline_state)[:3]
-    wp, clearance = _plan(env, ee[:2], _hand_footprint(env), HAND_MARGINS)
-    return _toward(env, jnp.concatenate([wp, env.goal[2:3]]), ee), clearance
+    wp, clearance = plan(env, ee[:2], _hand_footprint(env), HAND_MARGINS)
+    return toward(env, jnp.concatenate([wp, env.goal[2:3]]), ee), clearance
 
 
 def _repulsion(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array) -> jax.Array:
@@ -100,7 +96,7 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     cube, ee = s[:3], s[3:6]
     half = env.spec.cube_half
     # Plan for the cube at any yaw: its footprint is at most half * sqrt(2).
-    wp, clearance = _plan(env, cube[:2], jnp.full(2, half * jnp.sqrt(2.0)), CUBE_MARGINS)
+    wp, clearance = plan(env, cube[:2], jnp.full(2, half * jnp.sqrt(2.0)), CUBE_MARGINS)
     d = wp - cube[:2]
     d = d / jnp.maximum(jnp.linalg.norm(d), 1e-6)
     # Pushes drift sideways (a single finger meets the cube when pushing along y); steer the
@@ -132,27 +128,26 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     travel = jnp.concatenate([pre_push, jnp.array([TRANSIT_Z])])
     reposition = jnp.where(xy_err < 0.008, descend, jnp.where(high, travel, lift))
     target = jnp.where(aligned, push_target, reposition)
-    action = _toward(env, target, ee)
+    action = toward(env, target, ee)
     return jnp.where(aligned, PUSH_SPEED * action, action), clearance
 
 
 def human_like(env: ObstacleEnv, noise: float | None = None, speed: float | None = None) -> tuple[float, float]:
     """(noise, speed): the pace defaults to the task kind's human-like one, the noise to its
     human-like share of the pace."""
-    kind = env.spec.kind
-    speed = HUMAN_SPEED[kind] if speed is None else speed
-    return (HUMAN_NOISE_SHARE[kind] * speed if noise is None else noise, speed)
+    speed = env.human_speed if speed is None else speed
+    return (env.human_noise_share * speed if noise is None else noise, speed)
 
 
 def make_policy(env: ObstacleEnv, noise: float | jax.Array = 0.0, speed: float | jax.Array = 1.0):
-    """The oracle as a ``rollout.Policy``; its carry is the AR(1) noise state (3,)."""
-    act = reach_action if env.spec.kind == "reach" else push_action
+    """The oracle as a ``rollout.Policy`` (the kind's ``oracle_action`` at a pace, with noise);
+    its carry is the AR(1) noise state (3,)."""
     rho = NOISE_CORRELATION
     lo, hi = NOISE_FADE
 
     def policy(noise_state, env_state, key):
         noise_state = rho * noise_state + jnp.sqrt(1 - rho**2) * noise * jax.random.normal(key, (3,))
-        action, clearance = act(env, env_state)
+        action, clearance = env.oracle_action(env_state)
         fade = jnp.clip((clearance - lo) / (hi - lo), 0.0, 1.0)
         return jnp.clip(speed * action + fade * NOISE_AXES * noise_state, -1.0, 1.0), noise_state
 

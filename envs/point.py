@@ -12,14 +12,15 @@ to the target that Reach's position servos chase,
 
 and its velocity (observation ``[3:6]``) is that displacement over the control step (0.04 s).
 The MJX hand lags its target (critically damped servos: from rest it covers ~80 % of a step);
-``tests/test_point_env.py`` measures the difference. Everything else is Reach's own code:
-the task's ``TaskSpec`` (``kind="reach"``, so the oracle, curricula and start sampling treat it as
-Reach), observation layout (10), start vector (3), touching (the hand's boxes, read from the
-same MuJoCo scene, against the obstacle boxes: ``hand_touches``), rewards, success, time limit,
-valid starts and start line. The MuJoCo model is built (host-side, ~1 ms) for that geometry, the
-Gymnasium wrapper's bounds and rendering, and ``envs.view``'s pages; nothing steps it. The env's
-``pipeline_state`` is a ``PointState`` carrying ``qpos``/``qvel`` with Reach's layout (the hand's
-three slide joints).
+``tests/test_point_env.py`` measures the difference. Everything else is Reach's own code
+(``PointReach`` is a ``ReachWithObstacle``, so the oracle, curricula and start sampling treat it
+as Reach): the task's ``TaskSpec``, observation layout (10), start vector (3), touching (the
+hand's boxes, read from the same MuJoCo scene, against the obstacle boxes: ``hand_touches``),
+rewards, success, time limit, valid starts and start line. The MuJoCo model is built
+(host-side, ~1 ms) for that geometry, the Gymnasium wrapper's bounds and rendering, and
+``envs.view``'s pages; nothing steps it. The env's ``pipeline_state`` is a ``PointState``
+carrying ``qpos``/``qvel`` with Reach's layout (the hand's three slide joints). ``PointHand``
+is that simulator for any kind whose joints are the hand's three slides.
 Not for results: learning on it says nothing about the paper's tasks.
 """
 
@@ -35,7 +36,7 @@ from flax import struct
 
 from envs.reach import ReachWithObstacle
 from envs.scene import build_model
-from envs.tasks import TaskSpec
+from envs.task_spec import TaskSpec
 
 
 @struct.dataclass
@@ -51,19 +52,18 @@ class PointState:
         return Transform(pos=self.qpos[None], rot=jnp.array([[1.0, 0.0, 0.0, 0.0]]))
 
 
-class PointReach(ReachWithObstacle):
-    """Reach with the MJX pipeline replaced by ``pipeline_step`` below (``TaskSpec.sim="point"``).
+class PointHand:
+    """The MJX pipeline replaced by ``pipeline_step`` below, for a kind whose joints are the hand's
+    three slides: mixed in before the kind's class (``PointReach``), which keeps its ``reset_to``
+    and ``step`` (rewards, termination, metrics), observation, touching and starts. It never
+    initialises the Brax ``PipelineEnv`` (``sys`` is built only for viewing)."""
 
-    It inherits Reach's ``reset_to`` and ``step`` (rewards, termination, metrics), observation,
-    touching and starts; it never initialises the Brax ``PipelineEnv`` (``sys`` is built only for viewing)."""
-
-    _backend = "point"
+    sim = "point"
+    _backend = sim  # what Brax's ``backend`` reports
 
     def __init__(self, spec: TaskSpec):
-        if spec.kind != "reach" or spec.sim != "point":
-            raise ValueError(f"PointReach simulates Reach tasks with sim='point', got kind={spec.kind!r}, sim={spec.sim!r}")
         self.spec = spec
-        self.mj_model = build_model(spec)  # geometry and rendering only
+        self.mj_model = build_model(spec, self.add_bodies)  # geometry and rendering only
         self._task_arrays()
 
     @functools.cached_property
@@ -73,7 +73,7 @@ class PointReach(ReachWithObstacle):
 
     @property
     def dt(self) -> float:
-        """One control step [s], as Reach's (``timestep * substeps``)."""
+        """One control step [s], as on MJX (``timestep * substeps``)."""
         return self.spec.timestep * self.spec.substeps
 
     def pipeline_init(self, qpos: jax.Array, qvel: jax.Array, act=None, ctrl=None) -> PointState:
@@ -83,3 +83,7 @@ class PointReach(ReachWithObstacle):
     def pipeline_step(self, pipeline_state: PointState, target: jax.Array) -> PointState:
         """The EE lands on ``target`` (``step`` already clipped it into the workspace box)."""
         return PointState(qpos=target, qvel=(target - pipeline_state.qpos) / self.dt)
+
+
+class PointReach(PointHand, ReachWithObstacle):
+    """Reach on the point hand (PointReachV0)."""

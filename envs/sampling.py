@@ -27,23 +27,6 @@ def rejection_sample(
     return cands[idx], jnp.arange(n) < n_valid
 
 
-def uniform_start(env: ObstacleEnv, key: jax.Array) -> jax.Array:
-    """A start uniform over the task's start area (not only the start line); may be invalid.
-
-    Reach: EE xy over the area at the start line's height. Push: cube xy over the area, EE
-    anywhere in the area between the table and the neutral height.
-    """
-    s = env.spec
-    k1, k2 = jax.random.split(key)
-    xy = jax.random.uniform(k1, (2,), minval=-s.start_area_half, maxval=s.start_area_half)
-    if s.kind == "reach":
-        return jnp.concatenate([xy, jnp.array([s.start_z])])
-    ee = jax.random.uniform(
-        k2, (3,), minval=jnp.array([-s.start_area_half, -s.start_area_half, s.ee_low[2]]),
-        maxval=jnp.array([s.start_area_half, s.start_area_half, s.ee_neutral[2]]),
-    )
-    return jnp.concatenate([xy, jnp.array([s.cube_half]), ee])
-
-
 def valid_uniform_starts(env: ObstacleEnv, key: jax.Array, n: int) -> tuple[jax.Array, jax.Array]:
-    return rejection_sample(key, lambda k: uniform_start(env, k), env.is_valid_start, n)
+    """``n`` valid starts uniform over the task's start area (``env.uniform_start``)."""
+    return rejection_sample(key, env.uniform_start, env.is_valid_start, n)

@@ -3,17 +3,19 @@
 from __future__ import annotations
 
 import pathlib
+from typing import Callable
 
 import mujoco
 
-from envs.tasks import TaskSpec
+from envs.task_spec import TaskSpec
 
 ASSETS = pathlib.Path(__file__).parent / "assets"
 HAND_GEOMS = ("palm", "finger_left", "finger_right")
 
 
-def build_model(spec: TaskSpec) -> mujoco.MjModel:
-    """Table + hand from ``assets/scene.xml``; obstacles (visual only), goal marker and cube added here.
+def build_model(spec: TaskSpec, add_bodies: Callable[[mujoco.MjsBody], None]) -> mujoco.MjModel:
+    """Table + hand from ``assets/scene.xml``; obstacles (visual only) and goal marker added here, then
+    the kind's own bodies (``add_bodies(world)``: Push's cube).
 
     Obstacles get contype = conaffinity = 0: they never enter MJX collision detection, and the
     env detects touches analytically (envs/geometry.py).
@@ -37,14 +39,5 @@ def build_model(spec: TaskSpec) -> mujoco.MjModel:
         name="goal", type=mujoco.mjtGeom.mjGEOM_SPHERE, pos=spec.goal, size=[spec.success_radius] * 3,
         rgba=[0.2, 0.8, 0.2, 0.25],
     )
-    if spec.kind == "push":
-        cube = world.add_body(name="cube", pos=[spec.start_x, 0.0, spec.cube_half])
-        cube.add_freejoint(name="cube")
-        cube.add_geom(
-            name="cube", type=mujoco.mjtGeom.mjGEOM_BOX, size=[spec.cube_half] * 3, mass=spec.cube_mass,
-            rgba=[0.2, 0.4, 0.9, 1.0], contype=1, conaffinity=3,
-            # MuJoCo takes the larger friction of a pair: cube-table 0.5 (the table's), cube-finger
-            # 0.1, so a push acts along the contact normal and does not drag the cube sideways.
-            friction=[0.1, 0.005, 0.0001],
-        )
+    add_bodies(world)
     return mj.compile()

@@ -1,104 +1,115 @@
-"""The four tasks' parameters, as frozen dataclasses (geometry from the paper's panda-gym tasks),
-and PointReachV0, ReachWithObstacleV0 on a pure-JAX point hand for fast tests (envs/point.py).
+"""The tasks, one record each (``Task``: its env's parameters, its kind, what the commands read of
+it), in the one registry every layer reads (``TASKS``, by short name; geometry from the paper's
+panda-gym tasks).
 
-Coordinates in metres, table top at z = 0, x toward the far side. Boxes are (centre, full size).
-``envs.make(name, **overrides)`` replaces any of these fields; everything a task needs to know
-is here, so a new task variant is a new ``TaskSpec`` entry.
+    tasks.TASKS["reach_v0"].env        # "ReachWithObstacleV0", the env ``envs.make`` builds
+    tasks.TASKS["reach_v0"].budget     # 100_000 env steps in ``reproduce``
+    tasks.find("PushWithObstacleV0")   # the record of a short or an env name
+    tasks.register(Task("toy", PointReach, dataclasses.replace(TASKS["point_reach_v0"].spec, name="Toy"),
+                        budget=2_000, checkpoints=(500, 1_000)))
+
+A task's short name names its config folder (``configs/<short>/<method>.yaml``, or ``configs``
+given), the ``--task`` / ``--tasks`` of the commands and the runs' folders; its env name
+(``spec.name``) is what ``envs.make`` builds and a demo pool records; either names it in a config
+(``find``). Its kind is its env class (``envs/reach.py``, ``envs/push.py``): a new task is one
+entry here (or one ``register`` call), a new kind of task one class beside it.
 """
 
 from __future__ import annotations
 
 import dataclasses
-from typing import Literal
+import pathlib
+from typing import Mapping
 
-Vec3 = tuple[float, float, float]
+from envs.base import ObstacleEnv
+from envs.point import PointReach
+from envs.push import PushWithObstacle
+from envs.reach import ReachWithObstacle
+from envs.task_spec import Box, TaskSpec
+
+CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
 
 
 @dataclasses.dataclass(frozen=True)
-class Box:
-    center: Vec3
-    size: Vec3  # full size, as in the reference tables
+class Task:
+    short: str  # config folder, CLI and run-folder name
+    kind: type[ObstacleEnv]  # the env class ``envs.make`` builds with ``spec``
+    spec: TaskSpec  # the env's parameters; ``spec.name`` is the env's name
+    budget: int  # env-step budget of the reproduction's sweeps
+    checkpoints: tuple[int, ...]  # env steps at which the reproduction's table reads the mean success
+    paper: Mapping[str, str] = dataclasses.field(default_factory=dict)  # method -> the paper's result, quoted, never used
+    in_paper: bool = False  # one of the paper's tasks: ``reproduce`` runs it by default
+    configs: pathlib.Path | None = None  # the folder of its method files; None: configs/<short>
 
     @property
-    def half(self) -> Vec3:
-        return tuple(s / 2 for s in self.size)
+    def env(self) -> str:
+        return self.spec.name
 
+    @property
+    def config_dir(self) -> pathlib.Path:
+        return self.configs if self.configs is not None else CONFIG_DIR / self.short
 
-@dataclasses.dataclass(frozen=True)
-class TaskSpec:
-    name: str
-    kind: Literal["reach", "push"]
-    goal: Vec3
-    obstacles: tuple[Box, ...]
-    # Start line of the task's own start distribution rho_0: the moving object (EE for Reach,
-    # cube for Push) at x = start_x, y ~ U[-start_half_width, start_half_width], z = start_z.
-    start_x: float
-    start_half_width: float = 0.15
-    start_z: float = 0.02
-    # Push only: where the EE starts in rho_0 (panda-gym's neutral pose in these coordinates).
-    ee_neutral: Vec3 = (0.038, 0.0, 0.197)
-    horizon: int = 120
-    # What steps the task: MuJoCo MJX, or "point" (envs/point.py: Reach's rules on a kinematic
-    # point-mass hand in pure JAX, for fast tests and smoke runs; no physics, not for results).
-    sim: Literal["mjx", "point"] = "mjx"
-    success_radius: float = 0.05
-    action_scale: float = 0.05  # metres of EE displacement per unit action per control step
-    timestep: float = 0.008  # physics timestep [s]
-    substeps: int = 5  # physics steps per control step: 5 x 8 ms = 0.04 s
-    solver_iterations: int = 10  # MuJoCo's constraint-solver iterations per physics step
-    ls_iterations: int = 10  # and line-search iterations per solver iteration
-    # Valid starts: the moving object's xy inside this square, clear of obstacles by the margin.
-    start_area_half: float = 0.25
-    start_margin: float = 0.01
-    # Where the EE target is clipped to (the hand's workspace box): lo and hi corners.
-    ee_low: Vec3 = (-0.35, -0.35, 0.015)
-    ee_high: Vec3 = (0.35, 0.35, 0.30)
-    cube_half: float = 0.02
-    cube_mass: float = 1.0
-    reward_success: float = 1000.0
-    reward_touch: float = -1000.0
-    reward_step: float = -1.0
+    def config(self, method: str) -> pathlib.Path:
+        """The task x method config file."""
+        return self.config_dir / f"{method}.yaml"
 
 
 _WALL = Box(center=(-0.05, -0.1, 0.075), size=(0.02, 0.2, 0.15))
 _COLUMN = Box(center=(0.0, 0.08, 0.09), size=(0.05, 0.05, 0.18))
+_REACH_V0 = TaskSpec(name="ReachWithObstacleV0", goal=(-0.15, 0.0, 0.02), obstacles=(_WALL,), start_x=0.15)
+_PUSH_V0 = TaskSpec(name="PushWithObstacleV0", goal=(0.1, 0.0, 0.02),
+                    obstacles=(Box(center=(-0.11, 0.0, 0.01), size=(0.02, 0.1, 0.02)),), start_x=-0.15)
+_PUSH_V1_BARS = (Box(center=(-0.05, 0.01, 0.01), size=(0.01, 0.1, 0.02)),
+                 Box(center=(0.05, -0.1, 0.01), size=(0.01, 0.1, 0.02)))
 
-# Physics settings (TaskSpec fields) a task can be built with: ``envs.make(name, physics="fast")``.
-# Every preset keeps the 0.04 s control step. ``default`` is what the tasks are tuned and tested
-# with. ``lean`` cuts the solver iterations, ``fast`` also takes 2 x 20 ms substeps: Reach (no
-# contacts) keeps its oracle success under both, Push does not (the cube is launched), so Push
-# needs ``default``. ``python -m bench physics`` measures speed and fidelity per preset.
-PHYSICS: dict[str, dict] = {
-    "default": {},  # the TaskSpec field defaults above
-    "lean": dict(timestep=0.008, substeps=5, solver_iterations=4, ls_iterations=4),
-    "fast": dict(timestep=0.02, substeps=2, solver_iterations=4, ls_iterations=4),
-}
+# The paper's four tasks. Budgets: the paper gives none; EARLY converges at ~70k on ReachV0,
+# which with the 10k-step convergence window needs >= 80k; the authors' task code runs 0.7M
+# (1M commented out) env steps for push tasks. Checkpoints: how fast, where all methods end at
+# 1.00. The paper's results are its text's and Fig. 4's (10 seeds): final success and, where
+# given, the env step of convergence.
+TASKS: dict[str, Task] = {t.short: t for t in (
+    Task("reach_v0", ReachWithObstacle, _REACH_V0, 100_000, (20_000, 50_000), in_paper=True, paper=(
+        {"clfd": "100 % (~22k)", "early": "100 % (~70k)", "awac": "~40 %", "ddpgfd_bc": "~0 %"})),
+    Task("reach_v1", ReachWithObstacle, dataclasses.replace(_REACH_V0, name="ReachWithObstacleV1", obstacles=(_WALL, _COLUMN)),
+         100_000, (20_000, 50_000), in_paper=True, paper=(
+             {"clfd": "100 %", "early": "fails", "awac": "fails", "ddpgfd_bc": "fails"})),
+    Task("push_v0", PushWithObstacle, _PUSH_V0, 1_000_000, (100_000, 500_000), in_paper=True, paper=(
+        {"clfd": "100 %", "early": "~40 %", "awac": "~30 %", "ddpgfd_bc": "~5 %"})),
+    Task("push_v1", PushWithObstacle, dataclasses.replace(_PUSH_V0, name="PushWithObstacleV1", obstacles=_PUSH_V1_BARS),
+         1_000_000, (100_000, 500_000), in_paper=True, paper=(
+             {"clfd": "> 90 %", "early": "~40 %", "awac": "~70 %", "ddpgfd_bc": "fails"})),
+    # ReachWithObstacleV0's geometry, rules and budget on the pure-JAX point hand: what the tests
+    # of methods, trainer and sweeps run on, so that they compile no MJX program.
+    Task("point_reach_v0", PointReach, dataclasses.replace(_REACH_V0, name="PointReachV0"), 100_000, (20_000, 50_000)),
+)}
 
-TASKS: dict[str, TaskSpec] = {
-    "ReachWithObstacleV0": TaskSpec(
-        name="ReachWithObstacleV0", kind="reach", goal=(-0.15, 0.0, 0.02), obstacles=(_WALL,), start_x=0.15
-    ),
-    "ReachWithObstacleV1": TaskSpec(
-        name="ReachWithObstacleV1", kind="reach", goal=(-0.15, 0.0, 0.02), obstacles=(_WALL, _COLUMN), start_x=0.15
-    ),
-    "PushWithObstacleV0": TaskSpec(
-        name="PushWithObstacleV0",
-        kind="push",
-        goal=(0.1, 0.0, 0.02),
-        obstacles=(Box(center=(-0.11, 0.0, 0.01), size=(0.02, 0.1, 0.02)),),
-        start_x=-0.15,
-    ),
-    "PushWithObstacleV1": TaskSpec(
-        name="PushWithObstacleV1",
-        kind="push",
-        goal=(0.1, 0.0, 0.02),
-        obstacles=(
-            Box(center=(-0.05, 0.01, 0.01), size=(0.01, 0.1, 0.02)),
-            Box(center=(0.05, -0.1, 0.01), size=(0.01, 0.1, 0.02)),
-        ),
-        start_x=-0.15,
-    ),
-}
-# ReachWithObstacleV0's geometry and rules on the pure-JAX point hand (``sim="point"``): what the
-# tests of methods, trainer and sweeps run on, so that they compile no MJX program.
-TASKS["PointReachV0"] = dataclasses.replace(TASKS["ReachWithObstacleV0"], name="PointReachV0", sim="point")
+
+def names() -> list[str]:
+    """The env names of the tasks, sorted."""
+    return sorted(t.env for t in TASKS.values())
+
+
+def find(name: str) -> Task:
+    """The task of a short name (``push_v0``) or an env name (``PushWithObstacleV0``)."""
+    for task in TASKS.values():
+        if name in (task.short, task.env):
+            return task
+    raise ValueError(f"unknown task {name!r}; valid task names: {', '.join(names())} "
+                     f"(or their short names {', '.join(TASKS)})")
+
+
+def register(task: Task) -> Task:
+    """Adds ``task`` to ``TASKS`` (a short or env name already taken by another task is refused)."""
+    for other in TASKS.values():
+        if other.short != task.short and other.env == task.env:
+            raise ValueError(f"env {task.env!r} already has the short name {other.short!r}")
+    TASKS[task.short] = task
+    return task
+
+
+def paper_tasks() -> list[str]:
+    """The short names of the paper's tasks, in the paper's order."""
+    return [t.short for t in TASKS.values() if t.in_paper]
+
+
+__all__ = ["CONFIG_DIR", "TASKS", "Task", "find", "names", "paper_tasks", "register"]

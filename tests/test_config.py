@@ -9,7 +9,8 @@ import pytest
 
 import envs
 from clfd_jax import config as C
-from clfd_jax import config_keys, schema, tasks
+from clfd_jax import config_keys, schema
+from envs import tasks
 from clfd_jax.config import ConfigError, load_config
 
 SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "sweeps")  # (grids: test_sweep.py)

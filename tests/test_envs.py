@@ -8,6 +8,7 @@ import numpy as np
 import pytest
 
 import envs
+from envs.reach import ReachWithObstacle
 
 REACH = ["ReachWithObstacleV0", "ReachWithObstacleV1"]
 
@@ -59,7 +60,7 @@ def test_success_gives_plus_1000_and_ends(fns, name):
     f = fns(name)
     env = f.env
     goal = np.asarray(env.goal)
-    if env.spec.kind == "reach":
+    if isinstance(env, ReachWithObstacle):
         start = goal + np.array([0.0, 0.08, 0.0])
         action = np.array([0.0, -1.0, 0.0])
     else:  # cube 8 cm beside the goal, hand just behind it: a push along +y reaches the goal
@@ -104,9 +105,7 @@ def test_reset_to_places_what_it_is_given_and_64_mixed_starts_step_in_one_call(f
 def test_bang_bang_actions_from_anywhere_in_the_start_area_keep_observations_finite(fns, name):
     """No NaN/inf from the physics at the extremes: any start of the start area, any actions."""
     f = fns(name)
-    from envs import sampling
-
-    starts = jax.vmap(lambda k: sampling.uniform_start(f.env, k))(jax.random.split(jax.random.PRNGKey(5), 64))
+    starts = jax.vmap(f.env.uniform_start)(jax.random.split(jax.random.PRNGKey(5), 64))
     state = f.reset_to(jax.random.split(jax.random.PRNGKey(0), 64), starts)
     actions = jnp.sign(jax.random.normal(jax.random.PRNGKey(6), (f.env.spec.horizon, 64, 3)))
     for a in actions:

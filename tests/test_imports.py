@@ -101,7 +101,7 @@ def test_the_check_finds_a_circle():
 # the study, the study's statistics) drive runs and sit on top.
 LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
     ("envs", ("envs", "envs.*")),
-    ("config schema", ("clfd_jax.config_keys", "clfd_jax.tasks", "clfd_jax.schema")),
+    ("config schema", ("clfd_jax.config_keys", "clfd_jax.schema")),
     ("analysis", ("clfd_jax.analysis", "clfd_jax.analysis.*")),
     ("agents", ("clfd_jax.agents", "clfd_jax.agents.*")),
     ("methods", ("clfd_jax.methods", "clfd_jax.methods.*")),

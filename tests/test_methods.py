@@ -304,7 +304,7 @@ def test_a_demonstrator_answers_in_the_graph_or_leaves_the_query_to_the_host():
     from clfd_jax.methods import demonstrators
 
     cfg = load_config("configs/reach_v0/clfd.yaml")
-    env = types.SimpleNamespace(spec=types.SimpleNamespace(kind="reach"))
+    env = types.SimpleNamespace(human_speed=0.12, human_noise_share=0.4)  # a kind's pace and noise
 
     def made(name):
         run = dataclasses.replace(cfg, curriculum=dataclasses.replace(cfg.curriculum, demonstrator=name))

@@ -8,6 +8,7 @@ import pytest
 
 import envs
 from envs import oracle, sampling
+from envs.push import PushWithObstacle
 
 N_STARTS = 200
 # The target is 98 % everywhere. PushWithObstacleV1 with human-like noise does not quite
@@ -36,7 +37,7 @@ def _check_oracle(fns, name: str, n: int, bound: float) -> None:
         assert successes >= round(bound * n), f"{name} noise={noise}: oracle success {successes}/{n}"
         # Padding is zeroed and lengths are consistent with the valid mask.
         np.testing.assert_array_equal(np.asarray(tr.valid).sum(1), np.asarray(tr.length))
-        if f.env.spec.kind == "push":  # stable pushing: the cube is never launched
+        if isinstance(f.env, PushWithObstacle):  # stable pushing: the cube is never launched
             cube_speed = np.linalg.norm(np.asarray(tr.obs[..., 12:15]), axis=-1)
             # The hand tops out near 1 m/s; an unstable contact launched the cube at 2-6 m/s.
             assert cube_speed.max() < 2.0, f"cube reached {cube_speed.max():.2f} m/s"

@@ -34,7 +34,7 @@ def test_curriculum_trace_draws_a_run_and_its_cli_refuses_a_folder_without_metri
     import envs
     from clfd_jax.running import trace
 
-    spec = envs.TASKS["PushWithObstacleV0"]
+    spec = envs.spec("PushWithObstacleV0")
     nan = float("nan")
     it = lambda k, q: {"kind": "train", "env_steps": 1000 * k, "curriculum_eval_steps": 600 * k, "stage": min(1 + 10 * k, 41),
                        "query_stage": 1, "base_length": 41, "candidates": 2, "queried": k == 2, "removed": k == 1,

@@ -14,6 +14,7 @@ import pytest
 import envs
 from envs import oracle, sampling
 from envs.point import PointReach, PointState
+from envs.reach import ReachWithObstacle
 
 POINT, REACH = "PointReachV0", "ReachWithObstacleV0"
 
@@ -29,13 +30,13 @@ def _run(f, start, actions):
 
 
 def test_it_is_reach_v0_on_a_point_hand():
-    """Same TaskSpec but for the name and the simulator, the same geometry arrays, and a config
-    selects it with ``env.task`` (kept a Reach task: oracle, curricula and sampling treat it so)."""
+    """Same TaskSpec but for the name, the same geometry arrays, and a config selects it with
+    ``env.task`` (a Reach task: oracle, curricula and sampling treat it so)."""
     from clfd_jax.config import load_config
 
     point, reach = envs.make(POINT), envs.make(REACH)
     assert isinstance(point, PointReach) and point.backend == "point" and point.dt == pytest.approx(reach.dt)
-    assert dataclasses.replace(point.spec, name=REACH, sim="mjx") == reach.spec and point.spec.kind == "reach"
+    assert dataclasses.replace(point.spec, name=REACH) == reach.spec and isinstance(point, ReachWithObstacle)
     for name in ("hand_offsets", "hand_halves", "obstacle_centers", "obstacle_halves", "goal", "ee_low", "ee_high"):
         np.testing.assert_array_equal(getattr(point, name), getattr(reach, name), err_msg=name)
     assert (point.observation_size, point.action_size, point.start_size, point.time_index) == (10, 3, 3, 6)
@@ -174,7 +175,7 @@ def test_time_limit_truncates(fns):
 
 def test_valid_starts_and_the_start_line_are_reach_s():
     point, reach = envs.make(POINT), envs.make(REACH)
-    probes = jax.vmap(lambda k: sampling.uniform_start(point, k))(jax.random.split(jax.random.PRNGKey(4), 256))
+    probes = jax.vmap(point.uniform_start)(jax.random.split(jax.random.PRNGKey(4), 256))
     np.testing.assert_array_equal(jax.vmap(point.is_valid_start)(probes), jax.vmap(reach.is_valid_start)(probes))
     assert not bool(point.is_valid_start(jnp.array([-0.05, -0.1, 0.02])))  # inside the wall
     ys = jnp.linspace(-0.15, 0.15, 5)

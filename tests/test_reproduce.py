@@ -9,7 +9,8 @@ import sys
 
 import pytest
 
-from clfd_jax import reproduce, tasks
+from clfd_jax import reproduce
+from envs import tasks
 from clfd_jax.core.grid import Grid
 
 

@@ -5,7 +5,7 @@ asked for) and ``answers`` (a questionnaire form, while one is asked for): ``par
 checks each one (size, JSON, type, fields, ranges) and raises ``ProtocolError`` for anything else;
 ``validate_answers`` checks a questionnaire's answers against its form. The page is sent the
 static scene (``scene_of``) once per connection and, every control step, a frame of hand (and
-cube) poses (``view_of``).
+cube) poses (the task kind's ``page_view``).
 """
 
 from __future__ import annotations
@@ -93,10 +93,11 @@ def validate_answers(form: dict[str, Any], answers: dict[str, Any]) -> dict[str,
 
 # --------------------------------------------------------------------------- scene description
 def scene_of(env) -> dict[str, Any]:
-    """The static scene the page draws (geometry from the task spec)."""
+    """The static scene the page draws (geometry from the task spec; ``start_parts``: where the
+    cube, if any, and the hand begin in a start vector, from the task's kind)."""
     s = env.spec
     return {
-        "type": "scene", "task": s.name, "kind": s.kind, "goal": list(s.goal),
+        "type": "scene", "task": s.name, "start_parts": env.start_parts, "goal": list(s.goal),
         "obstacles": [{"center": list(b.center), "half": list(b.half)} for b in s.obstacles],
         "success_radius": s.success_radius, "start_area_half": s.start_area_half,
         "ee_low": list(s.ee_low), "ee_high": list(s.ee_high), "cube_half": s.cube_half, "horizon": s.horizon,
@@ -104,11 +105,3 @@ def scene_of(env) -> dict[str, Any]:
         "start_line": {"x": s.start_x, "half_width": s.start_half_width, "z": s.start_z},
         "ee_neutral": list(s.ee_neutral),
     }
-
-
-def view_of(kind: str, qpos: np.ndarray) -> dict[str, list[float]]:
-    """Hand (and cube) poses for one frame from the joint positions (layouts: envs/reach.py, push.py)."""
-    v = {"ee": qpos[:3].round(4).tolist()}
-    if kind == "push":
-        v["cube"], v["quat"] = qpos[3:6].round(4).tolist(), qpos[6:10].round(4).tolist()
-    return v

@@ -36,7 +36,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from clfd_jax.human.protocol import ProtocolError, scene_of, validate_answers, view_of
+from clfd_jax.human.protocol import ProtocolError, scene_of, validate_answers
 from clfd_jax.human.server import PageServer, TeleopError
 from envs.trajectory import Trajectory
 
@@ -81,11 +81,6 @@ class DemoResult:
         }
 
 
-def start_vector(kind: str, qpos: np.ndarray) -> np.ndarray:
-    """``env.state_of`` on host arrays."""
-    return qpos[:3].copy() if kind == "reach" else np.concatenate([qpos[3:6], qpos[:3]])
-
-
 class Teleop(PageServer):
     """A person's demos, start choices and questionnaire answers through the page (module docstring)."""
 
@@ -96,7 +91,7 @@ class Teleop(PageServer):
     ):
         if rate <= 0:
             raise TeleopError(f"rate must be > 0 control steps per second, got {rate}")
-        self.env, self.kind = env, env.spec.kind
+        self.env = env
         self.rate, self.max_attempts = float(rate), int(max_attempts)
         # Batch-1 vmapped functions (the same programs tests build, so the compilation cache is shared).
         self._step = step_fn or jax.jit(jax.vmap(env.step))
@@ -110,6 +105,10 @@ class Teleop(PageServer):
         s = self._reset(jnp.zeros((1, 2), jnp.uint32), start)
         jax.block_until_ready(self._step(s, jnp.zeros((1, 3))))
         bool(self._valid(start[0]))
+
+    def _start_of(self, qpos: np.ndarray) -> np.ndarray:
+        """The start vector of host joint positions (``env.start_of``), as a host array of its own."""
+        return np.array(self.env.start_of(qpos))
 
     # ------------------------------------------------------------------ host-side calls
     def demonstrate(self, start, label: str = "", chosen: bool = False) -> DemoResult:
@@ -128,7 +127,7 @@ class Teleop(PageServer):
             qpos = np.asarray(state.pipeline_state.qpos[0])
             failed = sum(a.outcome in ("touch", "timeout") for a in attempts)
             base = {"attempt": len([a for a in attempts if a.outcome != "disconnected"]) + 1, "failed": failed}
-            self._send({"type": "frame", "t": 0, "phase": "ready", **base, **view_of(self.kind, qpos)})
+            self._send({"type": "frame", "t": 0, "phase": "ready", **base, **self.env.page_view(qpos)})
             # The attempt starts with the first non-zero input (the person is ready).
             while True:
                 axes, conn = self._input()
@@ -146,7 +145,7 @@ class Teleop(PageServer):
                     break
                 action = np.clip(axes, -1.0, 1.0).astype(np.float32)
                 rec["obs"].append(np.asarray(state.obs[0]))
-                rec["states"].append(start_vector(self.kind, qpos))
+                rec["states"].append(self._start_of(qpos))
                 state = self._step(state, jnp.asarray(action)[None])
                 obs, reward, qpos, succ, touch = jax.device_get(
                     (state.obs[0], state.reward[0], state.pipeline_state.qpos[0], state.metrics["success"][0],
@@ -155,7 +154,7 @@ class Teleop(PageServer):
                 rec["reward"].append(np.float32(reward))
                 rec["next_obs"].append(np.asarray(obs))
                 rec["done"].append(np.float32(max(succ, touch)))
-                self._send({"type": "frame", "t": t + 1, "phase": "run", **base, **view_of(self.kind, np.asarray(qpos))})
+                self._send({"type": "frame", "t": t + 1, "phase": "run", **base, **self.env.page_view(np.asarray(qpos))})
                 t_last = time.monotonic()
                 if succ > 0 or touch > 0:
                     outcome = "success" if succ > 0 else "touch"
@@ -171,7 +170,7 @@ class Teleop(PageServer):
             self._send({"type": "outcome", "outcome": outcome, "attempt": len(attempts), "failed": failed,
                         "steps": n, "elapsed_s": round(time.monotonic() - t_present, 2)})
             if outcome == "success":
-                rec["states"].append(start_vector(self.kind, np.asarray(qpos)))
+                rec["states"].append(self._start_of(np.asarray(qpos)))
                 return DemoResult(start, _pad(rec, n, T), time.monotonic() - t_present, attempts)
             if outcome != "disconnected":
                 time.sleep(0.3)  # let the person see what happened before the reset
@@ -192,8 +191,7 @@ class Teleop(PageServer):
                 if start.shape != (size,):
                     self._send({"type": "error", "message": f"a start of {self.env.spec.name} has {size} numbers"})
                     continue
-                if self.kind == "push":
-                    start[2] = self.env.spec.cube_half  # the cube rests on the table
+                start = self.env.chosen_start(start)
                 if not bool(self._valid(jnp.asarray(start))):
                     self._send({"type": "error", "message": "that start is not valid (inside an obstacle, off the "
                                 "table or the hand overlaps the cube): choose another"})

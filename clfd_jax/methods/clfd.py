@@ -75,7 +75,7 @@ class CLfDHparams:
     SECTION = "curriculum"
     w: jax.Array = config_keys.field(jnp.float32)
     delta_g: jax.Array = config_keys.field(jnp.int32)
-    radius: jax.Array = config_keys.field(jnp.float32)  # null in the config: the task kind's default (C.DEFAULT_RADIUS)
+    radius: jax.Array = config_keys.field(jnp.float32)  # null in the config: the task kind's curriculum_radius
     # at most curriculum.demo_budget of the program (the static capacity)
     demo_budget: jax.Array = config_keys.field(jnp.int32)
     query_every: jax.Array = config_keys.field(jnp.int32)  # iterations between queries
@@ -121,7 +121,7 @@ class CLfD:
 
     def hparams(self) -> CLfDHparams:
         cur = self.cur
-        radius = cur.radius if cur.radius is not None else C.DEFAULT_RADIUS[self.env.spec.kind]
+        radius = cur.radius if cur.radius is not None else self.env.curriculum_radius
         max_stage = cur.max_stage if cur.max_stage is not None else jnp.iinfo(jnp.int32).max
         return config_keys.from_config(CLfDHparams, self.cfg, radius=radius, max_stage=max_stage)
 

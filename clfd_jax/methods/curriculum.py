@@ -2,8 +2,9 @@
 
 A curriculum is a start distribution around a centre state: the key position (EE for Reach,
 cube for Push: the first three entries of a start vector) uniform in a disk of ``radius``
-around the centre's, everything else as in the centre except, for Push, the hand and the cube's
-height (``sample_disk``). A query start lies on the goal-centred arc through a base-demo state
+around the centre's, everything else as in the centre except what the task's kind moves with it
+(``env.with_key_position``, ``env.place_hand``: for Push, the hand and the cube's height;
+``sample_disk``). A query start lies on the goal-centred arc through a base-demo state
 (``sample_arc``). The candidate list is a fixed-capacity table (``Candidates``) with an
 ``active`` mask, so that every rule here is jittable and vmappable over runs. A start-line
 candidate (``ORIGIN_LINE``, the authors' code's last stage) is a segment of the task's start line
@@ -22,7 +23,6 @@ from envs.sampling import rejection_sample
 
 ORIGIN_BASE, ORIGIN_QUERY, ORIGIN_LINE = 0, 1, 2
 SCORE_INACTIVE = -1
-DEFAULT_RADIUS = {"reach": 0.10, "push": 0.05}  # the prototype's disk radii (EE / cube)
 WORKSPACE_HALF = 0.25  # curriculum and query samples outside [-0.25, 0.25]^2 are rejected
 ARC_HALF_ANGLE = jnp.pi / 2  # "farthest" query rule: proposals within +-90 degrees of the goal-to-state direction
 # Proposals on the arc per query when curriculum.arc_samples is null. "uniform": with 64, an arc
@@ -30,11 +30,8 @@ ARC_HALF_ANGLE = jnp.pi / 2  # "farthest" query rule: proposals within +-90 degr
 # the smallest valid fraction of a non-empty arc measured over oracle base demos of ReachV0 and
 # PushV0); "farthest": the prototype's 10.
 ARC_SAMPLES = {"uniform": 64, "farthest": 10}
-# Push hand placements of sample_disk and sample_arc (curriculum.push_hand).
+# Push hand placements of sample_disk and sample_arc (curriculum.push_hand; ``env.place_hand``).
 PUSH_HANDS = ("centre", "behind", "offset")
-# Push "behind" hand: this much farther from the cube than the clearance is_valid_start needs
-# (the hand then stands about where the oracle's pre-push pose puts it).
-BEHIND_GAP = 0.005
 
 
 @struct.dataclass
@@ -118,42 +115,12 @@ def _valid(env: ObstacleEnv, start: jax.Array) -> jax.Array:
     return env.is_valid_start(start) & _in_workspace(start)
 
 
-def _with_position(env: ObstacleEnv, centre: jax.Array, xy: jax.Array, angle: jax.Array | float = 0.0) -> jax.Array:
-    """``centre`` with its key position moved to ``xy``; for Push the hand moves with the cube,
-    its offset rotated by ``angle`` about z (so it stays on the same side of the cube)."""
-    start = centre.at[:2].set(xy)
-    if env.spec.kind == "push":
-        c, s = jnp.cos(angle), jnp.sin(angle)
-        dx, dy = centre[3] - centre[0], centre[4] - centre[1]
-        start = start.at[3:5].set(xy + jnp.array([c * dx - s * dy, s * dx + c * dy]))
-    return start
-
-
-def _hand_behind(env: ObstacleEnv, start: jax.Array) -> jax.Array:
-    """Push ``start`` made a pre-push pose: the cube resting on the table, the hand behind it on
-    the side away from the goal (along the goal-to-cube direction) at ``env.hand_clear_distance``
-    + BEHIND_GAP from the cube's centre, at its own height clipped into the hand's box (a demo
-    state's pushed cube can be tilted up by a few mm, and a pushing hand sag below ``ee_low``)."""
-    rel = start[:2] - env.goal[:2]
-    away = rel / jnp.maximum(jnp.linalg.norm(rel), 1e-6)
-    hand = start[:2] + (env.hand_clear_distance(away) + BEHIND_GAP) * away
-    z = jnp.clip(start[5], env.ee_low[2], env.ee_high[2])
-    return start.at[2].set(env.spec.cube_half).at[3:6].set(jnp.append(hand, z))
-
-
 def _place_hand(env: ObstacleEnv, start: jax.Array, push_hand: str) -> jax.Array:
-    """The hand of a Push proposal whose hand moved with the cube (``_with_position``):
-    ``offset`` keeps it there, ``behind`` puts it behind the cube (``_hand_behind``), ``centre``
-    keeps it where that is a valid start and puts it behind the cube where it is not (the centre
-    was a pushing-contact state). Reach starts have no cube: unchanged."""
+    """The hand of a proposal whose key position moved (``env.with_key_position``), as the task's
+    kind places it by the rule ``push_hand`` (``env.place_hand``; Reach starts have no cube: unchanged)."""
     if push_hand not in PUSH_HANDS:
         raise ValueError(f"push_hand must be one of {PUSH_HANDS}, got {push_hand!r}")
-    if env.spec.kind != "push" or push_hand == "offset":
-        return start
-    behind = _hand_behind(env, start)
-    if push_hand == "behind":
-        return behind
-    return jnp.where(_valid(env, start), start, behind)
+    return env.place_hand(start, push_hand, lambda s: _valid(env, s))
 
 
 DISK_DRAWS = ("area", "radius")
@@ -175,7 +142,7 @@ def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax
         u = jax.random.uniform(k_r)
         r = radius * (jnp.sqrt(u) if draw == "area" else u)
         a = jax.random.uniform(k_a, minval=-jnp.pi, maxval=jnp.pi)
-        return _place_hand(env, _with_position(env, centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)])), push_hand)
+        return _place_hand(env, env.with_key_position(centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)])), push_hand)
 
     starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), n)
     return jnp.where(jnp.any(ok), starts, centre[None])
@@ -218,7 +185,7 @@ def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples
     def propose(k):
         turn = jax.random.uniform(k, minval=-half_angle, maxval=half_angle)
         xy = goal + radius * jnp.array([jnp.cos(heading + turn), jnp.sin(heading + turn)])
-        return _place_hand(env, _with_position(env, reference, xy, turn), push_hand)
+        return _place_hand(env, env.with_key_position(reference, xy, turn), push_hand)
 
     if rule == "uniform":
         starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), 1, oversample=n_samples)

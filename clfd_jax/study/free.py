@@ -61,11 +61,10 @@ def collect(teacher, env, n: int, out: str | pathlib.Path, label: str = "free de
 def main(argv=None) -> int:
     import envs
     from clfd_jax.running import compile_cache
-    from clfd_jax.tasks import TASKS
     from clfd_jax.human.teleop import Teleop, TeleopError
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    p.add_argument("--task", required=True, help=f"{', '.join(TASKS)} or an env name")
+    p.add_argument("--task", required=True, help=f"{', '.join(envs.tasks.TASKS)} or an env name")
     p.add_argument("--n", type=int, default=10, help="successful demos to collect")
     p.add_argument("--out", required=True, help="demo-pool .npz to write (appended to if it exists)")
     p.add_argument("--host", default="127.0.0.1", help="interface address (not localhost: a token is required)")
@@ -76,7 +75,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     compile_cache.enable()
     try:
-        env = envs.make(TASKS[a.task].env if a.task in TASKS else a.task)
+        env = envs.make(a.task)
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

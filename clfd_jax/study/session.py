@@ -41,7 +41,7 @@ from typing import Any, Callable
 import jax
 import numpy as np
 
-from clfd_jax import tasks
+from envs import tasks
 
 GROUPS = ("clfd", "early")
 TASKS = {1: "PushWithObstacleV0", 2: "PushWithObstacleV0", 3: "PushWithObstacleV0", 4: "PushWithObstacleV1"}
@@ -146,7 +146,7 @@ def phase_config(group: str, task: str, overrides: list[str], extra: list[str]):
     """The session's overrides serve every phase's method, each reading what applies to it."""
     from clfd_jax.config import load_config
 
-    return load_config(tasks.TASKS[tasks.short_name(task)].config(group), [*overrides, *extra], unread="ignore")
+    return load_config(tasks.find(task).config(group), [*overrides, *extra], unread="ignore")
 
 
 def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callable[[str], None] = print,

@@ -12,6 +12,9 @@ clfd.shownRate = () => { const t = clfd.runFrameTimes; return t.length > 1 ? 100
 
 let ws = null;
 let chosen = null, selected = "cube";
+// Where each body begins in a start vector (the scene's start_parts: {hand} or {cube, hand}).
+const parts = () => (clfd.scene ? clfd.scene.start_parts : { hand: 0 });
+const hasCube = () => "cube" in parts();
 const keys = new Set();
 const frameTimes = [];
 
@@ -56,7 +59,7 @@ function prompt(m) {
   if (m.mode === "message") status(m.text);
   if (m.mode === "demo") { chosen = null; clfd.frame = null; status("Demonstrate from the marked start: the scene resets there."); }
   if (m.mode === "choose") {
-    chosen = m.default.slice(); selected = clfd.scene && clfd.scene.kind === "push" ? "cube" : "hand";
+    chosen = m.default.slice(); selected = hasCube() ? "cube" : "hand";
     status("Choose the start, then press Enter.");
   }
   if (m.mode === "form") showForm(m.form);
@@ -137,18 +140,18 @@ function currentAxes() {
   return axes.map((v) => Math.max(-1, Math.min(1, v)));
 }
 
-function toggleSelected() { if (clfd.scene && clfd.scene.kind === "push") selected = selected === "cube" ? "hand" : "cube"; draw(); }
+function toggleSelected() { if (hasCube()) selected = selected === "cube" ? "hand" : "cube"; draw(); }
 function confirmStart() { if (chosen) send({ type: "choose", start: chosen }); }
 
 const CHOOSE_SPEED = 0.004;  // m per tick while choosing a start
 setInterval(() => {
   const axes = currentAxes(); clfd.axes = axes;
   if (clfd.prompt && clfd.prompt.mode === "choose" && chosen && clfd.scene) {
-    const o = clfd.scene.kind === "push" && selected === "cube" ? 0 : (clfd.scene.kind === "push" ? 3 : 0);
+    const o = parts()[selected];
     const lim = clfd.scene.start_area_half;
     chosen[o] = Math.max(-lim, Math.min(lim, chosen[o] + CHOOSE_SPEED * axes[0]));
     chosen[o + 1] = Math.max(-lim, Math.min(lim, chosen[o + 1] + CHOOSE_SPEED * axes[1]));
-    if (!(clfd.scene.kind === "push" && selected === "cube"))
+    if (selected !== "cube")  // the cube rests on the table
       chosen[o + 2] = Math.max(clfd.scene.ee_low[2], Math.min(clfd.scene.ee_high[2], chosen[o + 2] + CHOOSE_SPEED * axes[2]));
     draw();
   } else {
@@ -181,12 +184,12 @@ function draw() {
   if (start) {  // the queried (or chosen) start: a ring at the moving object, a cross at the hand
     circle(top, T(start[0], start[1]), 14, "#d81b60", false);
     circle(side, Sd(start[0], start[2]), 14, "#d81b60", false);
-    if (sc.kind === "push") {
-      const [u, v] = T(start[3], start[4]); top.strokeStyle = "#d81b60"; top.beginPath(); top.moveTo(u - 8, v - 8); top.lineTo(u + 8, v + 8); top.moveTo(u + 8, v - 8); top.lineTo(u - 8, v + 8); top.stroke();
+    if (parts().hand > 0) {
+      const [u, v] = T(start[parts().hand], start[parts().hand + 1]); top.strokeStyle = "#d81b60"; top.beginPath(); top.moveTo(u - 8, v - 8); top.lineTo(u + 8, v + 8); top.moveTo(u + 8, v - 8); top.lineTo(u - 8, v + 8); top.stroke();
     }
   }
   let ee = null, cube = null;
-  if (p && p.mode === "choose" && chosen) { if (sc.kind === "push") { cube = chosen.slice(0, 3); ee = chosen.slice(3, 6); } else ee = chosen.slice(0, 3); }
+  if (p && p.mode === "choose" && chosen) { const at = parts(); ee = chosen.slice(at.hand, at.hand + 3); if (hasCube()) cube = chosen.slice(at.cube, at.cube + 3); }
   else if (clfd.frame) { ee = clfd.frame.ee; cube = clfd.frame.cube || null; }
   if (cube) {
     const h = sc.cube_half, yaw = clfd.frame && clfd.frame.quat && !(p && p.mode === "choose") ? 2 * Math.atan2(clfd.frame.quat[3], clfd.frame.quat[0]) : 0;
