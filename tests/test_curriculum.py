@@ -12,7 +12,7 @@ import envs
 from clfd_jax.methods import curriculum as C
 from clfd_jax.config import load_config
 from clfd_jax.methods.clfd import CLfD
-from envs import push
+from envs.push import BEHIND_GAP
 from envs.trajectory import Trajectory
 
 
@@ -122,7 +122,7 @@ def test_push_disk_behind_around_a_pushing_contact_centre(push):
         behind = C.sample_disk(push, key, centre, radius, n)
         out = behind[:, :2] - goal
         out /= jnp.linalg.norm(out, axis=1, keepdims=True)
-        closer = behind.at[:, 3:5].add(-(push.BEHIND_GAP + 1e-3) * out)  # the hand 1 mm inside the clearance
+        closer = behind.at[:, 3:5].add(-(BEHIND_GAP + 1e-3) * out)  # the hand 1 mm inside the clearance
         offset = C.sample_disk(push, key, centre, radius, n, push_hand="offset")
         return push.is_valid_start(centre), behind, valid(behind), valid(closer), offset, valid(offset)
 
