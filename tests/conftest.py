@@ -57,7 +57,7 @@ def fns():
 
 
 # A run on the point hand: any Reach config with this override (its run folder is named after
-# the task, e.g. ``PointReachV0_clfd_s0``: ``runner.run_name``).
+# the task's short name, e.g. ``point_reach_v0_clfd_s0``: ``runner.run_name``).
 POINT_TASK = "PointReachV0"
 POINT = f"env.task={POINT_TASK}"
 
