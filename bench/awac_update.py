@@ -13,7 +13,7 @@ ReachWithObstacleV0: obs size 10, action size 3) with ``learner.batch_size`` set
   * for two learners (``--learners``), ``policy2x256`` (``learner.policy_hidden=[256, 256]``: policy
     and critics 2x256) and ``paper`` (the config's own: policy 4x256, critics 2x256, LayerNorm),
     updates/s and fraction of the floor of
-      - ``utdN``: one jitted call of ``Trainer.update_loop``, the update loop ``train_on`` runs after each
+      - ``utdN``: one jitted call of ``Steps.update_loop``, the update loop ``train_on`` runs after each
         batch of roll-outs: a ``fori_loop`` of ``--utd`` ``Learner.update`` calls, each on a batch it
         samples from D and R (``learner.demo_fraction``), metrics tallied; its trip count is traced,
         as in a run;
@@ -153,7 +153,7 @@ def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_
     log(f"  update: XLA {xla_text} GFLOP, analytic {flops_analytic / 1e9:.3f} GFLOP, floor {floor:.1f} updates/s")
 
     def loop(learner, demo, rollout, n_updates, key, hp):
-        return trainer.update_loop(learner, demo, rollout, n_updates, key, hp, trainer.new_tally())
+        return trainer.steps.update_loop(learner, demo, rollout, n_updates, key, hp, trainer.steps.new_tally())
 
     single = jax.jit(loop, donate_argnums=0)
     vmapped = jax.jit(jax.vmap(loop), donate_argnums=0)

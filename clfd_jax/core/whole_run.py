@@ -10,7 +10,7 @@ of ``eval_every``, and stops at the first one past ``total_env_steps``), a run d
 exactly the iterations the host loop makes; when one iteration jumps over several points,
 the later points repeat the same evaluation (evaluation never changes training).
 
-Every knob in ``trainer.Hparams`` is traced and the state has fixed shapes, so
+Every knob in ``steps.Hparams`` is traced and the state has fixed shapes, so
 ``jax.vmap(segment)`` runs a grid of runs (seeds x w x delta_g x ...) as one program
 (``clfd_jax.running.sweep``), and ``segment`` over a slice of the points lets the host show progress
 and checkpoint between slices without changing any result.
@@ -24,7 +24,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from clfd_jax.core.trainer import Hparams, Trainer, TrainState
+from clfd_jax.core.trainer import Trainer
+from clfd_jax.methods.steps import Hparams, TrainState
 
 
 def eval_points(total_env_steps: int, eval_every: int) -> np.ndarray:
@@ -47,7 +48,7 @@ class WholeRun:
     def _zero_iteration_metrics(self, state: TrainState, hp: Hparams) -> dict[str, jax.Array]:
         shapes = jax.eval_shape(self.trainer.iteration_fn, state, hp)[1]
         zeros = jax.tree.map(lambda s: jnp.zeros(s.shape, s.dtype), shapes)
-        return {**zeros, **self.trainer.means(self.trainer.new_tally())}  # the update metrics of no update
+        return {**zeros, **self.trainer.steps.no_updates()}
 
     def segment(self, state: TrainState, hp: Hparams, targets: jax.Array) -> tuple[TrainState, dict]:
         trainer = self.trainer

@@ -96,7 +96,7 @@ class LiveQueries:
         (self.out_dir / DEMO_DIR).mkdir(parents=True, exist_ok=True)
         method = self.method
         self._apply = jax.jit(
-            lambda st, starts, demos, want, hp, m: method.answer_queries(trainer, st, starts, demos, want, hp, m))
+            lambda st, starts, demos, want, hp, m: method.answer_queries(trainer.steps, st, starts, demos, want, hp, m))
 
     # ------------------------------------------------------------------ resume
     def rows(self) -> list[dict[str, Any]]:

@@ -2,20 +2,21 @@
 
 A method is one module with a class that implements ``base.Method`` (its ``name``, traced
 ``Hparams``, the ``config_keys`` it reads, ``learner``, ``hparams``, ``max_demos``, ``init``,
-``iteration``, ``artifacts``), listed once in ``REGISTRY`` below (``clfd_jax.config.METHODS`` is
+``iteration``, ``progress``, ``artifacts``), listed once in ``REGISTRY`` below (``clfd_jax.config.METHODS`` is
 derived from it), and a config file per task. Everything shared (roll-outs, buffers, learner
-updates, evaluation) is the Trainer's, handed to ``iteration`` as ``base.Steps``; who answers a
-query is a ``demonstrators.Demonstrator``.
+updates) is ``steps.Steps``, which the Trainer hands to ``iteration``; who answers a query is a
+``demonstrators.Demonstrator``.
 """
 
 from __future__ import annotations
 
 from typing import TYPE_CHECKING
 
-from clfd_jax.methods.base import SHARED_KEYS, Method, Steps
+from clfd_jax.methods.base import SHARED_KEYS, Method
 from clfd_jax.methods.clfd import CLfD
 from clfd_jax.methods.early import Early
 from clfd_jax.methods.offline import DDPGfDBC, OfflineDemos
+from clfd_jax.methods.steps import Steps
 
 if TYPE_CHECKING:
     from clfd_jax.schema import Config

@@ -1,6 +1,6 @@
-"""The interfaces of a method: what the Trainer calls (``Method``) and what a method's
-iteration calls back (``Steps``, the Trainer's shared pieces, passed in as an argument, so no
-method imports the Trainer), and the config keys every run reads whatever its method.
+"""The interfaces of a method: what the Trainer calls (``Method``; a method's class derives from
+it, for its defaults) and the config keys every run reads whatever its method. An iteration runs
+through ``steps.Steps``, which the Trainer builds and passes in, so no method calls the Trainer.
 """
 
 from __future__ import annotations
@@ -12,6 +12,7 @@ import jax
 
 if TYPE_CHECKING:
     from clfd_jax.agents import Learner
+    from clfd_jax.methods.steps import Steps
     from clfd_jax.schema import Config
     from envs.trajectory import Trajectory
 
@@ -25,35 +26,15 @@ SHARED_KEYS: tuple[str, ...] = (
 )
 
 
-class Steps(Protocol):
-    """The Trainer's pieces an iteration runs through, so that roll-outs, updates and step
-    accounting are the same for every method (``clfd_jax.core.trainer.Trainer`` has them)."""
-
-    learner: Learner
-
-    def rollouts(self, learner: Any, starts: jax.Array, key: jax.Array, deterministic: bool,
-                 active: jax.Array | None = None) -> Trajectory:
-        """One episode per start; only the ``active`` ones are simulated."""
-
-    def train_on(self, state: Any, starts: jax.Array, hp: Any) -> tuple[Any, dict[str, jax.Array]]:
-        """Training episodes from ``starts`` and their updates."""
-
-    def train_episodes(self, state: Any, starts: jax.Array, hp: Any) -> tuple[Any, dict[str, jax.Array], Trajectory]:
-        """``train_on``, also returning the episodes."""
-
-    def extra_updates(self, state: Any, n_updates: jax.Array, hp: Any,
-                      metrics: dict[str, jax.Array]) -> tuple[Any, dict[str, jax.Array]]:
-        """More updates, folded into ``metrics``."""
-
-
 class Method(Protocol):
     """A learning method: where training episodes start and which demos enter D.
 
-    ``hparams()`` is a pytree of traced values (a dataclass whose fields declare their config keys,
+    ``hparams(cfg)`` is a pytree of traced values (a dataclass whose fields declare their config keys,
     ``clfd_jax.config_keys``; the class is ``Hparams``, None when the method has no traced knob);
     ``init`` returns the method's state and the demos [N, T] that go into D before training;
-    ``iteration`` is one jitted training iteration; ``artifacts`` runs at the end of a run and
-    returns facts for the summary (and writes its plots).
+    ``iteration`` is one jitted training iteration; ``progress`` picks the fields of its metrics the
+    run's progress bar shows (default: none); ``artifacts`` runs at the end of a run and returns
+    facts for the summary (and writes its plots).
     """
 
     name: ClassVar[str]  # its ``method.name``
@@ -66,9 +47,12 @@ class Method(Protocol):
     def config_keys(cls, cfg: Config) -> tuple[str, ...]:
         """The config keys it and its learner read, beyond ``SHARED_KEYS``."""
 
-    def learner(self) -> Learner: ...
+    def learner(self, cfg: Config | None = None) -> Learner:
+        """The run's learner; with ``cfg`` (one that differs from the run's only in traced knobs),
+        the same learner with ``cfg``'s."""
 
-    def hparams(self) -> Any: ...
+    def hparams(self, cfg: Config) -> Any:
+        """Its traced knobs as ``cfg`` sets them (the run's config, or a sweep point's)."""
 
     def max_demos(self) -> int:
         """Demo-buffer capacity, in episodes (static)."""
@@ -76,6 +60,10 @@ class Method(Protocol):
     def init(self, key: jax.Array, pool: Trajectory) -> tuple[Any, Trajectory]: ...
 
     def iteration(self, steps: Steps, state: Any, hp: Any) -> tuple[Any, dict[str, jax.Array]]: ...
+
+    def progress(self, metrics: dict[str, Any]) -> dict[str, str]:
+        """The progress bar's fields of an iteration's (host-side) metrics, beyond success and loss."""
+        return {}
 
     def artifacts(self, state: Any, out_dir: pathlib.Path) -> dict: ...
 

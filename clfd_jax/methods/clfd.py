@@ -61,6 +61,7 @@ from clfd_jax.agents import buffers
 from clfd_jax.agents import awac
 from clfd_jax.methods import curriculum as C
 from clfd_jax.methods import demonstrators, queries
+from clfd_jax.methods.base import Method
 from envs import demo_pool
 from envs.trajectory import Trajectory
 
@@ -102,7 +103,7 @@ class CLfDState:
     pool: Trajectory  # the demo pool (the simulated demonstrator's knowledge)
 
 
-class CLfD:
+class CLfD(Method):
     name = "clfd"
     baseline = False
     Hparams = CLfDHparams
@@ -116,14 +117,14 @@ class CLfD:
     def config_keys(cls, cfg: Config) -> tuple[str, ...]:
         return ("curriculum", *demonstrators.config_keys(cfg), *awac.KEYS)
 
-    def learner(self):
-        return awac.learner(self.cfg)
+    def learner(self, cfg: Config | None = None):
+        return awac.learner(self.cfg if cfg is None else cfg)
 
-    def hparams(self) -> CLfDHparams:
-        cur = self.cur
+    def hparams(self, cfg: Config) -> CLfDHparams:
+        cur = cfg.curriculum
         radius = cur.radius if cur.radius is not None else self.env.curriculum_radius
         max_stage = cur.max_stage if cur.max_stage is not None else jnp.iinfo(jnp.int32).max
-        return config_keys.from_config(CLfDHparams, self.cfg, radius=radius, max_stage=max_stage)
+        return config_keys.from_config(CLfDHparams, cfg, radius=radius, max_stage=max_stage)
 
     def max_demos(self) -> int:
         return 1 + self.cur.demo_budget  # the base demo and every queried one
@@ -158,6 +159,11 @@ class CLfD:
             pool=pool,
         )
         return state, jax.tree.map(lambda x: x[None], base)
+
+    def progress(self, metrics) -> dict[str, str]:
+        """The base-demo stage g / T_b, the active candidates, the queries answered."""
+        return {"stage": f"{int(metrics['stage'])}/{int(metrics['base_length'])}",
+                "cands": str(int(metrics["candidates"])), "queries": str(int(metrics["n_queried"]))}
 
     def artifacts(self, state, out_dir) -> dict:
         """The query trace plot of a finished run, its curriculum trace beside its learning curve
@@ -220,20 +226,54 @@ class CLfD:
         traj = steps.rollouts(learner, starts.reshape(k * n, d), key, deterministic=False, active=jnp.repeat(active, n))
         return jnp.mean(traj.success.reshape(k, n), axis=1), traj
 
+    def _disk_starts(self, key: jax.Array, cands: C.Candidates, i: jax.Array, n: int, h: CLfDHparams) -> jax.Array:
+        """``n`` starts of slot ``i``: its disk, or its start-line segment (``base_candidate=in_place``)."""
+        cur = self.cur
+        return C.sample_candidate(self.env, key, cands, i, h.radius, n, cur.push_hand, cur.disk_draw,
+                                  cur.base_candidate == "in_place")
+
     def iteration(self, steps, state, hp):
-        cur, env, h = self.cur, self.env, hp.method
         s: CLfDState = state.strategy
         key, k_disk, k_eval, k_sel, k_train, k_post, k_post_roll, k_arc, k_demo = jax.random.split(state.key, 9)
-        cands = s.candidates
-        any_active = jnp.any(cands.active)
-        K = cands.active.shape[0]
+        any_active = jnp.any(s.candidates.active)
+        state, cands, eval_starts, q, eval_steps = self._evaluate_candidates(steps, state.replace(key=key), hp.method,
+                                                                             k_disk, k_eval)
+        i = C.select(k_sel, cands.score, cands.active)
+        # the curriculum trace: every slot as evaluated this iteration (origin -1: inactive)
+        trace = dict(candidate_xy=cands.centre[:, :2], candidate_origin=jnp.where(cands.active, cands.origin, -1),
+                     candidate_success=jnp.where(cands.active, q, jnp.nan))
+        state, metrics = self._train(steps, state, hp, cands, i, any_active, eval_steps, k_train)
+        state, metrics, post = self._post_update(steps, state, hp, metrics, cands, i, any_active, eval_starts,
+                                                 eval_steps, k_post, k_post_roll)
+        state, query = self._query(state, any_active, hp.method, k_arc, k_demo)
+        s = state.strategy
+        nan = jnp.float32(jnp.nan)  # no candidate was selected when the list was empty
+        metrics.update(
+            curriculum_active=any_active, selected=jnp.where(any_active, i, -1),
+            selected_score=jnp.where(any_active, cands.score[i], C.SCORE_INACTIVE),
+            selected_success=jnp.where(any_active, q[i], nan), post_success=jnp.where(any_active, post["q"], nan),
+            removed=post["removed"], stage=s.stage, query_stage=s.query_stage, candidates=jnp.sum(s.candidates.active),
+            n_queried=s.n_queried, eval_steps=eval_steps, post_steps=post["steps"],
+            curriculum_eval_steps=s.curriculum_eval_steps, candidates_dropped=s.candidates.dropped,
+            base_length=s.base_length, **trace, **query,
+        )
+        if self.cur.base_candidate == "in_place":
+            metrics["line_width"] = jnp.max(jnp.where(s.candidates.origin == C.ORIGIN_LINE, s.candidates.width, 0.0))
+        return state, metrics
 
-        # 1. evaluate every active candidate (inactive slots keep the shapes fixed; their episodes
-        # are not simulated, so they add nothing to R or the step count, and are masked out of the scores).
-        lines = cur.base_candidate == "in_place"
-        def starts_of(key, c, i, n):
-            return C.sample_candidate(env, key, c, i, h.radius, n, cur.push_hand, cur.disk_draw, lines)
-        eval_starts = jax.vmap(lambda k, i: starts_of(k, cands, i, cur.n_eval))(jax.random.split(k_disk, K), jnp.arange(K))
+    def _counted(self, n: jax.Array, h: CLfDHparams) -> jax.Array:
+        """Evaluation steps toward the budget and the x-axis (``curriculum.count_eval_steps``)."""
+        return jnp.where(h.count_eval_steps, n, 0)
+
+    def _evaluate_candidates(self, steps, state, h: CLfDHparams, k_disk: jax.Array, k_eval: jax.Array):
+        """Step 1-2: every active slot's success rate over ``n_eval`` starts of its disk, its steps in R,
+        its reachability score. Inactive slots keep the shapes fixed; their episodes are not simulated,
+        so they add nothing to R or the step count, and are masked out of the scores. Returns (state,
+        candidates, their evaluation starts [K, n_eval, d], success rates [K], evaluation steps)."""
+        cur, cands = self.cur, state.strategy.candidates
+        K = cands.active.shape[0]
+        eval_starts = jax.vmap(lambda k, i: self._disk_starts(k, cands, i, cur.n_eval, h))(
+            jax.random.split(k_disk, K), jnp.arange(K))
         if cur.fixed_eval_starts:  # drawn once per slot (added, moved or widened), then reused
             eval_starts = jnp.where(cands.has_starts[:, None, None], cands.starts, eval_starts)
             cands = cands.replace(starts=eval_starts, has_starts=cands.active)
@@ -242,48 +282,53 @@ class CLfD:
         eval_steps = jnp.sum(traj.length).astype(jnp.int32)
         score = jnp.where(cands.active, C.reachability_score(q, h.w, cur.score_at_w == "edge"), C.SCORE_INACTIVE)
         cands = cands.replace(success=jnp.where(cands.active, q, cands.success), score=score)
-        i = C.select(k_sel, score, cands.active)
-        # the curriculum trace: every slot as evaluated this iteration (origin -1: inactive)
-        trace = dict(candidate_xy=cands.centre[:, :2], candidate_origin=jnp.where(cands.active, cands.origin, -1),
-                     candidate_success=jnp.where(cands.active, q, jnp.nan))
+        state = state.replace(rollout_buffer=rollout_buffer, env_steps=state.env_steps + self._counted(eval_steps, h))
+        return state, cands, eval_starts, q, eval_steps
 
-        # 2-3. train from c* (or rho_0 when the list is empty).
+    def _train(self, steps, state, hp, cands: C.Candidates, i: jax.Array, any_active: jax.Array,
+               eval_steps: jax.Array, k_train: jax.Array):
+        """Step 3: ``n_train`` episodes from c*'s disk (from rho_0 when no candidate is left) and
+        their updates; with ``update_on_eval``, the candidate evaluation's steps update too."""
+        cur = self.cur
         k_c, k_rho = jax.random.split(k_train)
-        from_curriculum = starts_of(k_c, cands, i, cur.n_train)
-        from_rho0 = jax.vmap(env.sample_start)(jax.random.split(k_rho, cur.n_train))
-        train_starts = jnp.where(any_active, from_curriculum, from_rho0)
-        def counted(n):  # evaluation steps toward the budget and the x-axis (curriculum.count_eval_steps)
-            return jnp.where(h.count_eval_steps, n, 0)
+        from_curriculum = self._disk_starts(k_c, cands, i, cur.n_train, hp.method)
+        from_rho0 = jax.vmap(self.env.sample_start)(jax.random.split(k_rho, cur.n_train))
+        state, metrics = steps.train_on(state, jnp.where(any_active, from_curriculum, from_rho0), hp)
+        if cur.update_on_eval:
+            state, metrics = steps.extra_updates(state, eval_steps * self.cfg.learner.utd, hp, metrics)
+        return state, metrics
 
-        state = state.replace(rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + counted(eval_steps))
-        state, metrics = steps.train_on(state, train_starts, hp)
-        utd = self.cfg.learner.utd
-        if cur.update_on_eval:  # the candidate evaluation's steps update too, as the training steps do
-            state, metrics = steps.extra_updates(state, eval_steps * utd, hp, metrics)
-
-        # 4. post-update evaluation of c*, removal, base-demo stage.
-        post_starts = eval_starts[i] if cur.fixed_eval_starts else starts_of(k_post, cands, i, cur.n_eval)
-        post_active = (any_active & state.live)[None]
-        q_post, post = self._success_rates(steps, state.learner, post_starts[None], k_post_roll, post_active)
+    def _post_update(self, steps, state, hp, metrics, cands: C.Candidates, i: jax.Array, any_active: jax.Array,
+                     eval_starts: jax.Array, eval_steps: jax.Array, k_post: jax.Array, k_roll: jax.Array):
+        """Step 4: c*'s post-update evaluation (none when no candidate is left), its removal once
+        mastered, the base-demo stage g and its new candidate. Returns (state, metrics, the
+        evaluation's success ``q``, ``steps`` and whether c* was ``removed``)."""
+        cur, h, s = self.cur, hp.method, state.strategy
+        post_starts = eval_starts[i] if cur.fixed_eval_starts else self._disk_starts(k_post, cands, i, cur.n_eval, h)
+        q_post, post = self._success_rates(steps, state.learner, post_starts[None], k_roll, (any_active & state.live)[None])
         q_post = q_post[0]
         post_steps = jnp.sum(post.length).astype(jnp.int32)  # 0 when no candidate was left (not simulated)
         if cur.update_on_eval:
-            state, metrics = steps.extra_updates(state, post_steps * utd, hp, metrics)
+            state, metrics = steps.extra_updates(state, post_steps * self.cfg.learner.utd, hp, metrics)
         mastered = any_active & (q_post >= h.w)
         last_stage = jnp.minimum(s.base_length, h.max_stage)
-        if lines:
+        if cur.base_candidate == "in_place":
             cands, stage, remove = self._in_place(s, cands, i, mastered, last_stage, h)
         else:
             remove = mastered
-            cands = cands.replace(active=cands.active & ~((jnp.arange(K) == i) & remove))
+            cands = cands.replace(active=cands.active & ~((jnp.arange(cands.active.shape[0]) == i) & remove))
             advance_base = any_active & (cands.origin[i] == C.ORIGIN_BASE) & (s.stage < last_stage)
             stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, last_stage), s.stage)
             cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
         s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1,
                       curriculum_eval_steps=s.curriculum_eval_steps + eval_steps + post_steps)
-        state = state.replace(strategy=s, env_steps=state.env_steps + counted(post_steps))
+        state = state.replace(strategy=s, env_steps=state.env_steps + self._counted(post_steps, h))
+        return state, metrics, {"q": q_post, "steps": post_steps, "removed": remove}
 
-        # 5. query.
+    def _query(self, state, any_active: jax.Array, h: CLfDHparams, k_arc: jax.Array, k_demo: jax.Array):
+        """Step 5: every ``query_every`` iterations, with budget left, a start on the arc, answered by
+        an in-graph demonstrator here or reported for the host (a person). Returns (state, metrics)."""
+        s: CLfDState = state.strategy
         want = self.wants_query(s, any_active, h)
         start, ok = self.query_start(s, k_arc)
         # No valid start on this arc (Push: near the base demo's end the hand still touches the
@@ -292,29 +337,12 @@ class CLfD:
         no_start = want & ~ok
         s = s.replace(query_stage=jnp.where(no_start, C.advance(s.query_stage, h.delta_g, s.base_length), s.query_stage))
         state = state.replace(strategy=s)
-        before = s.n_queried
-        if self.demonstrator.in_graph:
-            human_query = {}
-            demo = self.demonstrator(s.pool, start, k_demo)
-            state = self.answer_query(state, start, demo, want & ok, h)
-        else:  # answered on the host between iterations (clfd_jax.human.live)
-            human_query = {"human_query": want & ok, "human_query_start": start}
-        s = state.strategy
-
-        nan = jnp.float32(jnp.nan)  # no candidate was selected when the list was empty
-        metrics.update(
-            curriculum_active=any_active, selected=jnp.where(any_active, i, -1),
-            selected_score=jnp.where(any_active, score[i], C.SCORE_INACTIVE),
-            selected_success=jnp.where(any_active, q[i], nan), post_success=jnp.where(any_active, q_post, nan),
-            removed=remove, stage=s.stage, query_stage=s.query_stage, query_without_start=no_start,
-            candidates=jnp.sum(s.candidates.active), queried=s.n_queried > before, n_queried=s.n_queried,
-            query_start=start[:3], eval_steps=eval_steps, post_steps=post_steps,
-            curriculum_eval_steps=s.curriculum_eval_steps,
-            candidates_dropped=s.candidates.dropped, base_length=s.base_length, **trace, **human_query,
-        )
-        if lines:
-            metrics["line_width"] = jnp.max(jnp.where(s.candidates.origin == C.ORIGIN_LINE, s.candidates.width, 0.0))
-        return state, metrics
+        metrics = {"query_without_start": no_start, "query_start": start[:3]}
+        if not self.demonstrator.in_graph:  # answered on the host between iterations (clfd_jax.human.live)
+            return state, {**metrics, "queried": jnp.zeros((), jnp.bool_), "human_query": want & ok,
+                           "human_query_start": start}
+        state = self.answer_query(state, start, self.demonstrator(s.pool, start, k_demo), want & ok, h)
+        return state, {**metrics, "queried": state.strategy.n_queried > s.n_queried}
 
     def _in_place(self, s: CLfDState, cands: C.Candidates, i: jax.Array, mastered: jax.Array,
                   last_stage: jax.Array, h: CLfDHparams):

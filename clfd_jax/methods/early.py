@@ -3,7 +3,7 @@
 One call of ``iteration``, entirely in-graph (fixed shapes, vmappable over runs):
 
 1. ``train.episodes_per_iteration`` training episodes from rho_0 with their learner updates
-   (``Steps.train_episodes``; the learner is AWAC, or EARLY's own SAC-v1 with ``early.learner=sac``);
+   (``steps.Steps.train_episodes``; the learner is AWAC, or EARLY's own SAC-v1 with ``early.learner=sac``);
 2. for each of them in turn (``decide``, in EARLY's code's order), with the critics after those
    updates: its uncertainty U (the mean absolute TD error over its real steps against the
    learner's own critic target, ``episode_uncertainty``); once the FIFO pool of the last
@@ -41,6 +41,7 @@ from clfd_jax import config_keys
 from clfd_jax.agents import buffers
 from clfd_jax.agents import awac, sac
 from clfd_jax.methods import demonstrators, queries
+from clfd_jax.methods.base import Method
 from envs import demo_pool
 from envs.trajectory import Trajectory
 
@@ -150,7 +151,7 @@ class EarlyState:
     demos: Trajectory  # the demo pool (the simulated demonstrator's knowledge)
 
 
-class Early:
+class Early(Method):
     name = "early"
     baseline = True
     Hparams = EarlyHparams
@@ -164,11 +165,12 @@ class Early:
     def config_keys(cls, cfg: Config) -> tuple[str, ...]:
         return ("early", "curriculum.demo_budget", *demonstrators.config_keys(cfg), *cls.LEARNERS[cfg.early.learner].KEYS)
 
-    def learner(self) -> Learner:
-        return self.LEARNERS[self.cfg.early.learner].learner(self.cfg)
+    def learner(self, cfg: Config | None = None) -> Learner:
+        cfg = self.cfg if cfg is None else cfg
+        return self.LEARNERS[cfg.early.learner].learner(cfg)
 
-    def hparams(self) -> EarlyHparams:
-        return config_keys.from_config(EarlyHparams, self.cfg)
+    def hparams(self, cfg: Config) -> EarlyHparams:
+        return config_keys.from_config(EarlyHparams, cfg)
 
     def max_demos(self) -> int:
         return 1 + self.cfg.curriculum.demo_budget  # the initial demo and every queried one

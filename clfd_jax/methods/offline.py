@@ -12,12 +12,13 @@ from typing import TYPE_CHECKING
 import jax
 
 from clfd_jax.agents import awac, ddpgfd_bc
+from clfd_jax.methods.base import Method
 
 if TYPE_CHECKING:
     from clfd_jax.schema import Config
 
 
-class OfflineDemos:
+class OfflineDemos(Method):
     name = "awac"
     baseline = True
     Hparams = None
@@ -30,10 +31,10 @@ class OfflineDemos:
     def config_keys(cls, cfg: Config) -> tuple[str, ...]:
         return ("demos.num_offline_demos", *cls.agent.KEYS)
 
-    def learner(self):
-        return self.agent.learner(self.cfg)
+    def learner(self, cfg: Config | None = None):
+        return self.agent.learner(self.cfg if cfg is None else cfg)
 
-    def hparams(self):
+    def hparams(self, cfg: Config):
         return None
 
     def max_demos(self) -> int:

@@ -92,9 +92,9 @@ class Policy:
 
 
 def _rollouts(trainer):
-    """``trainer.rollouts`` jitted for deterministic episodes (one compile per trainer and shape)."""
+    """``trainer.steps.rollouts`` jitted for deterministic episodes (one compile per trainer and shape)."""
     if not hasattr(trainer, "_policy_rollouts"):
-        trainer._policy_rollouts = jax.jit(lambda learner, starts, key: trainer.rollouts(learner, starts, key, True))
+        trainer._policy_rollouts = jax.jit(lambda learner, starts, key: trainer.steps.rollouts(learner, starts, key, True))
     return trainer._policy_rollouts
 
 
