@@ -95,7 +95,7 @@ def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], t
     if sweep.n_segments < warmup + segments:
         raise SystemExit(f"run.total_env_steps / run.eval_every gives {sweep.n_segments} segments; need {warmup + segments}")
     plan = sweep.plan()
-    state, hp = sweep.batch_inputs(sweep._batch_indices(plan["batch"], 0))
+    state, hp = sweep.batch_inputs(sweep.batch_indices(plan["batch"], 0))
     for s in range(warmup):  # from the initial state, untimed (many: to time the converged regime)
         state, rows = sweep.run_segment(state, hp, s)
     steps0 = np.asarray(jax.device_get(rows["env_steps"]))[:, -1]

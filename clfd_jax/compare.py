@@ -11,20 +11,19 @@ method, like the paper's Fig. 3) and ``table.md`` (final success, convergence st
 at 95 %). Seeds already recorded are not rerun and an interrupted run resumes from its
 checkpoint, so rerunning the same command continues an interrupted comparison. clfd's config is
 the same under both protocols: its record of the same runs under the other protocol is tabled,
-not run again (``recorded_elsewhere``).
+not run again (``running.other_protocol``).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 
 from clfd_jax.analysis import report
-from clfd_jax.running import compile_cache
+from clfd_jax.running import compile_cache, other_protocol
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
 from clfd_jax import config
-from clfd_jax.config import PROTOCOLS, runs_of, under_other_protocols
+from clfd_jax.config import PROTOCOLS
 from clfd_jax.running.curves import run_seeds
 from envs import tasks
 
@@ -51,7 +50,7 @@ def main(argv=None) -> str:
     for method in methods:
         path = str(tasks.TASKS[a.task].config(method))
         overrides = [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"]
-        elsewhere = recorded_elsewhere(out, method, a.protocol, path, overrides, seeds)
+        elsewhere = other_protocol.record(out, method, a.protocol, path, overrides, seeds)
         if elsewhere is not None:
             print(f"{method}: the record {elsewhere} (its config is the same under every protocol)")
         else:
@@ -61,23 +60,6 @@ def main(argv=None) -> str:
     table = report.main([f"{m}={records[m]}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
     (out / "table.md").write_text(f"Protocol: {a.protocol}.\n\n{table}\n")
     return table
-
-
-def recorded_elsewhere(out: pathlib.Path, method: str, protocol: str, config: str, overrides: list[str],
-                       seeds: list[int]) -> pathlib.Path | None:
-    """For a method no protocol changes (``protocol_free``: clfd) not yet recorded in ``out``: its
-    record under another protocol (``out`` with that protocol's name in place of ``protocol``'s),
-    when that one holds these seeds of the same config and overrides; else None."""
-    if (out / f"{method}.json").exists():
-        return None
-    for there in under_other_protocols(out, method, protocol):
-        path = there / f"{method}.json"
-        if not path.is_file():
-            continue
-        rec = json.loads(path.read_text())
-        if (rec["config"], runs_of(rec["overrides"])) == (config, runs_of(overrides)) and {str(s) for s in seeds} <= set(rec["seeds"]):
-            return path
-    return None
 
 
 if __name__ == "__main__":

@@ -16,7 +16,7 @@ axes are one. Rerunning the command continues: a finished sweep (its ``summary.j
 an interrupted one resumes from its checkpoint; ``--report-only`` runs nothing and tables the
 finished sweeps (the others as "not run yet"), for a comparison run in several sittings. clfd's
 config is the same under both protocols, so its finished sweep under the other protocol is used,
-not run again (``finished_root``). On a GPU the next sweeps' programs compile in threads while
+not run again (``running.other_protocol``). On a GPU the next sweeps' programs compile in threads while
 one runs (``--compile-ahead``), so most of the 16 compilations are hidden behind device work;
 with ``--jobs N`` the sweeps run in N worker processes at once (each this command for one (task,
 method), its log in ``<out>/logs/``): for CPU cores left idle by one sweep. On one GPU it does
@@ -33,6 +33,7 @@ reads).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import pathlib
@@ -49,10 +50,10 @@ from tqdm.auto import tqdm
 from envs import tasks as task_records
 from clfd_jax import claims
 from clfd_jax.analysis import plots, report, stats, sweep_report
-from clfd_jax.running import compile_cache, runner, sweep
+from clfd_jax.running import compile_cache, distributed, other_protocol, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
 from clfd_jax import config
-from clfd_jax.config import PROTOCOLS, protocol_free, runs_of, under_other_protocols
+from clfd_jax.config import PROTOCOLS, protocol_free
 from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.running.curves import first_reaching
 from clfd_jax.core.grid import Grid
@@ -99,8 +100,6 @@ def training_axis(rec: dict) -> dict | None:
     return {**rec, "seeds": seeds}
 
 
-
-
 def with_training_axis(records: dict) -> dict:
     """``records`` plus, after each clfd record that logged its evaluation steps, its ``training_axis``."""
     out = {}
@@ -119,29 +118,6 @@ def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: 
     return Grid(name=f"{task}_{method}", config=str(task_records.TASKS[task].config(method)),
                 overrides=(f"run.total_env_steps={budget}", f"method.protocol={protocol}", *axis, *overrides),
                 axes=(("run.seed", tuple(seeds)),))
-
-
-def finished_root(out: pathlib.Path, grid: Grid, method: str, protocol: str) -> pathlib.Path:
-    """Where the (task, method) sweep of ``grid`` is, or is to be run: ``out``, except for a
-    method no protocol changes (``protocol_free``: clfd) that has not finished there but has
-    under another protocol, in ``out`` with that protocol's name in place of ``protocol``'s
-    (``runs/reproduce/shared`` -> ``runs/reproduce/paper``) and with the same budget, seeds and
-    overrides: the same runs, not run twice."""
-    if (out / grid.name / "summary.json").is_file():
-        return out
-    for there in under_other_protocols(out, method, protocol):
-        if (there / grid.name / "summary.json").is_file() and _same_runs(there / grid.name, grid):
-            return there
-    return out
-
-
-def _same_runs(folder: pathlib.Path, grid: Grid) -> bool:
-    """Whether the sweep in ``folder`` ran ``grid``'s runs, its protocol aside."""
-    saved = Grid.from_dict(yaml.safe_load((folder / "sweep.yaml").read_text())["grid"])
-
-    def runs(g: Grid):
-        return g.name, pathlib.Path(g.config).parts[-2:], g.axes, runs_of(g.overrides)
-    return runs(saved) == runs(grid)
 
 
 def planned(grid: Grid, log) -> sweep.Sweep:
@@ -242,7 +218,7 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
     return "\n".join(lines) + "\n"
 
 
-def main(argv=None) -> str:
+def parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="python -m clfd_jax.reproduce", formatter_class=HelpFormatter,
                                 description="\n\n".join(__doc__.split("\n\n")[:2]))
     p.add_argument("--tasks", default=",".join(task_records.paper_tasks()), help="comma-separated short task names")
@@ -262,7 +238,7 @@ def main(argv=None) -> str:
     p.add_argument("--compile-ahead", type=int, default=None, metavar="K",
                    help="compile the next K sweeps' programs in threads while one runs (default: 1 on a GPU, "
                         "where compiling is host work that would otherwise leave the device idle, and a sweep runs "
-                        "longer than the next one compiles; 0 on CPU)")
+                        "longer than the next one compiles; 0 on CPU and in several processes)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
                    help="run the sweeps in N worker processes at once (default %(default)s: one after another in this one; "
                         "more only pays on CPU cores left idle, not on one GPU)")
@@ -270,8 +246,48 @@ def main(argv=None) -> str:
                    help="run nothing: the figure and table from the sweeps finished under --out, the others listed "
                         "as not run yet (e.g. after a sitting that finished some of them)")
     p.add_argument("--sweeps-only", action="store_true", help=argparse.SUPPRESS)  # a --jobs worker: no figure
-    a = p.parse_args(argv)
+    distributed.add_arguments(p)  # every sweep across several processes (hosts or GPUs), as `train.py sweep`
+    return p
+
+
+@dataclasses.dataclass
+class Comparison:
+    """What one invocation compares and where: the (task, method) sweeps, each one's folder (its
+    own, or the other protocol's finished one), those to run and those ``--report-only`` lacks."""
+
+    tasks: list[str]
+    budgets: dict[str, int]
+    out: pathlib.Path
+    docs: pathlib.Path
+    grids: dict[tuple[str, str], Grid]
+    roots: dict[tuple[str, str], pathlib.Path]
+    todo: list[tuple[str, str]]
+    not_run: list[tuple[str, str]]
+    primary: bool  # process 0 of several, or this one alone: it writes the docs
+
+
+def main(argv=None) -> str:
+    a = parser().parse_args(argv)
     compile_cache.enable()
+    t0 = time.perf_counter()
+    tasks, methods, budgets = read_arguments(a)
+    primary = join(a)
+    try:
+        plan = plan_comparison(a, tasks, methods, budgets, primary)
+        ran = list(plan.todo)  # the sweeps this invocation runs (the others were finished)
+        records = run_sweeps(a, plan)
+    except distributed.ProcessLost as e:
+        print(f"error: {e}", file=sys.stderr)
+        distributed.leave(distributed.EXIT_LOST)
+    except distributed.DistributedError as e:
+        raise SystemExit(f"error: {distributed.label()}{e}") from None
+    if a.sweeps_only or not primary:
+        return ""
+    return write_report(a, plan, records, ran, time.perf_counter() - t0)
+
+
+def read_arguments(a: argparse.Namespace) -> tuple[list[str], list[str], dict[str, int]]:
+    """The tasks, methods and each task's budget the command line names, checked."""
     tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]
     bad = [t for t in tasks if t not in task_records.TASKS] + [m for m in methods if m not in config.METHODS]
     if bad:
@@ -282,23 +298,45 @@ def main(argv=None) -> str:
         if task not in budgets or not steps.isdigit():
             raise SystemExit(f"error: --budget {item!r} must look like reach_v0=60000")
         budgets[task] = int(steps)
-    out = pathlib.Path(a.out or f"runs/reproduce/{a.protocol}")
-    docs = pathlib.Path(a.docs or f"docs/reproduction/{a.protocol}")
-    docs.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
     if a.compile_ahead is not None and a.compile_ahead < 0:
         raise SystemExit(f"error: --compile-ahead must be >= 0, got {a.compile_ahead}")
     if a.jobs < 1:
         raise SystemExit(f"error: --jobs must be >= 1, got {a.jobs}")
-    if a.jobs > 1:  # the workers run the sweeps; this process starts no JAX backend before them: on a GPU
-        ahead = 0  # it would preallocate 75 % of the card's memory, and the workers would not fit
-    else:
-        ahead = a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
+    return tasks, methods, budgets
+
+
+def join(a: argparse.Namespace) -> bool:
+    """Joins the other processes when the command line asks for several (``running.distributed``,
+    before JAX starts); returns whether this process writes the docs (process 0, or the only one)."""
+    cluster = distributed.from_args(a)
+    if cluster is None:
+        return True
+    if a.jobs > 1:
+        raise SystemExit(f"error: --jobs {a.jobs} runs sweeps in worker processes of this host; in several processes "
+                         "(--coordinator, --num-processes, --process-id, --distributed) every sweep spans all of them: "
+                         "drop --jobs")
+    if a.compile_ahead:
+        raise SystemExit(f"error: --compile-ahead {a.compile_ahead}: in several processes the sweeps compile one "
+                         "after another, in the same order on every process: drop --compile-ahead")
+    try:
+        distributed.initialize(cluster)
+    except distributed.DistributedError as e:
+        raise SystemExit(f"error: {e}") from None
+    return distributed.is_primary()
+
+
+def plan_comparison(a: argparse.Namespace, tasks: list[str], methods: list[str], budgets: dict[str, int],
+                    primary: bool) -> Comparison:
+    """Every (task, method) sweep, where it is (``other_protocol.sweep_root``) and which are to run."""
+    out = pathlib.Path(a.out or f"runs/reproduce/{a.protocol}")
+    docs = pathlib.Path(a.docs or f"docs/reproduction/{a.protocol}")
+    if primary:
+        docs.mkdir(parents=True, exist_ok=True)
     grids = {(t, m): task_grid(t, m, list(range(a.seeds)), budgets[t], a.overrides, a.protocol, a.budget_axis)
              for t in tasks for m in methods}
-    roots = {job: finished_root(out, g, job[1], a.protocol) for job, g in grids.items()}
+    roots = {job: other_protocol.sweep_root(out, g, job[1], a.protocol) for job, g in grids.items()}
     for job, root in roots.items():
-        if root != out:
+        if root != out and primary:
             print(f"{job[0]} {job[1]}: the finished sweep under {root} (its config is the same under every protocol)")
     todo = [job for job, g in grids.items() if not (roots[job] / g.name / "summary.json").is_file()]
     not_run = todo if a.report_only else []
@@ -307,41 +345,58 @@ def main(argv=None) -> str:
             raise SystemExit(f"error: --report-only found no finished sweep under {out} (a finished one holds summary.json)")
         grids = {job: g for job, g in grids.items() if job not in todo}
         todo = []
-    ran = list(todo)  # the sweeps this invocation runs (the others were finished)
-    log = print if a.no_progress else tqdm.write
-    if a.jobs > 1 and todo:
-        def argv_of(job):
-            return ["--tasks", job[0], "--methods", job[1], "--seeds", str(a.seeds), "--budget", f"{job[0]}={budgets[job[0]]}",
-                    "--protocol", a.protocol, "--budget-axis", a.budget_axis,
-                    "--out", str(out), "--docs", str(docs), "--compile-ahead", "0", "--sweeps-only", "--no-progress",
-                    *a.overrides]
+    return Comparison(tasks, budgets, out, docs, grids, roots, todo, not_run, primary)
 
-        run_in_workers(sorted(todo, key=lambda job: -budgets[job[0]]), a.jobs, argv_of, out, log)
+
+def run_sweeps(a: argparse.Namespace, plan: Comparison) -> dict[tuple[str, str], dict]:
+    """Runs the sweeps not finished yet (``--jobs N``: in worker processes; else here, the next
+    ``--compile-ahead`` compiling in threads meanwhile) and returns every sweep's record."""
+    log = print if a.no_progress else tqdm.write
+    todo = plan.todo
+    if a.jobs > 1 and todo:
+        run_in_workers(sorted(todo, key=lambda job: -plan.budgets[job[0]]), a.jobs, lambda job: worker_argv(a, plan, job),
+                       plan.out, log)
         todo = []  # all finished: the loop below reads them
+    # the workers ran the sweeps; this process starts no JAX backend before them: on a GPU it would
+    # preallocate 75 % of the card's memory, and the workers would not fit
+    ahead = 0 if a.jobs > 1 or distributed.from_args(a) else \
+        a.compile_ahead if a.compile_ahead is not None else (1 if jax.default_backend() == "gpu" else 0)
     records, futures = {}, {}
     pool = ThreadPoolExecutor(max_workers=max(ahead, 1), thread_name_prefix="compile-ahead")
     try:
-        for job, grid in grids.items():
+        for job, grid in plan.grids.items():
             if job in todo and ahead:  # this job and the next K: compiling (or compiled) while this one runs
                 i = todo.index(job)
                 for nxt in todo[i:i + ahead + 1]:
                     if nxt not in futures:  # (setdefault would submit, and so compile, a second time)
-                        futures[nxt] = pool.submit(planned, grids[nxt], log)
+                        futures[nxt] = pool.submit(planned, plan.grids[nxt], log)
             prepared = futures.pop(job).result() if job in futures else None
-            rec = run_one(grid, roots[job], not a.no_progress, prepared)
+            rec = run_one(grid, plan.roots[job], not a.no_progress, prepared)
             if rec.get("protocol", a.protocol) != a.protocol and not protocol_free(job[1]):  # never mixed silently
-                raise SystemExit(f"error: the finished sweep {out / grid.name} ran under protocol "
+                raise SystemExit(f"error: the finished sweep {plan.out / grid.name} ran under protocol "
                                  f"{record_protocol(rec)!r}, not {a.protocol!r}; pass --protocol "
                                  f"{record_protocol(rec)} or another --out")
             records[job] = rec
-            (docs / f"{job[0]}_{job[1]}.json").write_text(json.dumps(rec, indent=1))
+            if plan.primary:
+                (plan.docs / f"{job[0]}_{job[1]}.json").write_text(json.dumps(rec, indent=1))
     finally:  # an interrupted run does not wait for compilations it will not use
         pool.shutdown(wait=False, cancel_futures=True)
-    if a.sweeps_only:
-        return ""
+    return records
+
+
+def worker_argv(a: argparse.Namespace, plan: Comparison, job: tuple[str, str]) -> list[str]:
+    """The command line of the ``--jobs`` worker that runs one (task, method) sweep."""
+    return ["--tasks", job[0], "--methods", job[1], "--seeds", str(a.seeds), "--budget", f"{job[0]}={plan.budgets[job[0]]}",
+            "--protocol", a.protocol, "--budget-axis", a.budget_axis, "--out", str(plan.out), "--docs", str(plan.docs),
+            "--compile-ahead", "0", "--sweeps-only", "--no-progress", *a.overrides]
+
+
+def write_report(a: argparse.Namespace, plan: Comparison, records: dict, ran: list, wall_s: float) -> str:
+    """``reproduction.png`` (a panel per task) and ``reproduction.md`` (the table, the claims, the
+    costs); returns the table."""
     shown = with_training_axis(records)
     panels = {}
-    for task in tasks:
+    for task in plan.tasks:
         mine = {m: rec for (t, m), rec in shown.items() if t == task}
         if not mine:  # (--report-only: none of this task's sweeps finished)
             continue
@@ -349,12 +404,12 @@ def main(argv=None) -> str:
         step_grid = np.linspace(0, end, 200)
         panels[f"{task_records.TASKS[task].env} (protocol {a.protocol})"] = {
             m: (step_grid, report.per_seed_curves(rec, step_grid)) for m, rec in mine.items()}
-    plots.learning_curve_panels(panels, docs / "reproduction.png")
-    table = side_by_side(shown, not_run, a.protocol)
-    (docs / "reproduction.md").write_text(
+    plots.learning_curve_panels(panels, plan.docs / "reproduction.png")
+    table = side_by_side(shown, plan.not_run, a.protocol)
+    (plan.docs / "reproduction.md").write_text(
         f"Protocol: {a.protocol}; budget axis: {a.budget_axis}.\n\n{table}\n{claims.claims_table(shown, a.budget_axis)}\n"
         f"{claims.cost_table(records)}\nThis invocation ran {len(ran)} of the {len(records)} sweeps (the others were "
-        f"finished) in {time.perf_counter() - t0:.0f} s on {jax.devices()[0].device_kind}.\n")
+        f"finished) in {wall_s:.0f} s on {jax.devices()[0].device_kind}.\n")
     print(table)
     return table
 

@@ -215,18 +215,10 @@ def _project_sources() -> dict[str, str]:
     return {str(p.relative_to(ROOT)): p.read_text() for p in paths}
 
 
-# (file, read) still made across modules: ``Sweep._batch_indices`` is to be named publicly in
-# running/sweep.py, then this goes.
-KNOWN_PRIVATE_READS = {("bench/sweep_scaling.py", "sweep._batch_indices")}
-
-
 def test_no_module_reads_another_modules_private_name():
     """A private name is its module's to change: another module calling it (a module alias's
     ``demo_pool._demonstrator``, an object's ``trainer._iteration``) uses what has no promise."""
-    reads = private_reads(_project_sources())
-    known = [r for r in reads if (r.partition(":")[0], r.split(" ")[1]) in KNOWN_PRIVATE_READS]
-    assert len(known) == len(KNOWN_PRIVATE_READS)  # one made public: drop it from KNOWN_PRIVATE_READS
-    assert [r for r in reads if r not in known] == []
+    assert private_reads(_project_sources()) == []
 
 
 def test_the_check_finds_a_private_read():

@@ -10,6 +10,7 @@ import sys
 import pytest
 
 from clfd_jax import reproduce
+from clfd_jax.running import other_protocol
 from envs import tasks
 from clfd_jax.core.grid import Grid
 
@@ -191,7 +192,9 @@ def test_clfd_finished_under_the_other_protocol_is_tabled_not_run_again(tmp_path
     assert "| ReachWithObstacleV0 | clfd | paper = shared | 1 |" in table
     assert "| ReachWithObstacleV0 | awac | shared | not run yet |" in table
     other_budget = reproduce.task_grid("reach_v0", "clfd", [0], 20_000, [], protocol="shared")
-    assert reproduce.finished_root(shared, other_budget, "clfd", "shared") == shared  # not the same runs: run anew
+    assert other_protocol.sweep_root(shared, other_budget, "clfd", "shared") == shared  # not the same runs: run anew
+    assert other_protocol.sweep_root(shared, reproduce.task_grid("reach_v0", "clfd", [0], 60_000, [], protocol="shared"),
+                                     "clfd", "shared") == paper
 
 
 def test_a_sweep_that_counted_no_evaluation_steps_gets_no_second_axis():

@@ -23,7 +23,8 @@ from clfd_jax.running import compile_cache
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 from clfd_jax.config import Config, config_to_dict, read_yaml, run_name, save_config
 from clfd_jax.running.metrics_log import MetricsLog
-from clfd_jax.core.trainer import Trainer, TrainState
+from clfd_jax.core.trainer import Trainer
+from clfd_jax.methods.steps import TrainState
 from clfd_jax.methods.base import answered_on_host
 from envs import demo_pool
 from envs.trajectory import Trajectory
@@ -101,15 +102,6 @@ def say(message: str) -> None:
     print(message, file=sys.stderr, flush=True)
 
 
-def _postfix(m: dict[str, Any], success: float) -> dict[str, str]:
-    fix = {"success": f"{success:.2f}", "critic": f"{float(m['critic_loss']):.3g}"}
-    if "stage" in m:  # curriculum methods
-        fix["stage"] = f"{int(m['stage'])}/{int(m['base_length'])}"
-        fix["cands"] = str(int(m["candidates"]))
-        fix["queries"] = str(int(m["n_queried"]))
-    return fix
-
-
 RESUMABLE_CHANGES = ("run.total_env_steps", "run.out_dir", "run.name")  # where the run lives, how long it goes
 
 
@@ -178,13 +170,27 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
     iterations by ``teacher`` (default: the web interface, ``clfd_jax.human``), each answered
     query is checkpointed; ``stop_after_budget`` ends the run once the demo budget is used.
     ``declared``: the ``section.key`` names the resume command sets (``_check_resumable``)."""
-    from tqdm import tqdm
-
     out_dir = pathlib.Path(cfg.run.out_dir) / run_name(cfg)
     _check_resumable(cfg, out_dir, resume, declared)
     out_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out_dir / "config.yaml")
     trainer = Trainer(cfg) if trainer is None else trainer.for_config(cfg)
+    _announce(trainer, cfg, resume)
+    loop = HostLoop(trainer, out_dir, resume, progress, teacher, stop_after_budget)
+    try:
+        loop.train()
+    except KeyboardInterrupt:
+        loop.checkpoint()  # ``state`` is always the last complete iteration's
+        say(f"interrupted at env step {int(loop.state.env_steps)}, saved there; continue with "
+            f"`python train.py --resume {out_dir}`")
+        raise
+    finally:
+        loop.close()
+    return write_summary(trainer, loop.state, loop.evals, out_dir, loop.wall_s())
+
+
+def _announce(trainer: Trainer, cfg: Config, resume: bool) -> None:
+    """What the run does before its first iteration that takes a while: the compile, the offline phase."""
     if not trainer.iteration._cache_size():  # a trainer reused from an earlier run has compiled already
         say(compile_cache.compiling_note(f"{cfg.env.task} / {cfg.method.name}: the demo pool, the training "
                                          "iteration and the evaluation"))
@@ -192,101 +198,133 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         rows = trainer.learner.offline_batch_size or cfg.learner.batch_size
         say(f"offline phase: {trainer.learner.offline_updates:,} updates of {rows} rows on the demos before the first "
             "roll-out (learner.offline_updates, offline_batch_size; no env step counts)")
-    # A resumed run's state comes from its checkpoint: only its shapes are needed to restore it.
-    state = state_template(trainer, cfg) if resume else initial_state(trainer, cfg)
-    ckpts = RunCheckpoints(out_dir)
-    next_eval, evals, wall0 = 0, [], 0.0
-    if resume:
-        restored = ckpts.latest(state)  # the newest that restores (a damaged one is moved aside)
+
+
+class HostLoop:
+    """One run's loop on the host: the state of its last complete iteration, when to evaluate
+    and checkpoint (the bookkeeping a checkpoint holds, so a resume goes on identically), the
+    metrics log, the progress bar and, for ``demonstrator=human``, the person answering the
+    queries (``teacher``, ``stop_after_budget``: ``run``'s)."""
+
+    def __init__(self, trainer: Trainer, out_dir: pathlib.Path, resume: bool, progress: bool, teacher=None,
+                 stop_after_budget: bool = False):
+        from tqdm import tqdm
+
+        cfg = trainer.cfg
+        self.trainer, self.out_dir, self.human = trainer, out_dir, None
+        self.ckpts = RunCheckpoints(out_dir)
+        self.state, meta = self._restore() if resume else (initial_state(trainer, cfg), None)
+        meta = meta or {"next_eval": 0, "evals": [], "wall_s": 0.0}
+        self.next_eval, self.evals = meta["next_eval"], meta["evals"]
+        if answered_on_host(trainer.method):  # a person answers the queries (clfd_jax/human/live.py)
+            from clfd_jax.human.live import LiveQueries
+
+            self.human = LiveQueries(cfg, trainer, out_dir, teacher, stop_after_budget)
+            self.human.resume(self.state)
+        self.log = MetricsLog(out_dir)
+        steps, self.total = int(self.state.env_steps), cfg.run.total_env_steps
+        self.eval_every, self.ckpt_every = cfg.run.eval_every, cfg.run.checkpoint_every
+        # The bar counts the real env steps: the iteration that crosses the budget runs whole, so a run
+        # ends a little past ``total``, and the bar's total grows to what it ran.
+        self.bar = tqdm(total=max(self.total, steps), initial=steps, unit="step", disable=not progress,
+                        dynamic_ncols=True)
+        self.t0 = time.perf_counter() - meta["wall_s"]
+        self.next_ckpt = (steps // self.ckpt_every + 1) * self.ckpt_every
+        self.fix: dict[str, str] = {}  # the bar's postfix
+
+    def _restore(self):
+        """A resumed run's state and bookkeeping, from its newest checkpoint that restores (a damaged
+        one is moved aside) into ``state_template``'s shapes; the metric rows written after it go."""
+        restored = self.ckpts.latest(state_template(self.trainer, self.trainer.cfg))
         if restored is None:
-            raise ResumeError(f"no complete checkpoint in {out_dir / 'checkpoints'} (the run was stopped during its "
-                              f"first save); start it anew in an empty folder")
-        state, meta = restored
-        next_eval, evals, wall0 = meta["next_eval"], meta["evals"], meta["wall_s"]
-        _truncate_lines(out_dir / "metrics.jsonl", meta["metric_rows"])
-    human = None
-    if answered_on_host(trainer.method):  # a person answers the queries (clfd_jax/human/live.py)
-        from clfd_jax.human.live import LiveQueries
+            raise ResumeError(f"no complete checkpoint in {self.out_dir / 'checkpoints'} (the run was stopped during "
+                              f"its first save); start it anew in an empty folder")
+        _truncate_lines(self.out_dir / "metrics.jsonl", restored[1]["metric_rows"])
+        return restored
 
-        human = LiveQueries(cfg, trainer, out_dir, teacher, stop_after_budget)
-        human.resume(state)
-    log = MetricsLog(out_dir)
-    total, every, ckpt_every = cfg.run.total_env_steps, cfg.run.eval_every, cfg.run.checkpoint_every
-    # The bar counts the real env steps: the iteration that crosses the budget runs whole, so a run
-    # ends a little past ``total``, and the bar's total grows to what it ran.
-    bar = tqdm(total=max(total, int(state.env_steps)), initial=int(state.env_steps), unit="step", disable=not progress,
-               dynamic_ncols=True)
-    t0 = time.perf_counter() - wall0
-    next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
-    fix: dict[str, str] = {}  # the bar's postfix
+    def wall_s(self) -> float:
+        return time.perf_counter() - self.t0
 
-    def evaluate():
-        nonlocal state
-        state, m = trainer.evaluate(state)
-        row = {"env_steps": state.env_steps, **m, "wall_s": time.perf_counter() - t0}
-        evals.append(log.write("eval", row))
+    def steps(self) -> int:
+        return int(self.state.env_steps)
 
-    def checkpoint(final: bool = False):
-        meta = {"next_eval": next_eval, "evals": evals, "wall_s": time.perf_counter() - t0, "metric_rows": log.rows}
-        ckpts.save(int(state.env_steps), state, meta, replace=final)  # the final one holds the final evaluation
-
-    try:
-        while int(state.env_steps) < total:
-            if int(state.env_steps) >= next_eval:
-                evaluate()
-                next_eval = (int(state.env_steps) // every + 1) * every
-            before = int(state.env_steps)
-            new_state, m = trainer.iteration(state, trainer.hp)
-            m = jax.device_get(m)
-            if diverged(m["first_nonfinite_update"]):
-                checkpoint()  # the state before the diverging iteration: it can be replayed (on another machine)
-                log.write("train", m)  # its means over the updates before the NaN (a resume drops this row)
-                raise TrainingDiverged(
-                    f"The {cfg.method.name} run's losses became NaN/inf between env steps {before} and "
-                    f"{int(m['env_steps'])}, first at update {int(m['first_nonfinite_update'])} of the iteration's "
-                    f"{int(m['updates'])} "
-                    f"({divergence_source(state, new_state)}); {trainer.learner.divergence_advice}, then rerun "
-                    f"(metrics so far: {out_dir / 'metrics.jsonl'}; the state before the diverging iteration is "
-                    f"the checkpoint of step {before}: `python train.py --resume {out_dir}` repeats that iteration)"
-                )
-            asked = 0
-            if human is not None:  # a Ctrl-C while the person demonstrates redoes this iteration
-                new_state, m, asked = human.answer(new_state, m)
-            state = new_state
-            log.write("train", m)
-            bar.total = max(bar.total, int(m["env_steps"]))
-            bar.update(int(m["env_steps"]) - bar.n)
-            fix = _postfix(m, evals[-1]["success_rate"] if evals else math.nan)
-            bar.set_postfix(fix, refresh=False)
+    def train(self) -> None:
+        """Iterations to the budget (or the person's last demo), evaluating on schedule, then the
+        final evaluation and checkpoint."""
+        while self.steps() < self.total:
+            if self.steps() >= self.next_eval:
+                self.evaluate()
+                self.next_eval = (self.steps() // self.eval_every + 1) * self.eval_every
+            asked = self.iterate()
             # (a person's demos are never redone; at the end of the budget the final checkpoint follows)
-            if (next_ckpt <= int(state.env_steps) < total) or asked:
-                checkpoint()
-                next_ckpt = (int(state.env_steps) // ckpt_every + 1) * ckpt_every
-            if human is not None and human.stop:
+            if (self.next_ckpt <= self.steps() < self.total) or asked:
+                self.checkpoint()
+                self.next_ckpt = (self.steps() // self.ckpt_every + 1) * self.ckpt_every
+            if self.human is not None and self.human.stop:
                 break
-        if not evals or evals[-1]["env_steps"] != int(state.env_steps):  # (a resumed finished run has it)
-            evaluate()
-        bar.set_postfix({**fix, "success": f"{evals[-1]['success_rate']:.2f}"})  # the final evaluation's
-        next_eval = (int(state.env_steps) // every + 1) * every  # a resume that goes on does not redo it
-        checkpoint(final=True)
-    except KeyboardInterrupt:
-        checkpoint()  # ``state`` is always the last complete iteration's
-        say(f"interrupted at env step {int(state.env_steps)}, saved there; continue with "
-            f"`python train.py --resume {out_dir}`")
-        raise
-    finally:
-        bar.close()
-        log.close()
-        ckpts.close()
-        if human is not None:
-            human.close()
-    steps, success = [e["env_steps"] for e in evals], [e["success_rate"] for e in evals]
-    converged = stats.convergence_step(steps, success)
-    ran = int(state.env_steps)
-    if ran > total:
-        say(f"ran {ran} env steps for run.total_env_steps={total}: the iteration that crosses the budget runs whole")
+        if not self.evals or self.evals[-1]["env_steps"] != self.steps():  # (a resumed finished run has it)
+            self.evaluate()
+        self.bar.set_postfix({**self.fix, "success": f"{self.evals[-1]['success_rate']:.2f}"})  # the final evaluation's
+        self.next_eval = (self.steps() // self.eval_every + 1) * self.eval_every  # a resume that goes on does not redo it
+        self.checkpoint(final=True)
+
+    def iterate(self) -> int:
+        """One iteration, its row and the bar; returns how many queries a person answered after it
+        (a Ctrl-C while the person demonstrates redoes the iteration)."""
+        trainer, before = self.trainer, self.steps()
+        new_state, m = trainer.iteration(self.state, trainer.hp)
+        m = jax.device_get(m)
+        if diverged(m["first_nonfinite_update"]):
+            self.checkpoint()  # the state before the diverging iteration: it can be replayed (on another machine)
+            self.log.write("train", m)  # its means over the updates before the NaN (a resume drops this row)
+            raise TrainingDiverged(
+                f"The {trainer.cfg.method.name} run's losses became NaN/inf between env steps {before} and "
+                f"{int(m['env_steps'])}, first at update {int(m['first_nonfinite_update'])} of the iteration's "
+                f"{int(m['updates'])} ({divergence_source(self.state, new_state)}); {trainer.learner.divergence_advice}, "
+                f"then rerun (metrics so far: {self.out_dir / 'metrics.jsonl'}; the state before the diverging "
+                f"iteration is the checkpoint of step {before}: `python train.py --resume {self.out_dir}` repeats that "
+                f"iteration)"
+            )
+        asked = 0
+        if self.human is not None:
+            new_state, m, asked = self.human.answer(new_state, m)
+        self.state = new_state
+        self.log.write("train", m)
+        self.bar.total = max(self.bar.total, int(m["env_steps"]))
+        self.bar.update(int(m["env_steps"]) - self.bar.n)
+        success = self.evals[-1]["success_rate"] if self.evals else math.nan
+        self.fix = {"success": f"{success:.2f}", "critic": f"{float(m['critic_loss']):.3g}",
+                    **trainer.method.progress(m)}
+        self.bar.set_postfix(self.fix, refresh=False)
+        return asked
+
+    def evaluate(self) -> None:
+        self.state, m = self.trainer.evaluate(self.state)
+        self.evals.append(self.log.write("eval", {"env_steps": self.state.env_steps, **m, "wall_s": self.wall_s()}))
+
+    def checkpoint(self, final: bool = False) -> None:
+        meta = {"next_eval": self.next_eval, "evals": self.evals, "wall_s": self.wall_s(), "metric_rows": self.log.rows}
+        self.ckpts.save(self.steps(), self.state, meta, replace=final)  # the final one holds the final evaluation
+
+    def close(self) -> None:
+        self.bar.close()
+        self.log.close()
+        self.ckpts.close()
+        if self.human is not None:
+            self.human.close()
+
+
+def write_summary(trainer: Trainer, state: TrainState, evals: list[dict], out_dir: pathlib.Path,
+                  wall_s: float) -> dict[str, Any]:
+    """A finished run's ``learning_curve.png`` and ``summary.json`` (with the method's artifacts)."""
     from clfd_jax.analysis import plots
 
+    cfg = trainer.cfg
+    steps, success = [e["env_steps"] for e in evals], [e["success_rate"] for e in evals]
+    converged = stats.convergence_step(steps, success)
+    ran, total = int(state.env_steps), cfg.run.total_env_steps
+    if ran > total:
+        say(f"ran {ran} env steps for run.total_env_steps={total}: the iteration that crosses the budget runs whole")
     plots.run_curve(steps, success, out_dir / "learning_curve.png", f"{cfg.env.task} / {cfg.method.name}, seed {cfg.run.seed}",
                     converged, total)
     summary = {
@@ -294,7 +332,7 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
         "env_steps": ran, "budget_env_steps": total, "final_success": success[-1], "best_success": max(success),
         "convergence_step": converged,
         **({"convergence_note": stats.convergence_note(steps, success)} if converged is None else {}),
-        "wall_s": round(time.perf_counter() - t0, 1),
+        "wall_s": round(wall_s, 1),
         "out_dir": str(out_dir), "learning_curve": str(out_dir / "learning_curve.png"),
         **trainer.method.artifacts(state, out_dir),
     }

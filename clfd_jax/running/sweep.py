@@ -205,7 +205,7 @@ class Sweep:
                                 out_specs=(P("runs"), P("runs")), check_vma=False)
         return jax.jit(sharded, donate_argnums=0)
 
-    def _batch_indices(self, batch: int, b: int) -> list[int]:
+    def batch_indices(self, batch: int, b: int) -> list[int]:
         """Point indices of batch ``b`` (the last one padded with copies of its last point)."""
         idx = list(range(b * batch, min((b + 1) * batch, len(self.points))))
         return idx + [idx[-1]] * (batch - len(idx))
@@ -229,7 +229,7 @@ class Sweep:
         targets = jnp.asarray(self.padded_targets[: self.segment_points])
 
         def compile_for(batch):
-            indices = self._batch_indices(batch, 0)
+            indices = self.batch_indices(batch, 0)
             state, hp = self.batch_template(indices), self.batch_hparams(indices)  # shapes: nothing runs yet
             t = time.perf_counter()
             lowered = self.program().lower(state, hp, targets)
@@ -373,22 +373,43 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
     In several processes (``distributed.initialize`` first) every process calls this with the
     same arguments: each runs its own block of runs, process 0 writes the sweep's files, and every
     process writes its shards of each checkpoint."""
-    from tqdm.auto import tqdm
-
     out = pathlib.Path(out_root or (prepared.cfg if prepared else grid.static_config()).run.out_dir) / grid.name
-    saved = None
-    if resume and (out / "sweep.yaml").is_file():
-        saved = yaml.safe_load((out / "sweep.yaml").read_text())
-        if n_devices is None and prepared is None:  # resume on the devices it was started with
-            n_devices = saved["settings"].get("devices")
-            if n_devices is not None:
-                n_devices = min(n_devices, len(jax.local_devices()))
+    saved = yaml.safe_load((out / "sweep.yaml").read_text()) if resume and (out / "sweep.yaml").is_file() else None
+    if saved is not None and n_devices is None and prepared is None:  # resume on the devices it was started with
+        n_devices = saved["settings"].get("devices")
+        if n_devices is not None:
+            n_devices = min(n_devices, len(jax.local_devices()))
     sweep = prepared or Sweep(grid, n_devices, segment_points, max_batch)
     record = {"grid": grid.to_dict(), "static_config": config_to_dict(sweep.cfg),
               "settings": {"segment_points": sweep.segment_points, "max_batch": sweep.max_batch,
                            "processes": sweep.n_processes, "devices": sweep.n_local}}
     _check_same_everywhere(sweep, record, out, resume)
-    primary = sweep.process == 0
+    record = _check_start(sweep, out, record, saved, resume)
+    if sweep.process == 0:
+        out.mkdir(parents=True, exist_ok=True)
+        (out / "sweep.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
+    loop = SweepLoop(sweep, out, progress, resume)
+    try:
+        loop.run()
+    except KeyboardInterrupt:
+        runner.say(f"{distributed.label()}interrupted; the sweep continues from its last finished segment with "
+                   f"`python train.py --resume {out}`" + (" (every process, with the flags it was started with)"
+                                                         if sweep.n_processes > 1 else ""))
+        raise
+    finally:
+        loop.close()
+    summary = {"sweep": grid.name, "out_dir": str(out), "wall_s": round(loop.wall_s(), 1), "plan": loop.plan,
+               "backend": jax.default_backend()}
+    if sweep.process == 0:
+        sweep_report.write_all(out, grid, _point_records(sweep, loop.rows), summary)
+    distributed.sync("the sweep's report", patient=True)  # then every process returns what process 0 wrote
+    return summary if sweep.process == 0 else json.loads((out / "summary.json").read_text())
+
+
+def _check_start(sweep: Sweep, out: pathlib.Path, record: dict, saved: dict | None, resume: bool) -> dict:
+    """The start-up checks, which end on every process or none: a resume against the ``saved``
+    sweep.yaml (the same grid, config, process and device counts), a fresh start in a folder
+    without checkpoints. Returns the record to write (a resume keeps the settings it began with)."""
     error = None
     try:
         if resume:
@@ -407,99 +428,127 @@ def run_sweep(grid: Grid, out_root: pathlib.Path | None = None, n_devices: int |
                     f"{out} was started as {_started_as(was)}; this resume runs {_started_as(now)}: resume it with "
                     f"{was.get('processes', 1)} process(es) (--num-processes) of {was['devices']} device(s) each "
                     f"(--devices {was['devices']}), so that every run continues on the program it began with")
-            record["settings"] = {**now, **was}
+            record = {**record, "settings": {**now, **was}}
         elif runner.has_checkpoint(out):
             raise runner.ResumeError(f"{out} already holds a sweep with checkpoints; continue it with "
                                      f"`python train.py --resume {out}`, or give the grid another `name:`")
     except runner.ResumeError as e:
         error = e
     distributed.agree("the start of the sweep", error)
-    if primary:
-        out.mkdir(parents=True, exist_ok=True)
-        (out / "sweep.yaml").write_text(yaml.safe_dump(record, sort_keys=False))
+    return record
 
-    def say(message: str) -> None:
-        if primary:
-            tqdm.write(message) if progress else print(message, flush=True)
 
-    plan = sweep.plan(log=say)
-    batch = plan["batch"]
-    rows = _rows_template(sweep, batch)
-    ckpts = RunCheckpoints(out)
-    b0, s0, wall0 = 0, 0, 0.0
-    if resume and ckpts.manager.latest_step() is not None:
-        template = {"state": sweep.batch_template(sweep._batch_indices(batch, 0)), "rows": rows}
+class SweepLoop:
+    """A sweep's host loop: the memory plan, its batches, each in segments, the rows so far (a
+    checkpoint after every segment holds them with the batch's state), the progress bar."""
+
+    def __init__(self, sweep: Sweep, out: pathlib.Path, progress: bool, resume: bool):
+        from tqdm.auto import tqdm
+
+        self.sweep, self.out, self.progress, self.primary = sweep, out, progress, sweep.process == 0
+        self.plan = sweep.plan(log=self.say)
+        self.batch = self.plan["batch"]
+        self.rows = _rows_template(sweep, self.batch)
+        self.ckpts = RunCheckpoints(out)
+        self.b0, self.s0, wall0, self.restored = 0, 0, 0.0, None
+        if resume and self.ckpts.manager.latest_step() is not None:
+            wall0 = self._restore()
+        self.t0 = time.perf_counter() - wall0
+        self.bar = tqdm(total=self.plan["batches"] * sweep.n_segments, initial=self.b0 * sweep.n_segments + self.s0,
+                        unit="segment", disable=not (progress and self.primary), dynamic_ncols=True)
+
+    def say(self, message: str) -> None:
+        if self.primary:
+            from tqdm.auto import tqdm
+
+            tqdm.write(message) if self.progress else print(message, flush=True)
+
+    def wall_s(self) -> float:
+        return time.perf_counter() - self.t0
+
+    def _restore(self) -> float:
+        """The newest checkpoint (every process's, or none), run in batches of this plan's size;
+        returns its wall time."""
+        template = {"state": self.sweep.batch_template(self.sweep.batch_indices(self.batch, 0)), "rows": self.rows}
         error = None
         try:
-            restored, meta = ckpts.latest(template)
-            if meta["batch_size"] != batch:
-                raise runner.ResumeError(f"{out} was run in batches of {meta['batch_size']}, this machine plans {batch}; "
-                                         f"resume with --max-batch {meta['batch_size']} (or start the sweep anew)")
+            restored, meta = self.ckpts.latest(template)
+            if meta["batch_size"] != self.batch:
+                raise runner.ResumeError(f"{self.out} was run in batches of {meta['batch_size']}, this machine plans "
+                                         f"{self.batch}; resume with --max-batch {meta['batch_size']} (or start the "
+                                         f"sweep anew)")
         except runner.ResumeError as e:
             error = e
         distributed.agree("the checkpoint restore", error)
-        b0, s0, wall0, rows = meta["batch"], meta["segment"], meta["wall_s"], {k: np.asarray(v) for k, v in restored["rows"].items()}
-    t0 = time.perf_counter() - wall0
-    n_batches, S = plan["batches"], sweep.segment_points
-    bar = tqdm(total=n_batches * sweep.n_segments, initial=b0 * sweep.n_segments + s0, unit="segment",
-               disable=not (progress and primary), dynamic_ncols=True)
-    try:
-        for b in range(b0, n_batches):
-            indices = sweep._batch_indices(batch, b)
-            if b == b0 and s0 > 0:  # the batch's states come from the checkpoint (no offline phase reruns)
-                state = restored["state"] if sweep.n_processes > 1 else \
-                    jax.device_put(restored["state"], NamedSharding(sweep.mesh, P("runs")))
-                hp = sweep.batch_hparams(indices)
-            else:
-                state, hp = sweep.batch_inputs(indices)
-            for s in range(s0 if b == b0 else 0, sweep.n_segments):
-                state, seg_rows = sweep.run_segment(state, hp, s)
-                if sweep.n_processes > 1:  # the barrier comes after this process's runs finished the segment,
-                    jax.block_until_ready(seg_rows)  # so it names a process that died while computing it too
+        self.b0, self.s0, self.restored = meta["batch"], meta["segment"], restored
+        self.rows = {k: np.asarray(v) for k, v in restored["rows"].items()}
+        return meta["wall_s"]
+
+    def run(self) -> None:
+        """Every batch from the checkpoint's on; after each, process 0 writes the points so far."""
+        sweep = self.sweep
+        for b in range(self.b0, self.plan["batches"]):
+            first = self.s0 if b == self.b0 else 0
+            state, hp = self._inputs(b, first)
+            for s in range(first, sweep.n_segments):
                 # the batch's first segment also waits for every process's initial states (demo pools,
                 # offline phases: compiles of their own)
-                distributed.sync(f"segment {s + 1} of batch {b + 1}", patient=s == (s0 if b == b0 else 0))
-                seg_rows = sweep.gather(seg_rows)
-                for k, v in seg_rows.items():
-                    rows[k][b * batch:(b + 1) * batch, s * S:(s + 1) * S] = v
-                bar.update(1)
-                # process 0: the whole batch; another process (a line per segment): its own runs
-                view = slice(None) if primary else sweep.my_rows(batch)
-                done = seg_rows["env_steps"][view, -1]
-                status = dict(batch=f"{b + 1}/{n_batches}", steps=int(done.min()),
-                              success=f"{float(np.mean(seg_rows['success_rate'][view, -1])):.2f}")
-                so_far = slice(b * batch, (b + 1) * batch), slice(0, (s + 1) * S)
-                diverged = sum(_diverged_at(dedupe_evaluations({k: v[so_far][j] for k, v in rows.items()})) is not None
-                               for j in range(batch)[view])
-                if diverged:
-                    status["diverged"] = diverged
-                bar.set_postfix(status, refresh=False)
-                if not progress or not primary:  # a line per segment for logs
-                    mine = "" if primary else f"its runs {view.start}-{view.stop - 1} of the batch: "
-                    print(f"{distributed.label()}segment {s + 1}/{sweep.n_segments} {mine}"
-                          + " ".join(f"{k}={v}" for k, v in status.items()),
-                          f"wall={time.perf_counter() - t0:.0f}s", flush=True)
-                meta = {"batch": b, "segment": s + 1, "batch_size": batch, "wall_s": time.perf_counter() - t0}
-                if s + 1 == sweep.n_segments:  # batch done: the next one starts from its initial state
-                    meta.update(batch=b + 1, segment=0)
-                ckpts.save(b * sweep.n_segments + s + 1, {"state": state, "rows": rows}, meta)
-            s0 = 0
-            if primary:
-                sweep_report.write_points(out, _point_records(sweep, rows)[: min((b + 1) * batch, len(sweep.points))])
-    except KeyboardInterrupt:
-        runner.say(f"{distributed.label()}interrupted; the sweep continues from its last finished segment with "
-                   f"`python train.py --resume {out}`" + (" (every process, with the flags it was started with)"
-                                                         if sweep.n_processes > 1 else ""))
-        raise
-    finally:
-        bar.close()
-        ckpts.close()
-    summary = {"sweep": grid.name, "out_dir": str(out), "wall_s": round(time.perf_counter() - t0, 1), "plan": plan,
-               "backend": jax.default_backend()}
-    if primary:
-        sweep_report.write_all(out, grid, _point_records(sweep, rows), summary)
-    distributed.sync("the sweep's report", patient=True)  # then every process returns what process 0 wrote
-    return summary if primary else json.loads((out / "summary.json").read_text())
+                state = self._segment(state, hp, b, s, patient=s == first)
+            if self.primary:
+                done = min((b + 1) * self.batch, len(sweep.points))
+                sweep_report.write_points(self.out, _point_records(sweep, self.rows)[:done])
+
+    def _inputs(self, b: int, first: int):
+        """Batch ``b``'s states and hyperparameters; a batch resumed mid-way (``first`` segment > 0)
+        takes its states from the checkpoint (no offline phase reruns)."""
+        indices = self.sweep.batch_indices(self.batch, b)
+        if first == 0:
+            return self.sweep.batch_inputs(indices)
+        state = self.restored["state"]
+        if self.sweep.n_processes == 1:
+            state = jax.device_put(state, NamedSharding(self.sweep.mesh, P("runs")))
+        return state, self.sweep.batch_hparams(indices)
+
+    def _segment(self, state, hp, b: int, s: int, patient: bool):
+        """Segment ``s`` of batch ``b``: its rows into the table (gathered from every process), the
+        bar and the segment's line, a checkpoint."""
+        sweep, batch, S = self.sweep, self.batch, self.sweep.segment_points
+        state, seg_rows = sweep.run_segment(state, hp, s)
+        if sweep.n_processes > 1:  # the barrier comes after this process's runs finished the segment,
+            jax.block_until_ready(seg_rows)  # so it names a process that died while computing it too
+        distributed.sync(f"segment {s + 1} of batch {b + 1}", patient=patient)
+        seg_rows = sweep.gather(seg_rows)
+        for k, v in seg_rows.items():
+            self.rows[k][b * batch:(b + 1) * batch, s * S:(s + 1) * S] = v
+        self.bar.update(1)
+        self._show(seg_rows, b, s)
+        meta = {"batch": b, "segment": s + 1, "batch_size": batch, "wall_s": self.wall_s()}
+        if s + 1 == sweep.n_segments:  # batch done: the next one starts from its initial state
+            meta.update(batch=b + 1, segment=0)
+        self.ckpts.save(b * sweep.n_segments + s + 1, {"state": state, "rows": self.rows}, meta)
+        return state
+
+    def _show(self, seg_rows: dict, b: int, s: int) -> None:
+        """The bar's status after a segment; a line per segment for logs (no bar, or not process 0)."""
+        sweep, batch = self.sweep, self.batch
+        # process 0: the whole batch; another process (a line per segment): its own runs
+        view = slice(None) if self.primary else sweep.my_rows(batch)
+        status = dict(batch=f"{b + 1}/{self.plan['batches']}", steps=int(seg_rows["env_steps"][view, -1].min()),
+                      success=f"{float(np.mean(seg_rows['success_rate'][view, -1])):.2f}")
+        so_far = slice(b * batch, (b + 1) * batch), slice(0, (s + 1) * sweep.segment_points)
+        diverged = sum(_diverged_at(dedupe_evaluations({k: v[so_far][j] for k, v in self.rows.items()})) is not None
+                       for j in range(batch)[view])
+        if diverged:
+            status["diverged"] = diverged
+        self.bar.set_postfix(status, refresh=False)
+        if not self.progress or not self.primary:
+            mine = "" if self.primary else f"its runs {view.start}-{view.stop - 1} of the batch: "
+            print(f"{distributed.label()}segment {s + 1}/{sweep.n_segments} {mine}"
+                  + " ".join(f"{k}={v}" for k, v in status.items()), f"wall={self.wall_s():.0f}s", flush=True)
+
+    def close(self) -> None:
+        self.bar.close()
+        self.ckpts.close()
 
 
 def resume_sweep(run_dir: pathlib.Path, progress: bool = True, n_devices: int | None = None) -> dict:
