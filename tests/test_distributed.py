@@ -4,11 +4,13 @@ CPU device each, talking through gloo with the coordinator on 127.0.0.1, give po
 stops the other with a message naming it, and both restarted with ``--resume`` end with the records
 of the uninterrupted sweep; processes started with different sweeps, a coordinator that cannot be
 reached, bad process numbers, a grid too small for its processes and a resume with other process
-or device counts are refused, each with its message. The grid trains on the point hand
+or device counts are refused, each with its message; ``python -m clfd_jax.reproduce`` with the same
+flags writes its docs on process 0 alone and refuses ``--jobs`` and ``--compile-ahead``. The grid trains on the point hand
 (``conftest.POINT``), three runs, so that the second device holds a padding copy."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import socket
@@ -208,3 +210,58 @@ def test_a_grid_too_small_for_its_processes_is_refused():
         sweep.Sweep._check_every_process_has_runs(fake, 3)
     fake.points = [{}] * 3  # one each: runs
     sweep.Sweep._check_every_process_has_runs(fake, 3)
+
+
+def reproduce_in_two_processes(tmp_path, *args) -> list[tuple[int, str]]:
+    """``python -m clfd_jax.reproduce`` in two processes with the cluster flags, each with its own ``--docs``."""
+    port = free_port()
+    return finish([subprocess.Popen([sys.executable, "-m", "clfd_jax.reproduce", *args, "--no-progress", "--out",
+                                     str(tmp_path / "r"), "--docs", str(tmp_path / f"d{i}"), "--coordinator",
+                                     f"127.0.0.1:{port}", "--num-processes", "2", "--process-id", str(i)],
+                                    stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True, env=one_device_env())
+                   for i in range(2)])
+
+
+def test_reproduce_in_several_processes_writes_the_docs_on_process_0_alone(tmp_path):
+    """The figure, table and records go to process 0's ``--docs``; the other writes nothing."""
+    folder = tmp_path / "r" / "reach_v0_awac"
+    folder.mkdir(parents=True)
+    steps = [0, 250, 500]
+    (folder / "points.jsonl").write_text("".join(json.dumps(
+        {"run.seed": i, "final_success": 1.0, "best_success": 1.0, "env_steps": 500, "env_steps_curve": steps,
+         "success_curve": [0.0, 1.0, 1.0], "last_iteration": {}, "diverged_at_step": None}) + "\n" for i in range(2)))
+    (folder / "summary.json").write_text(json.dumps({"wall_s": 1.0, "plan": {"compile_s": 2.0, "device": "cpu"}}))
+    (rc0, log0), (rc1, log1) = reproduce_in_two_processes(tmp_path, "--report-only", "--tasks", "reach_v0", "--methods",
+                                                          "awac", "--seeds", "2")
+    assert rc0 == 0 and rc1 == 0, log0[-3000:] + log1[-3000:]
+    assert "| ReachWithObstacleV0 | awac | paper | 2 |" in log0 and "| awac |" not in log1
+    assert sorted(p.name for p in (tmp_path / "d0").iterdir()) == ["reach_v0_awac.json", "reproduction.md",
+                                                                  "reproduction.png"]
+    assert not (tmp_path / "d1").exists()
+
+
+@pytest.mark.slow
+def test_reproduce_runs_each_sweep_over_several_processes(tmp_path):
+    """Every sweep of ``python -m clfd_jax.reproduce`` with the cluster flags spans both processes (as
+    ``train.py sweep`` does): 3 min on 2 busy cores, so in ``-m slow``."""
+    tiny = tiny_overrides("awac", "run.eval_every=250", "run.eval_episodes=2", POINT)
+    (rc0, log0), (rc1, log1) = reproduce_in_two_processes(tmp_path, "--tasks", "reach_v0", "--methods", "awac",
+                                                          "--seeds", "2", "--budget", "reach_v0=500", *tiny)
+    assert rc0 == 0 and rc1 == 0, log0[-3000:] + log1[-3000:]
+    assert "2 runs on 2 processes x 1 x cpu" in log0 and "| ReachWithObstacleV0 | awac | paper | 2 |" in log0
+    assert (tmp_path / "d0" / "reach_v0_awac.json").is_file() and not (tmp_path / "d1").exists()
+    assert len(read_points(tmp_path / "r" / "reach_v0_awac")) == 2
+
+
+@pytest.mark.parametrize("flags, message", [
+    (["--jobs", "2"], "--jobs 2 runs sweeps in worker processes of this host; in several processes"),
+    (["--compile-ahead", "1"], "--compile-ahead 1: in several processes the sweeps compile one after another"),
+])
+def test_reproduce_refuses_what_several_processes_cannot_do(flags, message, tmp_path):
+    """Refused before joining the others (no coordinator is needed to hear why)."""
+    from clfd_jax import reproduce
+
+    with pytest.raises(SystemExit, match=re.escape(message)):
+        reproduce.main([*flags, "--coordinator", "127.0.0.1:1", "--num-processes", "2", "--process-id", "1",
+                        "--out", str(tmp_path / "r"), "--docs", str(tmp_path / "d")])
+    assert not (tmp_path / "d").exists()

@@ -151,6 +151,32 @@ def test_no_recompile_across_iterations_and_hparams(clfd):
     assert trainer.iteration._cache_size() == n == 1
 
 
+def test_a_method_runs_through_the_shared_steps_not_the_trainer(clfd, monkeypatch):
+    """The Trainer hands its ``methods.Steps`` to the method's iteration: the roll-outs and updates
+    every method shares live below the methods, and no method gets the Trainer to call back."""
+    from clfd_jax.methods import Steps
+
+    trainer, state = clfd
+    seen = []
+
+    def spy(steps, st, hp):
+        seen.append(steps)
+        return type(trainer.method).iteration(trainer.method, steps, st, hp)
+    monkeypatch.setattr(trainer.method, "iteration", spy)
+    jax.eval_shape(trainer.iteration_fn, state, trainer.hp)
+    assert seen == [trainer.steps] and type(seen[0]) is Steps
+
+
+def test_the_progress_bar_shows_what_the_method_names():
+    """The runner shows a method's own fields (``Method.progress``); a method that names none adds none."""
+    from clfd_jax import methods
+
+    cfg = load_config("configs/reach_v0/awac.yaml", [POINT])
+    assert methods.make(cfg, None).progress({"critic_loss": 1.0}) == {}
+    clfd = methods.REGISTRY["clfd"].progress(None, {"stage": 2, "base_length": 9, "candidates": 3, "n_queried": 1})
+    assert clfd == {"stage": "2/9", "cands": "3", "queries": "1"}
+
+
 def test_same_seed_same_result(clfd):
     trainer, state = clfd
     a, ma = trainer.iteration(state, trainer.hp)
@@ -205,6 +231,7 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
     assert (f"compiling {POINT_TASK} / clfd" in err) != compiled_before
     last_bar = [line for line in err.replace("\r", "\n").splitlines() if "step/s" in line][-1]
     assert f"{ran}/{ran}" in last_bar and f"success={summary['final_success']:.2f}" in last_bar
+    assert f"stage={summary['final_stage']}/{summary['base_length']}" in last_bar  # clfd's own fields (Method.progress)
     assert "warning" not in err.lower()
     assert (run_dir / "learning_curve.png").stat().st_size > 0 and summary["learning_curve"].endswith("learning_curve.png")
     assert summary["convergence_step"] is None and summary["convergence_note"]

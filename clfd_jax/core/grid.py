@@ -63,6 +63,8 @@ class Grid:
     config: str
     overrides: tuple[str, ...]
     axes: tuple[tuple[str, tuple[Any, ...]], ...]  # (key, values) in file order
+    # each point's config, as ``load_grid`` checked it (None: loaded when first asked, ``configs``)
+    checked: tuple[Config, ...] | None = dataclasses.field(default=None, compare=False, repr=False)
 
     def points(self) -> list[dict[str, Any]]:
         """Every combination of the axes' values, the last axis varying fastest."""
@@ -84,6 +86,8 @@ class Grid:
     @functools.cached_property
     def configs(self) -> tuple[Config, ...]:
         """Each point's config (``points()`` order), loaded once."""
+        if self.checked is not None:
+            return self.checked
         return tuple(load_config(self.config, self.point_overrides(p)) for p in self.points())
 
     def static_config(self) -> Config:
@@ -164,5 +168,4 @@ def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tu
         raise GridError(f"{path}: a grid point is not a valid config: {e}") from None
     # Every override is read (or the check above refused it), so these are the points' configs
     # (``Grid.configs``): kept, not loaded again.
-    grid.__dict__.update(_read_overrides=grid.overrides, configs=configs)
-    return grid
+    return dataclasses.replace(grid, checked=configs)
