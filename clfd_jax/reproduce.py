@@ -219,6 +219,7 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
 
 
 def parser() -> argparse.ArgumentParser:
+    """The command line, with the cluster flags of ``train.py sweep`` (``running.distributed``)."""
     p = argparse.ArgumentParser(prog="python -m clfd_jax.reproduce", formatter_class=HelpFormatter,
                                 description="\n\n".join(__doc__.split("\n\n")[:2]))
     p.add_argument("--tasks", default=",".join(task_records.paper_tasks()), help="comma-separated short task names")
@@ -267,6 +268,7 @@ class Comparison:
 
 
 def main(argv=None) -> str:
+    """Reads the command line, plans the sweeps, runs those not finished, writes the report; returns its table."""
     a = parser().parse_args(argv)
     compile_cache.enable()
     t0 = time.perf_counter()

@@ -163,7 +163,7 @@ def test_a_method_runs_through_the_shared_steps_not_the_trainer(clfd, monkeypatc
         seen.append(steps)
         return type(trainer.method).iteration(trainer.method, steps, st, hp)
     monkeypatch.setattr(trainer.method, "iteration", spy)
-    jax.eval_shape(trainer.iteration_fn, state, trainer.hp)
+    jax.eval_shape(lambda st, hp: trainer.iteration_fn(st, hp), state, trainer.hp)  # traced anew, not cached
     assert seen == [trainer.steps] and type(seen[0]) is Steps
 
 
