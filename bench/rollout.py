@@ -2,7 +2,7 @@
 
     python -m bench rollout [--batch 200] [--chunks 0,10,20]
 
-A training or evaluation roll-out (``Trainer.rollouts``) simulates ``env.spec.horizon`` steps
+A training or evaluation roll-out (``Steps.rollouts``) simulates ``env.spec.horizon`` steps
 for every episode of its batch, also after the episode ended (fixed shapes; the frozen steps
 are padding). Once a policy succeeds fast that is most of the work of an iteration: e.g. 20
 ReachV0 episodes of ~20 steps simulate 2,400 steps for ~400 real ones. ``run_episodes(...,
