@@ -29,7 +29,7 @@ SHARED_KEYS: tuple[str, ...] = (
 class Method(Protocol):
     """A learning method: where training episodes start and which demos enter D.
 
-    ``hparams(cfg)`` is a pytree of traced values (a dataclass whose fields declare their config keys,
+    ``hparams()`` is a pytree of traced values (a dataclass whose fields declare their config keys,
     ``clfd_jax.config_keys``; the class is ``Hparams``, None when the method has no traced knob);
     ``init`` returns the method's state and the demos [N, T] that go into D before training;
     ``iteration`` is one jitted training iteration; ``progress`` picks the fields of its metrics the
@@ -51,8 +51,8 @@ class Method(Protocol):
         """The run's learner; with ``cfg`` (one that differs from the run's only in traced knobs),
         the same learner with ``cfg``'s."""
 
-    def hparams(self, cfg: Config) -> Any:
-        """Its traced knobs as ``cfg`` sets them (the run's config, or a sweep point's)."""
+    def hparams(self, cfg: Config | None = None) -> Any:
+        """Its traced knobs as the run's config sets them, or ``cfg`` (a sweep point's)."""
 
     def max_demos(self) -> int:
         """Demo-buffer capacity, in episodes (static)."""

@@ -120,7 +120,8 @@ class CLfD(Method):
     def learner(self, cfg: Config | None = None):
         return awac.learner(self.cfg if cfg is None else cfg)
 
-    def hparams(self, cfg: Config) -> CLfDHparams:
+    def hparams(self, cfg: Config | None = None) -> CLfDHparams:
+        cfg = self.cfg if cfg is None else cfg
         cur = cfg.curriculum
         radius = cur.radius if cur.radius is not None else self.env.curriculum_radius
         max_stage = cur.max_stage if cur.max_stage is not None else jnp.iinfo(jnp.int32).max

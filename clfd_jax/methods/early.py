@@ -169,8 +169,8 @@ class Early(Method):
         cfg = self.cfg if cfg is None else cfg
         return self.LEARNERS[cfg.early.learner].learner(cfg)
 
-    def hparams(self, cfg: Config) -> EarlyHparams:
-        return config_keys.from_config(EarlyHparams, cfg)
+    def hparams(self, cfg: Config | None = None) -> EarlyHparams:
+        return config_keys.from_config(EarlyHparams, self.cfg if cfg is None else cfg)
 
     def max_demos(self) -> int:
         return 1 + self.cfg.curriculum.demo_budget  # the initial demo and every queried one

@@ -34,7 +34,7 @@ class OfflineDemos(Method):
     def learner(self, cfg: Config | None = None):
         return self.agent.learner(self.cfg if cfg is None else cfg)
 
-    def hparams(self, cfg: Config):
+    def hparams(self, cfg: Config | None = None):
         return None
 
     def max_demos(self) -> int:
