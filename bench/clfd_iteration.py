@@ -19,10 +19,10 @@ import jax
 import jax.numpy as jnp
 
 from bench import common
-from clfd_jax.methods import curriculum as C
 from clfd_jax.config import load_config
-from clfd_jax.running.runner import load_pool
 from clfd_jax.core.trainer import Trainer
+from clfd_jax.methods import curriculum as C
+from clfd_jax.running.runner import load_pool
 
 ITERATION_METRICS = ("env_steps", "train_steps", "eval_steps", "post_steps", "updates", "candidates")
 QUICK = (*common.TINY_LEARNER, "curriculum.max_candidates=2", "curriculum.n_eval=2", "curriculum.n_train=2",

@@ -33,7 +33,6 @@ from clfd_jax.core.grid import Grid
 from clfd_jax.running.sweep import Sweep
 
 
-
 def busy_seconds(intervals: list[tuple[float, float]]) -> float:
     """Length of the union of [start, end) intervals (microseconds in, seconds out)."""
     total, end = 0.0, -np.inf

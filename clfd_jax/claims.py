@@ -42,10 +42,10 @@ from typing import Mapping, NamedTuple
 import numpy as np
 from scipy import stats as sps
 
-from envs import tasks as task_records
 from clfd_jax import methods
 from clfd_jax.analysis import stats
 from clfd_jax.analysis.stats import TRAINING_AXIS
+from envs import tasks as task_records
 
 # "100 %": the level a curve converges to, at least 0.95 (one evaluation episode in 20 missed);
 # one threshold for every claim that says 100 %.

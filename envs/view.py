@@ -22,9 +22,9 @@ import base64
 import functools
 import html
 import importlib.util
+import json
 import os
 import pathlib
-import json
 import subprocess
 import sys
 import tempfile

@@ -10,8 +10,8 @@ import pytest
 import envs
 from clfd_jax import config as C
 from clfd_jax import config_keys, schema
-from envs import tasks
 from clfd_jax.config import ConfigError, load_config
+from envs import tasks
 
 SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "sweeps")  # (grids: test_sweep.py)
 
@@ -283,8 +283,8 @@ def test_every_key_is_read_by_some_run():
 
 def test_the_lists_of_names_come_from_the_code_that_defines_them():
     from clfd_jax import methods
-    from clfd_jax.core import grid
     from clfd_jax.agents import LEARNERS, awac
+    from clfd_jax.core import grid
     from clfd_jax.methods import demonstrators
     from clfd_jax.methods.early import Early
 

@@ -9,8 +9,8 @@ import pytest
 from scipy import stats
 
 import envs
-from clfd_jax.methods import curriculum as C
 from clfd_jax.config import load_config
+from clfd_jax.methods import curriculum as C
 from clfd_jax.methods.clfd import CLfD
 from envs.push import BEHIND_GAP
 from envs.trajectory import Trajectory

@@ -11,8 +11,8 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clfd_jax.agents import networks
 from clfd_jax.agents import ddpgfd_bc as G
+from clfd_jax.agents import networks
 from clfd_jax.config import load_config
 from clfd_jax.core.trainer import Trainer
 from envs import demo_pool

@@ -11,8 +11,8 @@ import pytest
 
 from clfd_jax.agents import awac, sac
 from clfd_jax.config import load_config
-from clfd_jax.methods import early as E
 from clfd_jax.core.trainer import Trainer
+from clfd_jax.methods import early as E
 from envs import demo_pool
 from envs.trajectory import Trajectory
 from conftest import POINT

@@ -10,9 +10,9 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax.running import metrics_log, runner
 from clfd_jax.config import load_config
 from clfd_jax.human.live import ReplayTeacher, demos_of
+from clfd_jax.running import metrics_log, runner
 
 # Queries from the first iteration on, a budget of 3, no evaluation but at the start.
 HUMAN = ["curriculum.demo_budget=3", "run.total_env_steps=100000", "run.eval_every=100000", "run.eval_episodes=2",

@@ -15,10 +15,10 @@ import pytest
 from websockets.exceptions import InvalidStatus
 from websockets.sync.client import connect
 
-from clfd_jax.study import session as study
 from clfd_jax.human.protocol import ProtocolError, parse_message, validate_answers
 from clfd_jax.human.server import STALE_INPUT_S, TeleopError
 from clfd_jax.human.teleop import Teleop
+from clfd_jax.study import session as study
 
 TASK = "PointReachV0"  # ReachWithObstacleV0 on the point hand: the protocol does not depend on the physics
 

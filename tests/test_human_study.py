@@ -12,10 +12,10 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax.study import analysis, session as study
 from clfd_jax.human.teleop import Attempt, DemoResult
+from clfd_jax.study import analysis
+from clfd_jax.study import session as study
 from envs import demo_pool
-
 
 PILOT = study.PILOT_TASKS
 N_TABLE = 64  # the batch of test_oracle.py's default success checks (N_STARTS_QUICK): the same compiled programs

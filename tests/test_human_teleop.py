@@ -13,11 +13,11 @@ import numpy as np
 import pytest
 
 from clfd_jax.config import load_config
-from clfd_jax.study import free
-from clfd_jax.human.live import LiveQueries
-from clfd_jax.study.session import form
-from clfd_jax.human.teleop import Teleop
 from clfd_jax.core.trainer import Trainer
+from clfd_jax.human.live import LiveQueries
+from clfd_jax.human.teleop import Teleop
+from clfd_jax.study import free
+from clfd_jax.study.session import form
 from envs import demo_pool
 from conftest import POINT
 

@@ -13,12 +13,13 @@ import numpy as np
 import pytest
 
 import train
-from clfd_jax.methods import curriculum as C
-from clfd_jax.running import metrics_log
 from clfd_jax.config import METHODS, load_config
 from clfd_jax.core.trainer import Trainer
+from clfd_jax.methods import curriculum as C
+from clfd_jax.running import metrics_log
 from envs import demo_pool, oracle
 from conftest import POINT, POINT_TASK
+
 
 @pytest.fixture(scope="module")
 def clfd(fns, tiny):

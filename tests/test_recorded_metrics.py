@@ -35,9 +35,9 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax.running import runner
 from clfd_jax.config import load_config
 from clfd_jax.core.trainer import Trainer
+from clfd_jax.running import runner
 
 RECORD = pathlib.Path(__file__).parent / "data" / "recorded_metrics.json"
 COMMON = [

@@ -10,10 +10,9 @@ import sys
 import pytest
 
 from clfd_jax import reproduce
+from clfd_jax.core.grid import Grid
 from clfd_jax.running import other_protocol
 from envs import tasks
-from clfd_jax.core.grid import Grid
-
 
 STEPS = list(range(0, 60_001, 1000))
 

@@ -13,11 +13,11 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from test_awac import _np_tree, make_batch, np_critic_i, np_mlp, np_policy
 
 from clfd_jax.agents import LEARNERS, networks
 from clfd_jax.agents import sac as S
 from clfd_jax.config import load_config
-from test_awac import _np_tree, make_batch, np_critic_i, np_mlp, np_policy
 
 OBS, ACT, B = 5, 3, 16
 # EARLY's SAC-v1 (protocol paper) with tiny networks and the policy regulariser on, as a run builds it

@@ -7,23 +7,22 @@ grids train on the point hand (``conftest.POINT``): a sweep's program is the sam
 from __future__ import annotations
 
 import json
-import pathlib
 import os
+import pathlib
 import signal
 import subprocess
 import sys
 import time
 
-import jax
 import numpy as np
 import pytest
 import yaml
 
 import train
-from clfd_jax.running import metrics_log, runner, sweep
+from clfd_jax.analysis.sweep_report import read_points
 from clfd_jax.config import load_config
 from clfd_jax.core.grid import GridError, load_grid
-from clfd_jax.analysis.sweep_report import read_points
+from clfd_jax.running import metrics_log, runner, sweep
 from conftest import POINT, tiny_overrides
 
 RUN = ["run.total_env_steps=1000", "run.eval_every=250", "run.eval_episodes=4"]

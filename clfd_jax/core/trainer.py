@@ -18,8 +18,7 @@ import jax.numpy as jnp
 
 import envs
 from clfd_jax import methods
-from clfd_jax.agents import buffers
-from clfd_jax.agents import Learner
+from clfd_jax.agents import Learner, buffers
 from clfd_jax.core.grid import program_key
 from clfd_jax.methods.steps import Hparams, Steps, TrainState
 from clfd_jax.schema import Config

@@ -57,8 +57,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from clfd_jax import config_keys
-from clfd_jax.agents import buffers
-from clfd_jax.agents import awac
+from clfd_jax.agents import awac, buffers
 from clfd_jax.methods import curriculum as C
 from clfd_jax.methods import demonstrators, queries
 from clfd_jax.methods.base import Method

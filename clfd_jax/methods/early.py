@@ -38,8 +38,7 @@ import jax.numpy as jnp
 from flax import struct
 
 from clfd_jax import config_keys
-from clfd_jax.agents import buffers
-from clfd_jax.agents import awac, sac
+from clfd_jax.agents import awac, buffers, sac
 from clfd_jax.methods import demonstrators, queries
 from clfd_jax.methods.base import Method
 from envs import demo_pool

@@ -16,9 +16,9 @@ import time
 import jax
 
 from clfd_jax.analysis import stats
-from clfd_jax.running import metrics_log, runner
 from clfd_jax.config import load_config, run_name
 from clfd_jax.core.trainer import Trainer
+from clfd_jax.running import metrics_log, runner
 
 
 def first_reaching(steps, success, target: float):

@@ -29,9 +29,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from clfd_jax.config import Config, ConfigError, load_config
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 from clfd_jax.running.cli import HelpFormatter
-from clfd_jax.config import Config, ConfigError, load_config
 
 
 class NoRun(ResumeError):

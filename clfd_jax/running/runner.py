@@ -19,13 +19,13 @@ import numpy as np
 
 from clfd_jax import methods
 from clfd_jax.analysis import stats
+from clfd_jax.config import Config, config_to_dict, read_yaml, run_name, save_config
+from clfd_jax.core.trainer import Trainer
+from clfd_jax.methods.base import answered_on_host
+from clfd_jax.methods.steps import TrainState
 from clfd_jax.running import compile_cache
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
-from clfd_jax.config import Config, config_to_dict, read_yaml, run_name, save_config
 from clfd_jax.running.metrics_log import MetricsLog
-from clfd_jax.core.trainer import Trainer
-from clfd_jax.methods.steps import TrainState
-from clfd_jax.methods.base import answered_on_host
 from envs import demo_pool
 from envs.trajectory import Trajectory
 

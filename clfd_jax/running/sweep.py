@@ -52,14 +52,14 @@ from jax.sharding import PartitionSpec as P
 
 from clfd_jax import methods
 from clfd_jax.analysis import stats, sweep_report
-from clfd_jax.running import compile_cache, distributed, runner
-from clfd_jax.running.checkpoint import RunCheckpoints
-from clfd_jax.running.metrics_log import to_python
-from clfd_jax.schema import config_to_dict
 from clfd_jax.core.grid import Grid, GridError
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.core.whole_run import WholeRun, dedupe_evaluations, eval_points
 from clfd_jax.methods.base import answered_on_host
+from clfd_jax.running import compile_cache, distributed, runner
+from clfd_jax.running.checkpoint import RunCheckpoints
+from clfd_jax.running.metrics_log import to_python
+from clfd_jax.schema import config_to_dict
 
 MEMORY_FRACTION = 0.6  # of a device's memory a batch may plan to use (XLA needs headroom)
 

@@ -60,8 +60,8 @@ def collect(teacher, env, n: int, out: str | pathlib.Path, label: str = "free de
 
 def main(argv=None) -> int:
     import envs
-    from clfd_jax.running import compile_cache
     from clfd_jax.human.teleop import Teleop, TeleopError
+    from clfd_jax.running import compile_cache
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--task", required=True, help=f"{', '.join(envs.tasks.TASKS)} or an env name")
