@@ -51,8 +51,8 @@ def main(argv: list[str]) -> dict:
     eval_starts = jax.vmap(lambda c, k: C.sample_disk(env, k, c, 0.1, cur.n_eval))(centres, jax.random.split(key, K))
     train_starts = eval_starts.reshape(-1, env.start_size)[: cur.n_train]
 
-    candidate_eval = jax.jit(lambda l, s, k: tr.steps.rollouts(l, s.reshape(-1, env.start_size), k, False).length)
-    rollouts_only = jax.jit(lambda l, s, k: tr.steps.rollouts(l, s, k, False).length)
+    candidate_eval = jax.jit(lambda lr, s, k: tr.steps.rollouts(lr, s.reshape(-1, env.start_size), k, False).length)
+    rollouts_only = jax.jit(lambda lr, s, k: tr.steps.rollouts(lr, s, k, False).length)
     # D stands in for R too: at init R is empty, and sampling cost does not depend on content.
     updates = jax.jit(lambda st, k: tr.steps.update_loop(st.learner, st.demo_buffer, st.demo_buffer, a.updates, k, tr.hp,
                                                       tr.steps.new_tally())[1]["critic_loss"])

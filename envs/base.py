@@ -170,7 +170,10 @@ class ObstacleEnv(PipelineEnv):
         reward = reward.astype(jnp.float32)  # python-scalar branches would make it weak-typed: a recompile
         done = touched | success | timeout
         truncated = timeout & ~touched & ~success
-        as_f = lambda b: b.astype(jnp.float32)
+
+        def as_f(b):
+            return b.astype(jnp.float32)
+
         metrics = {"success": as_f(success & ~touched), "touched": as_f(touched), "truncated": as_f(truncated)}
         info = {"steps": steps, "truncation": as_f(truncated), "achieved": achieved}
         return state.replace(

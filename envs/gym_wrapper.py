@@ -90,7 +90,10 @@ def _spaces(env: ObstacleEnv) -> tuple[spaces.Box, spaces.Box]:
 def _info(state) -> dict[str, np.ndarray]:
     """Host-side info (numpy; batched if ``state`` is). ``is_success`` is what SB3 loggers read."""
     m, i = state.metrics, state.info
-    scalar = lambda a: a[()] if a.ndim == 0 else a  # 0-d array -> numpy scalar (np.bool_, np.int64)
+
+    def scalar(a):  # 0-d array -> numpy scalar (np.bool_, np.int64)
+        return a[()] if a.ndim == 0 else a
+
     success = scalar(np.asarray(m["success"]) > 0)
     return {
         "success": success,

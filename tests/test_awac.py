@@ -114,7 +114,10 @@ def np_critic_loss(cp, tp, pp, b, noise, discount, cfg):
 def np_weights(cp, pp, b, noise, lam, cfg):
     """AWAC weights (constants of the policy loss) and the advantages."""
     mean, log_std, _ = np_policy(pp, b["obs"], cfg)
-    q_min = lambda a: np.min([np_critic_i(cp, i, b["obs"], a, cfg)[0] for i in range(cfg.num_critics)], axis=0)
+
+    def q_min(a):
+        return np.min([np_critic_i(cp, i, b["obs"], a, cfg)[0] for i in range(cfg.num_critics)], axis=0)
+
     v = np.mean([q_min(np.clip(mean + np.exp(log_std) * n, -1, 1)) for n in noise], axis=0)
     adv = q_min(b["action"]) - v
     if cfg.weighting == "softmax":
@@ -156,12 +159,15 @@ def np_update(ref, b, key, hp, cfg):
     p_loss, p_grad = np_policy_loss(ref["policy"], b, w, cfg)
     count = ref["count"] + 1
     new = {"count": count}
+
+    def is_leaf(x):
+        return isinstance(x, tuple)
+
     for name, grad, lr, wd in (
         ("critic", c_grad, hp["critic_lr"], 0.0),
         ("policy", p_grad, hp["actor_lr"], hp["policy_weight_decay"]),
     ):
         out = jax.tree.map(lambda p, g, m, v: np_adam(p, g, m, v, count, lr, wd), ref[name], grad, ref[name + "_m"], ref[name + "_v"])
-        is_leaf = lambda x: isinstance(x, tuple)
         new[name] = jax.tree.map(lambda t: t[0], out, is_leaf=is_leaf)
         new[name + "_m"] = jax.tree.map(lambda t: t[1], out, is_leaf=is_leaf)
         new[name + "_v"] = jax.tree.map(lambda t: t[2], out, is_leaf=is_leaf)
@@ -202,7 +208,10 @@ def perturbed_state(key, cfg, dtype=jnp.float32):
         critic_params=noisy(state.critic_params, k2, 0.5),
     )
     state = state.replace(target_critic_params=noisy(state.critic_params, k3, 0.1))
-    cast = lambda x: x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x
+
+    def cast(x):
+        return x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x
+
     return jax.tree.map(cast, state)
 
 
@@ -288,8 +297,13 @@ def test_numpy_reference_gradients_by_finite_differences():
     rng = np.random.default_rng(0)
     noise_c = rng.normal(size=(B, ACT))
     w, _ = np_weights(ref["critic"], ref["policy"], b, rng.normal(size=(1, B, ACT)), 0.1, cfg)
-    c_fn = lambda cp: np_critic_loss(cp, ref["target"], ref["policy"], b, noise_c, 0.9, cfg)
-    p_fn = lambda pp: np_policy_loss(pp, b, w, cfg)  # weights held fixed, as stop_gradient does
+
+    def c_fn(cp):
+        return np_critic_loss(cp, ref["target"], ref["policy"], b, noise_c, 0.9, cfg)
+
+    def p_fn(pp):
+        return np_policy_loss(pp, b, w, cfg)  # weights held fixed, as stop_gradient does
+
     for fn, params in ((c_fn, ref["critic"]), (p_fn, ref["policy"])):
         _, grad = fn(params)
         leaves, treedef = jax.tree.flatten(params)

@@ -230,7 +230,10 @@ def test_base_demo_starts_from_rho0_or_the_start_line_centre(reach, base_start):
     first = np.stack([np.full(61, spec.start_x), y0, np.full(61, spec.start_z)], 1).astype(np.float32)
     along = np.minimum(np.arange(horizon + 1) / length, 1.0)[None, :, None]
     states = first[:, None] + along * (np.asarray(spec.goal, np.float32) - first)[:, None]
-    zeros = lambda *shape: jnp.zeros((61, *shape), jnp.float32)
+
+    def zeros(*shape):
+        return jnp.zeros((61, *shape), jnp.float32)
+
     pool = Trajectory(obs=zeros(horizon, reach.observation_size), action=zeros(horizon, 3), reward=zeros(horizon),
                       next_obs=zeros(horizon, reach.observation_size), done=zeros(horizon),
                       valid=jnp.asarray(np.arange(horizon) < length)[None].repeat(61, 0), states=jnp.asarray(states),

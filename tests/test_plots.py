@@ -36,10 +36,14 @@ def test_curriculum_trace_draws_a_run_and_its_cli_refuses_a_folder_without_metri
 
     spec = envs.spec("PushWithObstacleV0")
     nan = float("nan")
-    it = lambda k, q: {"kind": "train", "env_steps": 1000 * k, "curriculum_eval_steps": 600 * k, "stage": min(1 + 10 * k, 41),
-                       "query_stage": 1, "base_length": 41, "candidates": 2, "queried": k == 2, "removed": k == 1,
-                       "candidate_xy": [[0.08, 0.0], [-0.1, 0.1]], "candidate_origin": [0, -1], "candidate_success": [q, nan]}
-    rows = [{"kind": "eval", "env_steps": 0, "success_rate": 0.0}, it(1, 0.4), {"kind": "eval", "env_steps": 1000, "success_rate": 0.1},
+
+    def it(k, q):
+        return {"kind": "train", "env_steps": 1000 * k, "curriculum_eval_steps": 600 * k, "stage": min(1 + 10 * k, 41),
+                "query_stage": 1, "base_length": 41, "candidates": 2, "queried": k == 2, "removed": k == 1,
+                "candidate_xy": [[0.08, 0.0], [-0.1, 0.1]], "candidate_origin": [0, -1], "candidate_success": [q, nan]}
+
+    rows = [{"kind": "eval", "env_steps": 0, "success_rate": 0.0}, it(1, 0.4),
+            {"kind": "eval", "env_steps": 1000, "success_rate": 0.1},
             it(2, 0.8), {"kind": "eval", "env_steps": 2000, "success_rate": 0.3}]
     path = tmp_path / "trace.png"
     plots.curriculum_trace(spec, rows, path, 0.7)

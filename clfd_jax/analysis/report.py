@@ -35,7 +35,10 @@ def summary_cells(result: dict) -> list[str]:
     conv = [r["convergence_step"] for r in seeds if r["convergence_step"] is not None]
     first = [r.get("first_step_at_0.95") for r in seeds]
     first = [f for f in first if f is not None]
-    med = lambda xs: f"{int(np.median(xs)):,}" if xs else "-"
+
+    def med(xs):
+        return f"{int(np.median(xs)):,}" if xs else "-"
+
     return [str(len(seeds)), f"{final.mean():.2f} ± {final.std():.2f}", f"{len(conv)}/{len(seeds)}", med(conv),
             f"{len(first)}/{len(seeds)}", med(first)]
 
