@@ -221,7 +221,8 @@ def main(argv: list[str]) -> dict:
     batches = [int(b) for b in a.batch.split(",")]
     learners = {n: CONFIGS[n] for n in a.learners.split(",")}
     rec = common.Record(__name__, argv, {"config": CONFIG, "batch": batches,
-                                         "learners": {n: list(o) for n, o in learners.items()}, "overrides": list(extra),
+                                         "learners": {n: list(o) for n, o in learners.items()},
+                                         "overrides": list(extra),
                                          "utd": a.utd, "runs": a.runs, "repeats": a.repeats, "demo_rows": DEMO_ROWS,
                                          "seed": a.seed}, a.out)
     results = {"matmul": matmul_floor(a.repeats), "batches": {}}

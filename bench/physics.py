@@ -39,7 +39,8 @@ def bench_preset(name: str, physics: str, batch_sizes: list[int], n_starts: int,
         timing[str(b)] = {"ms_per_control_step": 1e3 * t["best_s"] / env.spec.horizon, "compile_s": t["compile_s"]}
         log(f"[{name} {physics}] batch {b:>5}: {timing[str(b)]['ms_per_control_step']:.3f} ms per control step")
     tr = demos(starts[:n_starts], keys[:n_starts])
-    fidelity = {"starts": n_starts, "valid_starts": int(ok[:n_starts].sum()), "oracle_successes": int(np.sum(tr.success))}
+    fidelity = {"starts": n_starts, "valid_starts": int(ok[:n_starts].sum()),
+                "oracle_successes": int(np.sum(tr.success))}
     if isinstance(env, PushWithObstacle):  # the cube is never launched
         valid = np.asarray(tr.valid, bool)
         v = np.linalg.norm(np.asarray(tr.obs[..., CUBE_VELOCITY]), axis=-1)

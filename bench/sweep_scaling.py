@@ -59,7 +59,8 @@ def summarise_trace(trace_dir: pathlib.Path, wall_s: float, env_steps: int) -> d
     events = events.get("traceEvents", events)
     meta = [e for e in events if e.get("ph") == "M"]
     procs = {e["pid"]: e.get("args", {}).get("name", "") for e in meta if e.get("name") == "process_name"}
-    threads = {(e["pid"], e.get("tid")): e.get("args", {}).get("name", "") for e in meta if e.get("name") == "thread_name"}
+    threads = {(e["pid"], e.get("tid")): e.get("args", {}).get("name", "") for e in meta
+               if e.get("name") == "thread_name"}
     device_pids = {pid for pid, n in procs.items() if "/device:" in n and "/device:CPU" not in n}
     spans = collections.defaultdict(list)
     for e in events:
@@ -114,7 +115,8 @@ def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], t
            "success_rate_at_end": round(float(np.mean(np.asarray(jax.device_get(rows["success_rate"]))[:, -1])), 3),
            "timed_s": round(wall, 3), "env_steps_per_run": per_run,
            "ms_per_vmapped_env_step": round(1e3 * wall / per_run, 3),
-           "env_steps_per_s_per_run": round(per_run / wall, 1), "env_steps_per_s_total": round(runs * per_run / wall, 1)}
+           "env_steps_per_s_per_run": round(per_run / wall, 1),
+           "env_steps_per_s_total": round(runs * per_run / wall, 1)}
     if trace_dir is not None:
         s = warmup + segments
         if s >= sweep.n_segments:

@@ -291,7 +291,8 @@ class OnlyConverges:
             if ok:
                 parts.append(Part(NOT_REPRODUCED, f"{m} converges too ({w})"))
             elif _short(rec, need):
-                parts.append(Part(UNDECIDABLE, f"{m} not converged in a budget of {budget(rec):,} < {_need_text(need, why)}"))
+                parts.append(Part(UNDECIDABLE,
+                                  f"{m} not converged in a budget of {budget(rec):,} < {_need_text(need, why)}"))
             else:
                 parts.append(Part(REPRODUCED))
         ours = "; ".join(_spread(m, _finals(r), note=f", {_seeds_converged(r)} seeds converged")
@@ -301,7 +302,8 @@ class OnlyConverges:
 
 def _convergence_steps(rec: dict, ceiling: float) -> np.ndarray:
     """Each seed's convergence step, the ``ceiling`` for a seed that never converged."""
-    return np.array([ceiling if r["convergence_step"] is None else r["convergence_step"] for r in rec["seeds"].values()],
+    return np.array([ceiling if r["convergence_step"] is None else r["convergence_step"]
+                     for r in rec["seeds"].values()],
                     float)
 
 
@@ -426,7 +428,8 @@ _Q_PUSH_V1 = ("our method converges to over 90% success rate. By comparison, AWA
 CLAIMS = (
     Converges("clfd and EARLY converge to 100 %", "reach_v0", ("clfd", "early"), SOLVED,
               "both our method and EARLY converge to 100% success rate", _REACH_V0_STEPS),
-    Faster(f"{_REACH_V0_FASTER}; clfd on all env steps", "reach_v0", "all", _Q_REACH_V0_SPEED, _REACH_V0_STEPS["early"]),
+    Faster(f"{_REACH_V0_FASTER}; clfd on all env steps", "reach_v0", "all", _Q_REACH_V0_SPEED,
+           _REACH_V0_STEPS["early"]),
     Faster(f"{_REACH_V0_FASTER}; clfd on training steps only", "reach_v0", "training", _Q_REACH_V0_SPEED,
            _REACH_V0_STEPS["early"]),
     Level("AWAC only achieves ~40 %", "reach_v0", ("awac",), near(0.40), "AWAC only achieves 40% success rate"),

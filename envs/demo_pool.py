@@ -180,8 +180,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--task", required=True, help=f"one of {', '.join(envs.names())}")
     p.add_argument("--out", required=True, help="output .npz path")
     p.add_argument("--size", type=int, default=POOL_SIZE)
-    p.add_argument("--noise", type=float, default=None, help="default: the task kind's human-like share of the pace, its human_noise_share")
-    p.add_argument("--speed", type=float, default=None, help="default: the task kind's human-like pace, its human_speed")
+    p.add_argument("--noise", type=float, default=None,
+                   help="default: the task kind's human-like share of the pace, its human_noise_share")
+    p.add_argument("--speed", type=float, default=None,
+                   help="default: the task kind's human-like pace, its human_speed")
     p.add_argument("--seed", type=int, default=0)
     a = p.parse_args(argv)
     try:

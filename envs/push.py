@@ -65,7 +65,8 @@ class PushWithObstacle(ObstacleEnv):
     def _obs(self, pipeline_state, steps):
         q, v = pipeline_state.qpos, pipeline_state.qvel
         return jnp.concatenate(
-            [q[:3], v[:3], q[3:6], geometry.quat_to_euler(q[6:10]), v[3:6], v[6:9], self._time_feature(steps), self.goal]
+            [q[:3], v[:3], q[3:6], geometry.quat_to_euler(q[6:10]), v[3:6], v[6:9],
+             self._time_feature(steps), self.goal]
         )
 
     def cube_touches(self, cube_pos, cube_quat, margin=0.0):

@@ -149,7 +149,8 @@ def html_page(env: ObstacleEnv, pipeline_states: list, title: str | None = None)
     head, rest = _PAGE.split("TITLE")
     middle, rest = rest.split("IMPORTS")
     between, tail = rest.split("SYSTEM")
-    return "".join([head, html.escape(title or f"{env.spec.name} episode"), middle, _import_map(), between, system, tail])
+    return "".join([head, html.escape(title or f"{env.spec.name} episode"), middle, _import_map(),
+                    between, system, tail])
 
 
 def write_html(env: ObstacleEnv, pipeline_states: list, out: pathlib.Path) -> None:
@@ -310,8 +311,10 @@ def main(argv: list[str] | None = None) -> int:
         help="start vector, comma-separated (Reach: ee xyz; Push: cube xyz, ee xyz); write --start=-0.15,... "
         "for a leading minus. Default: the centre of the task's start line",
     )
-    p.add_argument("--noise", type=float, help="oracle noise (default: the task kind's human-like share of the pace, its human_noise_share)")
-    p.add_argument("--speed", type=float, help="oracle speed cap (default: the task kind's human-like pace, its human_speed)")
+    p.add_argument("--noise", type=float,
+                   help="oracle noise (default: the task kind's human-like share of the pace, its human_noise_share)")
+    p.add_argument("--speed", type=float,
+                   help="oracle speed cap (default: the task kind's human-like pace, its human_speed)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--format", choices=FORMATS, help="default: from --out's suffix, else html")
     args = p.parse_args(argv)

@@ -167,7 +167,8 @@ def np_update(ref, b, key, hp, cfg):
         ("critic", c_grad, hp["critic_lr"], 0.0),
         ("policy", p_grad, hp["actor_lr"], hp["policy_weight_decay"]),
     ):
-        out = jax.tree.map(lambda p, g, m, v: np_adam(p, g, m, v, count, lr, wd), ref[name], grad, ref[name + "_m"], ref[name + "_v"])
+        out = jax.tree.map(lambda p, g, m, v: np_adam(p, g, m, v, count, lr, wd), ref[name], grad, ref[name + "_m"],
+                           ref[name + "_v"])
         new[name] = jax.tree.map(lambda t: t[0], out, is_leaf=is_leaf)
         new[name + "_m"] = jax.tree.map(lambda t: t[1], out, is_leaf=is_leaf)
         new[name + "_v"] = jax.tree.map(lambda t: t[2], out, is_leaf=is_leaf)
@@ -233,7 +234,8 @@ def assert_trees_close(a, b, rtol, atol, what):
     lb, tb = jax.tree.flatten(b)
     assert ta == tb or len(la) == len(lb), what
     for (path, x), y in zip(la, lb):
-        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol, err_msg=f"{what} {jax.tree_util.keystr(path)}")
+        np.testing.assert_allclose(np.asarray(x), np.asarray(y), rtol=rtol, atol=atol,
+                                   err_msg=f"{what} {jax.tree_util.keystr(path)}")
 
 
 HP_TEST = dict(lam=0.1, actor_lr=1e-2, critic_lr=2e-2, discount=0.9, tau=0.1, policy_weight_decay=1e-2)
@@ -352,7 +354,8 @@ def test_update_does_not_recompile_on_new_data_or_hparams():
     n0 = f._cache_size()
     s1, m1 = f(state, make_batch(jax.random.key(1)), jax.random.key(2), HP, cfg)
     assert f._cache_size() == n0 + 1
-    hp2 = awac.AWACHparams.create(lam=1.0, actor_lr=1e-3, critic_lr=1e-4, discount=0.5, tau=0.5, policy_weight_decay=0.0)
+    hp2 = awac.AWACHparams.create(lam=1.0, actor_lr=1e-3, critic_lr=1e-4, discount=0.5, tau=0.5,
+                                  policy_weight_decay=0.0)
     s2, m2 = f(s1, make_batch(jax.random.key(3)), jax.random.key(4), hp2, cfg)
     s3, _ = f(s2, make_batch(jax.random.key(5)), jax.random.key(6), hp2.replace(lam=jnp.float32(0.05)), cfg)
     assert f._cache_size() == n0 + 1
@@ -372,7 +375,8 @@ def test_hparams_are_traced_and_vmappable():
     frozen = jax.tree.map(lambda x: x[0], out.policy_params)
     moved = jax.tree.map(lambda x: x[1], out.policy_params)
     assert_trees_close(frozen, state.policy_params, 0, 0, "lr 0 keeps params")
-    assert not np.allclose(moved["params"]["mlp"]["out"]["kernel"], state.policy_params["params"]["mlp"]["out"]["kernel"])
+    assert not np.allclose(moved["params"]["mlp"]["out"]["kernel"],
+                           state.policy_params["params"]["mlp"]["out"]["kernel"])
     assert metrics.critic_loss.shape == (2,)
 
 

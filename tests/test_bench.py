@@ -50,5 +50,6 @@ def test_train_run_reads_the_compile_log():
         "WARNING:jax._src.interpreters.pxla:Finished XLA compilation of jit(split) in 0.01 sec",
     ])
     log = train_run.compile_log(stderr)
-    assert log["xla_compile"] == {"total_s": 57.4, "count": 3, "over_1s": {"jit(_iteration)": 47.1, "jit(_evaluate)": 10.2}}
+    assert log["xla_compile"] == {"total_s": 57.4, "count": 3,
+                                  "over_1s": {"jit(_iteration)": 47.1, "jit(_evaluate)": 10.2}}
     assert log["lowering"]["total_s"] == 2.5 and log["tracing"]["over_1s"] == {"_iteration": 8.2}

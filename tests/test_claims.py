@@ -158,7 +158,8 @@ def test_at_3_seeds_against_3_an_ordering_claim_is_undecidable(swap):
     for r in ordering:
         assert r["verdict"] == claims.UNDECIDABLE, r
         assert "3 vs 3 seeds: the smallest attainable one-sided p is 0.05, not < 0.05" in r["reason"]
-    others = {(r["task"], r["claim"]) for r in rows if r["claim"] not in ORDERING and r["verdict"] == claims.UNDECIDABLE}
+    others = {(r["task"], r["claim"]) for r in rows if r["claim"] not in ORDERING
+              and r["verdict"] == claims.UNDECIDABLE}
     assert others == (PUSH_CONVERGES if swap else set())
     if swap:  # the level claims of the reversed numbers fail where they did at 10 seeds
         assert _verdict(rows, "only clfd converges to 100 %", "reach_v1")["verdict"] == claims.NOT_REPRODUCED
@@ -239,7 +240,8 @@ def test_the_verdicts_of_the_committed_sweeps(tmp_path):
     the speed claim against clfd (U = 75, p = 0.973); the CPU ones (3 seeds, 20k) cannot decide an
     ordering claim."""
     h100 = "docs/data/reproduce-shared-h100/sweeps"
-    reproduce.main(["--report-only", "--protocol", "shared", "--tasks", "reach_v0,reach_v1", "--budget", "reach_v0=60000",
+    reproduce.main(["--report-only", "--protocol", "shared", "--tasks", "reach_v0,reach_v1", "--budget",
+                    "reach_v0=60000",
                     "--budget", "reach_v1=100000", "--no-progress", "--out", h100, "--docs", str(tmp_path / "h100")])
     text = (tmp_path / "h100" / "reproduction.md").read_text()
     assert "1 reproduced, 4 not reproduced, 0 undecidable here, 14 not yet run, of 19" in text

@@ -27,7 +27,8 @@ def authors(tiny):
 
 def _with(trainer, **method_hp):
     m = trainer.hp.method
-    return trainer.hp.replace(method=m.replace(**{k: jnp.asarray(v, getattr(m, k).dtype) for k, v in method_hp.items()}))
+    return trainer.hp.replace(method=m.replace(**{k: jnp.asarray(v, getattr(m, k).dtype)
+                                                  for k, v in method_hp.items()}))
 
 
 def test_the_variant_sets_every_rule():
@@ -53,7 +54,8 @@ def test_a_mastered_base_candidate_moves_in_place_and_is_never_removed(authors):
     if float(m["post_success"]) > 0:
         stage = int(new.strategy.stage)
         assert stage == min(1 + 10, int(state.strategy.base_length))
-        np.testing.assert_allclose(cands.centre[0], C.base_state(new.strategy.base_states, new.strategy.base_length, stage))
+        np.testing.assert_allclose(cands.centre[0],
+                                   C.base_state(new.strategy.base_states, new.strategy.base_length, stage))
         assert not bool(cands.has_starts[0])  # moved: new evaluation starts next time
     new, m = trainer.iteration(state, _with(trainer, query_every=1000, w=1.0))  # post-update success < 1: stays
     if float(m["post_success"]) < 1:

@@ -14,14 +14,16 @@ RUN = ["run.total_env_steps=60", "run.eval_every=30", "run.eval_episodes=4"]
 
 
 def test_compare_writes_figure_and_table_and_continues(tmp_path, capsys, tiny):
-    table = compare.main(["--task", "reach_v0", "--seeds", "1", "--methods", "awac", "--out", str(tmp_path), *tiny("awac", *RUN, POINT)])
+    table = compare.main(["--task", "reach_v0", "--seeds", "1", "--methods", "awac", "--out", str(tmp_path),
+                          *tiny("awac", *RUN, POINT)])
     assert "| awac | 1 |" in table
     assert (tmp_path / "comparison.png").stat().st_size > 0
     assert (tmp_path / "table.md").read_text().startswith("Protocol: paper.\n\n| method |")
     record = json.loads((tmp_path / "awac.json").read_text())
     assert list(record["seeds"]) == ["0"] and record["seeds"]["0"]["env_steps"] >= 60
     capsys.readouterr()
-    compare.main(["--task", "reach_v0", "--seeds", "1", "--methods", "awac", "--out", str(tmp_path), *tiny("awac", *RUN, POINT)])
+    compare.main(["--task", "reach_v0", "--seeds", "1", "--methods", "awac", "--out", str(tmp_path),
+                  *tiny("awac", *RUN, POINT)])
     assert '"seed": 0' not in capsys.readouterr().out  # nothing was rerun
 
 
@@ -33,7 +35,8 @@ def test_clfd_recorded_under_the_other_protocol_is_tabled_not_run_again(tmp_path
 
     steps = list(range(0, 60_001, 1000))
     point = {"run.seed": 0, "final_success": 1.0, "best_success": 1.0, "env_steps": 60_000, "env_steps_curve": steps,
-             "success_curve": [0.0 if t < 20_000 else 1.0 for t in steps], "last_iteration": {}, "diverged_at_step": None}
+             "success_curve": [0.0 if t < 20_000 else 1.0 for t in steps], "last_iteration": {},
+             "diverged_at_step": None}
     config = str(CONFIG_DIR / "reach_v0" / "clfd.yaml")
     paper = tmp_path / "paper" / "reach_v0"
     rec = reproduce.seed_record([point], Grid(name="r", config=config, overrides=(), axes=(("run.seed", (0,)),)), {})

@@ -216,7 +216,8 @@ def test_paper_protocol_gives_each_baseline_its_own_learner():
     L, D = paper["ddpgfd_bc"].learner, paper["ddpgfd_bc"].ddpgfd_bc
     assert (L.policy_hidden, L.critic_hidden, L.num_critics, L.layer_norm) == ((256,) * 3, (256,) * 3, 1, False)
     assert (L.actor_lr, L.critic_lr, L.batch_size, L.batch_size * L.demo_fraction) == (1e-3, 1e-3, 1024, 128)
-    assert (L.discount, L.tau, D.lambda1, D.exploration_std, D.random_eps, D.action_l2) == (0.98, 0.05, 1e-3, 0.2, 0.3, 1.0)
+    assert (L.discount, L.tau, D.lambda1, D.exploration_std, D.random_eps, D.action_l2) == (0.98, 0.05,
+                                                                                            1e-3, 0.2, 0.3, 1.0)
     assert (D.target_low, D.target_high) == (-1120.0, 1000.0) and shared["ddpgfd_bc"].ddpgfd_bc.target_low is None
     # EARLY decides a query after every episode: one episode per iteration.
     assert paper["early"].train.episodes_per_iteration == 1 and shared["early"].train.episodes_per_iteration == 20
@@ -247,7 +248,8 @@ def test_a_key_the_method_does_not_read_is_refused_with_what_to_do(tmp_path):
     assert "learner.lam (set in override 'learner.lam=0.5') is not read by a run of method 'ddpgfd_bc'" in msg
     assert "drop it, or set method.name=awac or method.name=clfd or method.name=early" in msg
     assert "set curriculum.demonstrator=human" in _err(["human.port=9"], C.CONFIG_DIR / "reach_v0" / "clfd.yaml")
-    assert "early.learner=sac" in _err(["method.protocol=shared", "sac.alpha=0.5"], C.CONFIG_DIR / "reach_v0" / "early.yaml")
+    assert "early.learner=sac" in _err(["method.protocol=shared", "sac.alpha=0.5"],
+                                       C.CONFIG_DIR / "reach_v0" / "early.yaml")
     f = tmp_path / "mine.yaml"
     f.write_text("method:\n  name: clfd\nearly:\n  rho: 0.5\n")
     assert f"early.rho (set in {f})" in _err(path=f)

@@ -48,7 +48,8 @@ def test_add_candidate_fills_free_slots_and_counts_overflow():
     np.testing.assert_array_equal(np.asarray(c.centre[:, 0]), [5, 3])
 
 
-@pytest.mark.parametrize("stage, delta, length, expected", [(1, 10, 14, 11), (11, 10, 14, 14), (14, 10, 14, 14), (1, 100, 5, 5)])
+@pytest.mark.parametrize("stage, delta, length, expected",
+                         [(1, 10, 14, 11), (11, 10, 14, 14), (14, 10, 14, 14), (1, 100, 5, 5)])
 def test_stage_update_never_passes_the_base_demo_start(stage, delta, length, expected):
     assert int(C.advance(jnp.int32(stage), jnp.int32(delta), jnp.int32(length))) == expected
 
@@ -94,13 +95,16 @@ def test_push_disk_centre_keeps_a_start_hand_and_replaces_a_pushing_one(push):
     start = push.start_line(jnp.float32(0.05))
     key = jax.random.PRNGKey(3)
     kept = C.sample_disk(push, key, start, 0.05, 32, push_hand="centre")
-    np.testing.assert_array_equal(np.asarray(kept), np.asarray(C.sample_disk(push, key, start, 0.05, 32, push_hand="offset")))
-    np.testing.assert_allclose(np.asarray(kept[:, 3:6] - kept[:, :3]), np.broadcast_to(np.asarray(start[3:6] - start[:3]), (32, 3)), atol=1e-6)
+    np.testing.assert_array_equal(np.asarray(kept),
+                                  np.asarray(C.sample_disk(push, key, start, 0.05, 32, push_hand="offset")))
+    np.testing.assert_allclose(np.asarray(kept[:, 3:6] - kept[:, :3]),
+                               np.broadcast_to(np.asarray(start[3:6] - start[:3]), (32, 3)), atol=1e-6)
     cube = jnp.array([-0.02, 0.12])
     away = (cube - jnp.asarray(push.spec.goal[:2])) / jnp.linalg.norm(cube - jnp.asarray(push.spec.goal[:2]))
     contact = jnp.concatenate([cube, jnp.array([0.02]), cube + 0.028 * away, jnp.array([0.05])])
     replaced = C.sample_disk(push, key, contact, 0.05, 32, push_hand="centre")
-    np.testing.assert_array_equal(np.asarray(replaced), np.asarray(C.sample_disk(push, key, contact, 0.05, 32, push_hand="behind")))
+    np.testing.assert_array_equal(np.asarray(replaced),
+                                  np.asarray(C.sample_disk(push, key, contact, 0.05, 32, push_hand="behind")))
     assert bool(jnp.all(jax.vmap(push.is_valid_start)(replaced)))
     with pytest.raises(ValueError, match="push_hand"):
         C.sample_disk(push, key, start, 0.05, 4, push_hand="above")
@@ -284,7 +288,8 @@ def test_a_start_line_candidate_samples_its_segment_of_the_start_line(fns):
     centre = reach.start_line(jnp.float32(0.12))
     c = C.add_candidate(C.Candidates.create(2, 3), centre, C.ORIGIN_LINE)
     c = c.replace(width=c.width.at[0].set(0.05))
-    starts = np.asarray(C.sample_candidate(reach, jax.random.PRNGKey(0), c, jnp.int32(0), 0.1, 64, "centre", "area", True))
+    starts = np.asarray(C.sample_candidate(reach, jax.random.PRNGKey(0), c, jnp.int32(0), 0.1, 64,
+                                           "centre", "area", True))
     half = reach.spec.start_half_width
     assert np.allclose(starts[:, 0], reach.spec.start_x) and np.allclose(starts[:, 2], reach.spec.start_z)
     assert starts[:, 1].min() >= 0.07 - 1e-6 and starts[:, 1].max() <= half + 1e-6  # clipped to the line's end

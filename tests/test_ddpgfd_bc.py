@@ -75,7 +75,8 @@ def test_actor_loss_composition_against_numpy():
     hp = _hp(lambda1=0.3)
     loss, (q_pi_mean, bc, keep) = G.actor_loss(s.actor_params, s.critic_params, batch, IS_DEMO, hp, CFG)
     pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
-    q_all = lambda a: np.asarray(networks.make_critic(CFG).apply(s.critic_params, batch.obs, jnp.asarray(a, jnp.float32)))  # noqa: E731
+    q_all = lambda a: np.asarray(networks.make_critic(CFG).apply(s.critic_params, batch.obs,
+                                                                 jnp.asarray(a, jnp.float32)))  # noqa: E731
     q_pi, q_data = q_all(pi).min(0), q_all(batch.action).min(0)
     demo = np.asarray(IS_DEMO)
     m = demo & (q_data > q_pi)
@@ -108,7 +109,8 @@ jit_update = jax.jit(G.update, static_argnames="cfg")
 def test_critic_target_and_polyak():
     s, batch = _state(), _batch(jax.random.key(3))
     hp = _hp(discount=0.9, tau=0.1)
-    _, (_, q_target_mean) = G.critic_loss(s.critic_params, s.target_actor_params, s.target_critic_params, batch, hp, CFG)
+    _, (_, q_target_mean) = G.critic_loss(s.critic_params, s.target_actor_params,
+                                          s.target_critic_params, batch, hp, CFG)
     next_pi = G.policy(s.target_actor_params, batch.next_obs, CFG)
     next_q = np.asarray(G.min_q(s.target_critic_params, batch.next_obs, next_pi, CFG))
     y = np.asarray(batch.reward) + 0.9 * (1 - np.asarray(batch.done)) * next_q

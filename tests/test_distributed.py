@@ -182,7 +182,8 @@ def test_train_py_sweep_says_when_the_coordinator_cannot_be_reached():
 @pytest.mark.parametrize("cluster, message", [
     (dict(coordinator="127.0.0.1:{port}", num_processes=2, process_id=1, connect_timeout=1),
      "process 1 of 2: cannot reach the coordinator at 127.0.0.1:{port} within 1 s (Connection refused)"),
-    (dict(coordinator="127.0.0.1:1", num_processes=2, process_id=2), "--process-id 2 with --num-processes 2: the ids are 0 .. 1"),
+    (dict(coordinator="127.0.0.1:1", num_processes=2, process_id=2),
+     "--process-id 2 with --num-processes 2: the ids are 0 .. 1"),
     (dict(num_processes=2), "a multi-process sweep needs --coordinator, --process-id: no cluster environment"),
     (dict(coordinator="nohost", num_processes=2, process_id=0), "expected HOST:PORT"),
 ], ids=["unreachable", "id", "missing", "address"])
@@ -204,7 +205,8 @@ def test_a_grid_too_small_for_its_processes_is_refused():
     """Runs go to the processes in blocks; one left with padding copies only is refused with the numbers."""
     fake = SimpleNamespace(n_processes=3, n_local=1, points=[{}, {}], devices=[0, 1, 2])
     fake.my_rows = lambda batch: slice(0, batch // 3)
-    with pytest.raises(GridError, match=r"the grid has 2 runs; over 3 processes x 1 devices they go 1 per device, 1 per "
+    with pytest.raises(GridError,
+                       match=r"the grid has 2 runs; over 3 processes x 1 devices they go 1 per device, 1 per "
                                         r"process, so process 2 would run only padding copies: run it on at most 2 "
                                         r"processes"):
         sweep.Sweep._check_every_process_has_runs(fake, 3)

@@ -105,7 +105,8 @@ def test_mean_abs_td_counts_real_steps_only():
 
 def test_episode_uncertainty_on_constant_critics():
     """Critics with zero output kernels are constants: online (2, 3) -> min 2, target (5, 1) -> V' = 1."""
-    learner = awac.learner(load_config("configs/reach_v0/awac.yaml", ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
+    learner = awac.learner(load_config("configs/reach_v0/awac.yaml",
+                                       ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
     cfg = learner.static  # twin critics, discount 0.99 (configs/defaults.yaml)
     state = awac.init(jax.random.key(0), 5, 3, cfg)
 
@@ -119,7 +120,8 @@ def test_episode_uncertainty_on_constant_critics():
     T = 4
     rng = np.random.default_rng(0)
     traj = Trajectory(
-        obs=jnp.asarray(rng.normal(size=(T, 5)), jnp.float32), action=jnp.asarray(rng.uniform(-1, 1, (T, 3)), jnp.float32),
+        obs=jnp.asarray(rng.normal(size=(T, 5)), jnp.float32),
+        action=jnp.asarray(rng.uniform(-1, 1, (T, 3)), jnp.float32),
         reward=jnp.array([-1.0, -1.0, 1000.0, 0.0]), next_obs=jnp.asarray(rng.normal(size=(T, 5)), jnp.float32),
         done=jnp.array([0.0, 0.0, 1.0, 0.0]), valid=jnp.array([True, True, True, False]),
         states=jnp.zeros((T + 1, 3)), length=jnp.int32(3), success=jnp.array(True),
@@ -213,7 +215,8 @@ def test_a_speculative_iteration_simulates_and_updates_nothing(early):
 
 def test_episode_uncertainty_with_sac_uses_the_value_target():
     """SAC-v1's critic target is V'(s'): constant Q's (2, 3) -> min 2, constant V' = 1."""
-    learner = sac.learner(load_config("configs/reach_v0/early.yaml", ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
+    learner = sac.learner(load_config("configs/reach_v0/early.yaml",
+                                      ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
     cfg = learner.static  # twin Q networks, discount 0.99 (configs/protocols/paper/early.yaml)
     state = sac.init(jax.random.key(0), 5, 3, cfg)
     q_out = state.critic_params["params"]["ensemble"]["mlp"]["out"]

@@ -24,7 +24,8 @@ def _run(fns, starts, actions):
 
 
 def test_unknown_task_and_override_give_clear_errors():
-    with pytest.raises(ValueError, match="valid task names: PointReachV0, PushWithObstacleV0, PushWithObstacleV1, Reach"):
+    with pytest.raises(ValueError,
+                       match="valid task names: PointReachV0, PushWithObstacleV0, PushWithObstacleV1, Reach"):
         envs.make("ReachWithObstacleV9")
     with pytest.raises(ValueError, match="unknown override.*horizon"):
         envs.make("ReachWithObstacleV0", horizn=3)

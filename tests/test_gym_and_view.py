@@ -173,7 +173,8 @@ def test_rgb_array_rendering(genv):
         gl = view.gl_backend()
     except view.RenderUnavailable as e:
         pytest.skip(str(e))
-    proc = subprocess.run([sys.executable, "-c", RENDER_CHILD], env=dict(os.environ, MUJOCO_GL=gl, PYOPENGL_PLATFORM=gl),
+    proc = subprocess.run([sys.executable, "-c", RENDER_CHILD],
+                          env=dict(os.environ, MUJOCO_GL=gl, PYOPENGL_PLATFORM=gl),
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0 and "rendered" in proc.stdout, proc.stderr[-3000:]
 

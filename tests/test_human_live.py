@@ -40,7 +40,8 @@ def test_interrupted_human_session_resumes_with_its_demos(fns, tmp_path, method,
     f = fns("ReachWithObstacleV0")
     starts = jax.vmap(f.env.start_line)(np.linspace(-0.12, 0.12, 6).astype(np.float32))
     demos = jax.tree.map(np.asarray, f.demos(starts, jax.random.split(jax.random.PRNGKey(0), 6), 0.0, 0.5))
-    cfg = load_config(f"configs/reach_v0/{method}.yaml", tiny(method, *HUMAN, *METHOD[method], f"run.out_dir={tmp_path}"))
+    cfg = load_config(f"configs/reach_v0/{method}.yaml",
+                      tiny(method, *HUMAN, *METHOD[method], f"run.out_dir={tmp_path}"))
     with pytest.raises(KeyboardInterrupt):
         runner.run(cfg, progress=False, teacher=InterruptedTeacher(demos, at=2))
     run_dir = tmp_path / f"reach_v0_{method}_s0"

@@ -109,7 +109,8 @@ def test_message_and_answer_validation():
             parse_message(text)
     form = {"id": "f", "questions": [{"id": "a", "kind": "scale", "range": [0, 20]}, {"id": "b", "kind": "text"}]}
     assert validate_answers(form, {"a": 3, "b": "ok"}) == {"a": 3, "b": "ok"}
-    for answers in ({"a": 21, "b": "ok"}, {"a": 3}, {"a": 3, "b": "ok", "c": 1}, {"a": 2.5, "b": "ok"}, {"a": 3, "b": " "}):
+    for answers in ({"a": 21, "b": "ok"}, {"a": 3}, {"a": 3, "b": "ok", "c": 1}, {"a": 2.5, "b": "ok"},
+                    {"a": 3, "b": " "}):
         with pytest.raises(ProtocolError):
             validate_answers(form, answers)
 

@@ -117,7 +117,8 @@ def test_nasa_tlx_form_has_the_six_raw_scales():
 
 
 # The session's overrides serve all its phases' methods (the group's and AWAC), each reading its own.
-STUDY = ["demos.num_offline_demos=2", "learner.buffer_capacity=20000", "curriculum.query_every=1", "run.eval_episodes=2",
+STUDY = ["demos.num_offline_demos=2", "learner.buffer_capacity=20000", "curriculum.query_every=1",
+         "run.eval_episodes=2",
          "run.eval_every=100000", "early.pool_size=2", "early.rho=1.0", "run.total_env_steps=20000"]
 
 
@@ -129,7 +130,8 @@ def test_whole_session_trains_the_phase_policies_and_analyses(fns, tables, tmp_p
     # cube at s_base[T_b - 1]) has no valid start, so clfd never queries there (methods/clfd.py).
     session.create("P", group, 2, tiny(group, *STUDY), tasks=PILOT)
     log: list = []
-    study.run_session(session, lambda env: ScriptedTeacher(env, fns, tables, log), log=lambda s: None, phases=(1, 2, 3, 4))
+    study.run_session(session, lambda env: ScriptedTeacher(env, fns, tables, log), log=lambda s: None,
+                      phases=(1, 2, 3, 4))
     rows = [json.loads(x) for x in (tmp_path / "P" / "phase2" / "run" / "human_queries.jsonl").read_text().splitlines()]
     assert sum(r["success"] for r in rows) == 2
     assert ("ask", "ReachWithObstacleV0", "phase2") in log

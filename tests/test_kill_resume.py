@@ -28,7 +28,8 @@ from conftest import POINT, POINT_TASK
 
 ARGS = [
     "--config", "configs/reach_v0/awac.yaml", "learner.policy_hidden=[32]", "learner.critic_hidden=[32]",
-    "learner.batch_size=16", "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2", "learner.offline_updates=20",
+    "learner.batch_size=16", "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
+    "learner.offline_updates=20",
     "train.episodes_per_iteration=2", "run.total_env_steps=1500", "run.eval_every=50", "run.eval_episodes=4",
     "run.checkpoint_every=100", POINT, "--no-progress",
 ]
@@ -52,7 +53,8 @@ sys.exit(train.main(sys.argv[1:]))
 
 
 def _curve(run_dir):
-    return [(e["env_steps"], e["success_rate"], e["eval_length"]) for e in metrics_log.read(run_dir / "metrics.jsonl", "eval")]
+    return [(e["env_steps"], e["success_rate"], e["eval_length"])
+            for e in metrics_log.read(run_dir / "metrics.jsonl", "eval")]
 
 
 def _steps(ckpts):
@@ -238,7 +240,8 @@ def test_a_train_py_run_prints_no_warning_lines(whole_run, tmp_path):
     """A user's whole command, in its own interpreter (programs from the compile cache the fixture
     filled): a line before compiling, one before AWAC's offline phase, the bar, the summary;
     nothing a user cannot act on."""
-    proc = subprocess.run([sys.executable, "train.py", *ARGS[:-1], "run.total_env_steps=200", f"run.out_dir={tmp_path}"],
+    proc = subprocess.run([sys.executable, "train.py", *ARGS[:-1], "run.total_env_steps=200",
+                           f"run.out_dir={tmp_path}"],
                           capture_output=True, text=True, env=os.environ.copy(), timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = [line.strip() for line in proc.stderr.replace("\r", "\n").splitlines() if line.strip()]

@@ -31,7 +31,8 @@ def clfd(fns, tiny):
 
 
 def _with(trainer, **method_hp):
-    return trainer.hp.replace(method=trainer.hp.method.replace(**{k: jnp.asarray(v, getattr(trainer.hp.method, k).dtype) for k, v in method_hp.items()}))
+    return trainer.hp.replace(method=trainer.hp.method.replace(**{k: jnp.asarray(v, getattr(trainer.hp.method, k).dtype)
+                                                                  for k, v in method_hp.items()}))
 
 
 def test_a_second_demo_pool_reuses_the_compiled_demonstrator(clfd):
@@ -126,7 +127,8 @@ def test_queries_respect_the_budget_and_feed_D_and_C(clfd):
     assert int(s.n_queried) == sum(queried) == 1 and queried[0]
     assert int(state.demo_buffer.size) > d_before
     assert int(jnp.sum(s.candidates.origin[s.candidates.active] == C.ORIGIN_QUERY)) == 1
-    np.testing.assert_allclose(s.query_starts[0], s.candidates.centre[jnp.argmax(s.candidates.origin == C.ORIGIN_QUERY)])
+    np.testing.assert_allclose(s.query_starts[0],
+                               s.candidates.centre[jnp.argmax(s.candidates.origin == C.ORIGIN_QUERY)])
     assert int(s.query_stage) == min(1 + 10, int(s.base_length))
     assert bool(jnp.all(jnp.isnan(s.query_starts[1:])))
 
@@ -183,7 +185,8 @@ def test_same_seed_same_result(clfd):
     a, ma = trainer.iteration(state, trainer.hp)
     b, mb = trainer.iteration(state, trainer.hp)
     assert float(ma["critic_loss"]) == float(mb["critic_loss"])
-    np.testing.assert_array_equal(a.learner.policy_params["params"]["log_std"], b.learner.policy_params["params"]["log_std"])
+    np.testing.assert_array_equal(a.learner.policy_params["params"]["log_std"],
+                                  b.learner.policy_params["params"]["log_std"])
 
 
 # Only clfd in the default suite (suite time on 2 cores: 26-52 s per method with a cold cache): the CLI path
@@ -222,7 +225,8 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
     trainer, _ = clfd
     compiled_before = trainer.iteration._cache_size() > 0
     cfg = load_config("configs/reach_v0/clfd.yaml", [
-        *tiny("clfd", POINT), "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150", "run.eval_every=50",
+        *tiny("clfd", POINT), "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150",
+        "run.eval_every=50",
         "run.eval_episodes=4", "run.checkpoint_every=50", f"run.out_dir={tmp_path}"])
     summary = runner.run(cfg, progress=True, trainer=trainer)
     err = capsys.readouterr().err
@@ -269,9 +273,11 @@ def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path, tiny):
     from clfd_jax.running import runner
 
     trainer, _ = clfd
-    cfg = load_config("configs/reach_v0/clfd.yaml", [*tiny("clfd", POINT), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
+    cfg = load_config("configs/reach_v0/clfd.yaml",
+                      [*tiny("clfd", POINT), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
                                                      "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
-    with pytest.raises(runner.TrainingDiverged, match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
+    with pytest.raises(runner.TrainingDiverged,
+                       match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
         runner.run(cfg, progress=False, trainer=trainer)
     run_dir = tmp_path / runner.run_name(cfg)
     assert metrics_log.read(run_dir / "metrics.jsonl", "eval")  # the evaluation at step 0
@@ -309,17 +315,20 @@ def test_resume_equals_an_uninterrupted_run(clfd, tmp_path, tiny):
     from clfd_jax.running import runner
 
     trainer, _ = clfd
-    common = [*tiny("clfd", POINT), "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"]
+    common = [*tiny("clfd", POINT), "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000",
+              f"run.out_dir={tmp_path}"]
     whole = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=600", "run.name=whole"])
     runner.run(whole, progress=False, trainer=trainer)
     first = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=250", "run.name=split"])
     runner.run(first, progress=False, trainer=trainer)
     with pytest.raises(runner.ResumeError, match="--resume"):  # a fresh start must not clobber it
         runner.run(first, progress=False, trainer=trainer)
-    mismatched = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=600", "run.name=split", "curriculum.w=0.5"])
+    mismatched = load_config("configs/reach_v0/clfd.yaml",
+                             [*common, "run.total_env_steps=600", "run.name=split", "curriculum.w=0.5"])
     with pytest.raises(runner.ResumeError, match="curriculum.w"):
         runner.run(mismatched, progress=False, trainer=trainer, resume=True)
-    runner.run(dataclasses.replace(first, run=whole.run.__class__(**{**dataclasses.asdict(whole.run), "name": "split"})),
+    runner.run(dataclasses.replace(first,
+                                   run=whole.run.__class__(**{**dataclasses.asdict(whole.run), "name": "split"})),
                progress=False, trainer=trainer, resume=True)
     assert _curve(tmp_path / "split") == _curve(tmp_path / "whole")
 

@@ -24,7 +24,8 @@ def test_mean_curve_stops_where_the_first_seed_ends():
 
 def test_training_axis_takes_away_the_curriculum_evaluation_steps_counted_by_each_evaluation():
     evals = [{"env_steps": 0}, {"env_steps": 3000}, {"env_steps": 7000}]
-    iterations = [{"env_steps": 3000, "curriculum_eval_steps": 1200}, {"env_steps": 7000, "curriculum_eval_steps": 4000}]
+    iterations = [{"env_steps": 3000, "curriculum_eval_steps": 1200},
+                  {"env_steps": 7000, "curriculum_eval_steps": 4000}]
     np.testing.assert_allclose(plots._training_axis(evals, iterations), [0, 1800, 3000])
 
 

@@ -109,7 +109,8 @@ def test_step_follows_reach_s_kinematics_and_rules(fns):
         for t, a in enumerate(episode):
             mjx = r.step(state, jnp.asarray(a)[None])
             # the point hand from the MJX hand's own position and velocity
-            here = state.replace(pipeline_state=PointState(qpos=state.pipeline_state.qpos, qvel=state.pipeline_state.qvel))
+            here = state.replace(pipeline_state=PointState(qpos=state.pipeline_state.qpos,
+                                                           qvel=state.pipeline_state.qvel))
             point = p.step(here, jnp.asarray(a)[None])
             d_mjx = np.asarray(mjx.obs[0, :3] - state.obs[0, :3])
             d_point = np.asarray(point.obs[0, :3] - state.obs[0, :3])
@@ -210,7 +211,8 @@ def test_an_episode_on_the_point_hand_can_be_viewed(tmp_path):
     policy, carry0, key = view.oracle_rollout_args(env, jax.random.PRNGKey(0), noise=0.0, speed=1.0)
     result = view.write_rollout(env, policy, carry0, env.start_line(0.0), key, tmp_path / "point.html")
     assert result["success"]
-    payload = re.search(r'<script type="application/json" id="brax-system">(.*?)</script>', result["path"].read_text(), re.S)
+    payload = re.search(r'<script type="application/json" id="brax-system">(.*?)</script>',
+                        result["path"].read_text(), re.S)
     frames = np.array([f["pos"][0] for f in json.loads(payload.group(1))["states"]["x"]])
     np.testing.assert_allclose(frames, result["states"], atol=1e-7)
 

@@ -25,14 +25,16 @@ def _points(finals, diverged=()):
 
 
 def test_side_by_side_puts_our_numbers_next_to_the_papers():
-    grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(), axes=(("run.seed", (0, 1, 2)),))
+    grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(),
+                axes=(("run.seed", (0, 1, 2)),))
     rec = reproduce.seed_record(_points([1.0, 1.0, 0.0], diverged={2}), grid, {})
     table = reproduce.side_by_side({("reach_v0", "clfd"): rec}, not_run=[("reach_v0", "awac")])
     rows = [[c.strip() for c in line.split("|")[1:-1]] for line in table.strip().splitlines()[2:]]
     # the unfinished sweep first (awac precedes clfd in METHODS), saying so
     assert rows[0][:4] == ["ReachWithObstacleV0", "awac", "paper", "not run yet"]
     # no protocol changes clfd's config: its row holds for both
-    assert rows[1] == ["ReachWithObstacleV0", "clfd", "paper = shared", "3", "0.67 ± 0.47", "2/3", "20,000", "2/3", "20,000",
+    assert rows[1] == ["ReachWithObstacleV0", "clfd", "paper = shared", "3", "0.67 ± 0.47", "2/3", "20,000",
+                       "2/3", "20,000",
                        "0.67 (20k), 0.67 (50k)", "1", tasks.TASKS["reach_v0"].paper["clfd"]]
 
 
@@ -160,7 +162,8 @@ def test_grids_name_their_protocol_and_budget_axis():
     assert min(tasks.TASKS[t].budget for t in ("reach_v0", "reach_v1")) >= 100_000
     assert min(tasks.TASKS[t].budget for t in ("push_v0", "push_v1")) >= 1_000_000
     cfg = g.static_config()
-    assert (cfg.method.protocol, cfg.curriculum.count_eval_steps, cfg.run.total_env_steps) == ("shared", False, 1_000_000)
+    assert (cfg.method.protocol, cfg.curriculum.count_eval_steps, cfg.run.total_env_steps) == ("shared",
+                                                                                               False, 1_000_000)
 
 
 def test_a_finished_sweep_of_another_protocol_is_refused_not_mixed(tmp_path):
@@ -184,7 +187,8 @@ def test_clfd_finished_under_the_other_protocol_is_tabled_not_run_again(tmp_path
         _finished_sweep(paper, f"reach_v0_{method}", [1.0])
         grid = reproduce.task_grid("reach_v0", method, [0], 60_000, [], protocol="paper")
         static = {"method": {"name": method, "protocol": "paper"}}
-        (paper / f"reach_v0_{method}" / "sweep.yaml").write_text(json.dumps({"grid": grid.to_dict(), "static_config": static}))
+        (paper / f"reach_v0_{method}" / "sweep.yaml").write_text(json.dumps({"grid": grid.to_dict(),
+                                                                             "static_config": static}))
     table = reproduce.main(["--report-only", "--protocol", "shared", "--tasks", "reach_v0", "--methods", "clfd,awac",
                             "--seeds", "1", "--budget", "reach_v0=60000", "--no-progress", "--out", str(shared),
                             "--docs", str(tmp_path / "d")])
@@ -192,7 +196,8 @@ def test_clfd_finished_under_the_other_protocol_is_tabled_not_run_again(tmp_path
     assert "| ReachWithObstacleV0 | awac | shared | not run yet |" in table
     other_budget = reproduce.task_grid("reach_v0", "clfd", [0], 20_000, [], protocol="shared")
     assert other_protocol.sweep_root(shared, other_budget, "clfd", "shared") == shared  # not the same runs: run anew
-    assert other_protocol.sweep_root(shared, reproduce.task_grid("reach_v0", "clfd", [0], 60_000, [], protocol="shared"),
+    assert other_protocol.sweep_root(shared,
+                                     reproduce.task_grid("reach_v0", "clfd", [0], 60_000, [], protocol="shared"),
                                      "clfd", "shared") == paper
 
 

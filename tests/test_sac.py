@@ -162,7 +162,8 @@ def test_updates_lower_the_critic_loss_on_a_fixed_batch():
     state, b = S.init(jax.random.key(0), OBS, ACT, CFG), _batch()
     losses = []
     for i in range(50):
-        state, m = jit_update(state, b, jnp.zeros(B, bool), jax.random.key(i), HP.replace(critic_lr=jnp.float32(1e-2)), CFG)
+        state, m = jit_update(state, b, jnp.zeros(B, bool), jax.random.key(i),
+                              HP.replace(critic_lr=jnp.float32(1e-2)), CFG)
         losses.append(float(m.critic_loss))
         assert bool(m.finite)
     assert losses[-1] < 0.25 * losses[0]
@@ -171,7 +172,8 @@ def test_updates_lower_the_critic_loss_on_a_fixed_batch():
 def test_update_does_not_recompile_on_new_hparams():
     state, sizes = _state(), []
     for i, alpha in enumerate((1.0, 0.2)):
-        hp = S.SACHparams.create(actor_lr=1e-3 * (i + 1), critic_lr=3e-4, discount=0.99 - 0.1 * i, tau=0.01, alpha=alpha)
+        hp = S.SACHparams.create(actor_lr=1e-3 * (i + 1), critic_lr=3e-4, discount=0.99 - 0.1 * i,
+                                 tau=0.01, alpha=alpha)
         state, m = jit_update(state, _batch(i), jnp.arange(B) < i, jax.random.key(i), hp, CFG)
         sizes.append(jit_update._cache_size())  # the cache may hold other tests' programs (float64) too
         assert bool(m.finite)
@@ -180,7 +182,8 @@ def test_update_does_not_recompile_on_new_hparams():
 
 # --------------------------------------------------------------------------- Learner.td_error
 
-SMALL = ["method.protocol=shared", "learner.policy_hidden=[8]", "learner.critic_hidden=[8, 8]", "learner.layer_norm=true",
+SMALL = ["method.protocol=shared", "learner.policy_hidden=[8]", "learner.critic_hidden=[8, 8]",
+         "learner.layer_norm=true",
          "learner.discount=0.9", "sac.alpha=0.5"]
 
 

@@ -39,7 +39,8 @@ GRID = GRIDS["clfd"]
 
 
 def write_grid(path, grid=GRID, method="clfd", **extra):
-    doc = {"config": f"configs/reach_v0/{method}.yaml", "overrides": tiny_overrides(method, *RUN, *EXTRA.get(method, []), POINT),
+    doc = {"config": f"configs/reach_v0/{method}.yaml",
+           "overrides": tiny_overrides(method, *RUN, *EXTRA.get(method, []), POINT),
            "grid": grid, **extra}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
@@ -65,7 +66,8 @@ def test_grid_runs_as_one_program_on_four_devices(sharded):
     for p in points:
         assert p["env_steps_curve"][0] == 0 and p["env_steps"] >= 1000 and len(p["success_curve"]) >= 2
         assert p["diverged_at_step"] is None, p["name"]
-    for name in ("table.csv", "table.md", f"{k1.split('.')[1]}.png", f"{k2.split('.')[1]}.png", "curves.png", "summary.json"):
+    for name in ("table.csv", "table.md", f"{k1.split('.')[1]}.png", f"{k2.split('.')[1]}.png", "curves.png",
+                 "summary.json"):
         assert (pathlib.Path(out) / name).stat().st_size > 0
     rows = summary["table"].strip().splitlines()[2:]
     assert len(rows) == len(v1) * len(v2) and all(r.split("|")[3].strip() == "2" for r in rows)  # settings x 2 seeds
@@ -78,12 +80,14 @@ def test_points_equal_the_runs_done_one_by_one(sharded, tmp_path):
     points = read_points(pathlib.Path(summary["out_dir"]))
     trainer = None
     for point, rec in zip(grid.points(), points):
-        cfg = load_config(grid.config, [*grid.point_overrides(point), f"run.out_dir={tmp_path}", f"run.name={rec['name']}"])
+        cfg = load_config(grid.config,
+                          [*grid.point_overrides(point), f"run.out_dir={tmp_path}", f"run.name={rec['name']}"])
         trainer = runner.Trainer(cfg) if trainer is None else trainer
         single = runner.run(cfg, progress=False, trainer=trainer)
         evals = metrics_log.read(tmp_path / rec["name"] / "metrics.jsonl", "eval")
         assert [e["env_steps"] for e in evals] == rec["env_steps_curve"], rec["name"]
-        np.testing.assert_allclose([e["success_rate"] for e in evals], rec["success_curve"], atol=1e-6, err_msg=rec["name"])
+        np.testing.assert_allclose([e["success_rate"] for e in evals], rec["success_curve"], atol=1e-6,
+                                   err_msg=rec["name"])
         np.testing.assert_allclose([e["eval_length"] for e in evals], rec["eval_length_curve"], rtol=1e-6)
         if "queries" in single:  # the active methods: the same number of queries
             assert int(rec["last_iteration"]["n_queried"]) == len(single["queries"])
@@ -245,7 +249,8 @@ def test_a_knob_the_method_does_not_read_is_refused(tmp_path):
 
 
 def test_a_human_demonstrator_cannot_be_swept(tmp_path):
-    grid = load_grid(write_grid(tmp_path / "g.yaml", {"curriculum.w": [0.5, 0.7]}, overrides=tiny_overrides("clfd", *RUN, "demonstrator=human")))
+    grid = load_grid(write_grid(tmp_path / "g.yaml", {"curriculum.w": [0.5, 0.7]},
+                                overrides=tiny_overrides("clfd", *RUN, "demonstrator=human")))
     with pytest.raises(GridError, match="human"):
         sweep.Sweep(grid)
 

@@ -44,7 +44,8 @@ def test_sweep_and_train_py_learn_the_same_curves_within_a_bound(tmp_path):
 
     trainer, curves = None, []
     for point, rec in zip(grid.points(), points):
-        cfg = load_config(grid.config, [*grid.point_overrides(point), f"run.out_dir={tmp_path}", f"run.name={rec['name']}"])
+        cfg = load_config(grid.config,
+                          [*grid.point_overrides(point), f"run.out_dir={tmp_path}", f"run.name={rec['name']}"])
         trainer = runner.Trainer(cfg) if trainer is None else trainer
         runner.run(cfg, progress=False, trainer=trainer)
         evals = metrics_log.read(tmp_path / rec["name"] / "metrics.jsonl", "eval")

@@ -336,7 +336,8 @@ def update(
     (p_loss, p_aux), p_grads = jax.value_and_grad(policy_loss, has_aux=True)(
         state.policy_params, state.critic_params, batch, k_policy, hp, cfg, c_aux.q_min
     )
-    critic_params, critic_opt_state = adam_step(state.critic_params, c_grads, state.critic_opt_state, hp.critic_lr, None)
+    critic_params, critic_opt_state = adam_step(state.critic_params, c_grads, state.critic_opt_state,
+                                                hp.critic_lr, None)
     policy_params, policy_opt_state = adam_step(
         state.policy_params, p_grads, state.policy_opt_state, hp.actor_lr, hp.policy_weight_decay
     )

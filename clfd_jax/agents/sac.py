@@ -265,5 +265,6 @@ def learner(cfg) -> Bound:
     """SAC-v1 with the run's shared ``[learner]`` settings (Q and V networks = ``critic_hidden``, both
     at ``critic_lr``; AWAC's lam, weighting, max_weight, policy_weight_decay do not apply) and
     ``[sac]``: the learner of ``early.learner=sac``."""
-    return Bound(init, update, act, td_error, config_keys.from_config(SACConfig, cfg), config_keys.from_config(SACHparams, cfg),
+    return Bound(init, update, act, td_error, config_keys.from_config(SACConfig, cfg),
+                 config_keys.from_config(SACHparams, cfg),
                  SACMetrics, DIVERGENCE_ADVICE)

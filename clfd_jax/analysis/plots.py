@@ -41,7 +41,8 @@ def query_trace(spec, base_states: np.ndarray, base_length: int, query_starts: n
     q = q[~np.isnan(q[:, 0])]
     if len(q):
         order = np.arange(1, len(q) + 1)
-        sc = ax.scatter(q[:, 0], q[:, 1], c=order, cmap="viridis", s=60, edgecolors="k", zorder=3, label="queried starts")
+        sc = ax.scatter(q[:, 0], q[:, 1], c=order, cmap="viridis", s=60, edgecolors="k", zorder=3,
+                        label="queried starts")
         for i, (x, y) in zip(order, q[:, :2]):
             ax.annotate(str(i), (x, y), textcoords="offset points", xytext=(5, 5), fontsize=8)
         if len(q) > 1:  # the numbers say the order too; the colour scale adds it at a glance
@@ -190,7 +191,8 @@ def curriculum_trace(spec, rows: Sequence[Mapping], path: str | pathlib.Path, w:
                    for xy, o, s in zip(r["candidate_xy"], r["candidate_origin"], r["candidate_success"]) if o >= 0]
             it, dist, origin, q = (np.array(v, float) for v in zip(*pts)) if pts else (np.zeros(0),) * 4
             q = np.nan_to_num(q, nan=0.0)
-            for o, marker, name in ((0, "o", "from the base demo"), (1, "*", "from a query"), (2, "s", "start-line segment")):
+            for o, marker, name in ((0, "o", "from the base demo"), (1, "*", "from a query"),
+                                    (2, "s", "start-line segment")):
                 m = origin == o
                 if o == 2 and not m.any():  # only the in-place base candidate becomes one
                     continue

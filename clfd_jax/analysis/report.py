@@ -24,7 +24,8 @@ def load(path: str | pathlib.Path) -> dict:
 
 
 def per_seed_curves(result: dict, grid: np.ndarray) -> np.ndarray:
-    return np.stack([stats.success_at(r["env_steps_curve"], r["success_curve"], grid) for r in result["seeds"].values()])
+    return np.stack([stats.success_at(r["env_steps_curve"], r["success_curve"], grid)
+                     for r in result["seeds"].values()])
 
 
 def summary_cells(result: dict) -> list[str]:

@@ -68,7 +68,8 @@ class Trainer:
             learner = self._offline_phase(learner, demo_buffer, rollout_buffer, jax.random.fold_in(k_learner, 1),
                                           self.hp if hp is None else hp)
         zero = jnp.zeros((), jnp.int32)
-        return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero, jnp.ones((), jnp.bool_))
+        return TrainState(learner, demo_buffer, rollout_buffer, strategy, key, zero, zero, zero,
+                          jnp.ones((), jnp.bool_))
 
     def iteration_fn(self, state: TrainState, hp: Hparams) -> tuple[TrainState, dict[str, jax.Array]]:
         """One iteration of the method, not jitted (``iteration`` is its jit; a whole run traces it in its loop)."""

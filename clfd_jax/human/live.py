@@ -133,7 +133,8 @@ class LiveQueries:
                "n_queried": n_queried, **res.log_row()}
         if res.demo is not None:
             name = f"{DEMO_DIR}/q{number:03d}.npz"
-            demo_pool.save(self.out_dir / name, jax.tree.map(lambda x: np.asarray(x)[None], res.demo), self.env.spec.name)
+            demo_pool.save(self.out_dir / name, jax.tree.map(lambda x: np.asarray(x)[None], res.demo),
+                           self.env.spec.name)
             row["demo_file"] = name
         return row
 

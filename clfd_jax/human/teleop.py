@@ -154,7 +154,8 @@ class Teleop(PageServer):
                 rec["reward"].append(np.float32(reward))
                 rec["next_obs"].append(np.asarray(obs))
                 rec["done"].append(np.float32(max(succ, touch)))
-                self._send({"type": "frame", "t": t + 1, "phase": "run", **base, **self.env.page_view(np.asarray(qpos))})
+                self._send({"type": "frame", "t": t + 1, "phase": "run", **base,
+                            **self.env.page_view(np.asarray(qpos))})
                 t_last = time.monotonic()
                 if succ > 0 or touch > 0:
                     outcome = "success" if succ > 0 else "touch"

@@ -194,7 +194,8 @@ class CLfD(Method):
         s: CLfDState = state.strategy
         accept = accept & demo.success
         demo_buffer = buffers.add_trajectories(state.demo_buffer, demo.replace(valid=demo.valid & accept))
-        trace = queries.record(s.query_starts, s.query_env_steps, s.n_queried, start[None], accept[None], state.env_steps[None])
+        trace = queries.record(s.query_starts, s.query_env_steps, s.n_queried, start[None], accept[None],
+                               state.env_steps[None])
         s = s.replace(
             candidates=C.add_candidate(s.candidates, start, C.ORIGIN_QUERY, when=accept),
             query_stage=jnp.where(accept, C.advance(s.query_stage, hp.delta_g, s.base_length), s.query_stage),
@@ -305,7 +306,8 @@ class CLfD(Method):
         evaluation's success ``q``, ``steps`` and whether c* was ``removed``)."""
         cur, h, s = self.cur, hp.method, state.strategy
         post_starts = eval_starts[i] if cur.fixed_eval_starts else self._disk_starts(k_post, cands, i, cur.n_eval, h)
-        q_post, post = self._success_rates(steps, state.learner, post_starts[None], k_roll, (any_active & state.live)[None])
+        q_post, post = self._success_rates(steps, state.learner, post_starts[None], k_roll,
+                                           (any_active & state.live)[None])
         q_post = q_post[0]
         post_steps = jnp.sum(post.length).astype(jnp.int32)  # 0 when no candidate was left (not simulated)
         if cur.update_on_eval:
@@ -319,7 +321,8 @@ class CLfD(Method):
             cands = cands.replace(active=cands.active & ~((jnp.arange(cands.active.shape[0]) == i) & remove))
             advance_base = any_active & (cands.origin[i] == C.ORIGIN_BASE) & (s.stage < last_stage)
             stage = jnp.where(advance_base, C.advance(s.stage, h.delta_g, last_stage), s.stage)
-            cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage), C.ORIGIN_BASE, advance_base)
+            cands = C.add_candidate(cands, C.base_state(s.base_states, s.base_length, stage),
+                                    C.ORIGIN_BASE, advance_base)
         s = s.replace(candidates=cands, stage=stage, iteration=s.iteration + 1,
                       curriculum_eval_steps=s.curriculum_eval_steps + eval_steps + post_steps)
         state = state.replace(strategy=s, env_steps=state.env_steps + self._counted(post_steps, h))
@@ -335,7 +338,8 @@ class CLfD(Method):
         # cube, so every start at g~ = 1 is invalid): the next query tries the next, harder
         # stage instead of asking at an impossible one forever.
         no_start = want & ~ok
-        s = s.replace(query_stage=jnp.where(no_start, C.advance(s.query_stage, h.delta_g, s.base_length), s.query_stage))
+        s = s.replace(query_stage=jnp.where(no_start,
+                                            C.advance(s.query_stage, h.delta_g, s.base_length), s.query_stage))
         state = state.replace(strategy=s)
         metrics = {"query_without_start": no_start, "query_start": start[:3]}
         if not self.demonstrator.in_graph:  # answered on the host between iterations (clfd_jax.human.live)
@@ -385,4 +389,5 @@ def query_records(queries: list[dict], train_rows: list[dict]) -> list[dict]:
         stage_before = row.get("query_stage", stage_before)
     if len(asked) != len(queries):  # (rows of another run in the file: leave the records as they are)
         return queries
-    return [{**q, "query_stage": stage, "demo_length": after - q["env_steps"]} for q, (stage, after) in zip(queries, asked)]
+    return [{**q, "query_stage": stage, "demo_length": after - q["env_steps"]}
+            for q, (stage, after) in zip(queries, asked)]

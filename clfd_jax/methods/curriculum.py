@@ -142,7 +142,8 @@ def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax
         u = jax.random.uniform(k_r)
         r = radius * (jnp.sqrt(u) if draw == "area" else u)
         a = jax.random.uniform(k_a, minval=-jnp.pi, maxval=jnp.pi)
-        return _place_hand(env, env.with_key_position(centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)])), push_hand)
+        return _place_hand(env,
+                           env.with_key_position(centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)])), push_hand)
 
     starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), n)
     return jnp.where(jnp.any(ok), starts, centre[None])

@@ -162,7 +162,8 @@ class Early(Method):
 
     @classmethod
     def config_keys(cls, cfg: Config) -> tuple[str, ...]:
-        return ("early", "curriculum.demo_budget", *demonstrators.config_keys(cfg), *cls.LEARNERS[cfg.early.learner].KEYS)
+        return ("early", "curriculum.demo_budget", *demonstrators.config_keys(cfg),
+                *cls.LEARNERS[cfg.early.learner].KEYS)
 
     def learner(self, cfg: Config | None = None) -> Learner:
         cfg = self.cfg if cfg is None else cfg
@@ -206,7 +207,8 @@ class Early(Method):
             pool, want, q_start = decide(pool, u_i, start, h.rho, s.n_queried + n_wanted, h.demo_budget)
             return (pool, n_wanted + want.astype(jnp.int32)), (want, q_start, thr)
 
-        (pool, _), (want, q_starts, thr) = jax.lax.scan(one_episode, (s.uncertainty, jnp.zeros((), jnp.int32)), (u, starts))
+        (pool, _), (want, q_starts, thr) = jax.lax.scan(one_episode,
+                                                        (s.uncertainty, jnp.zeros((), jnp.int32)), (u, starts))
         metrics.update(uncertainty=jnp.mean(u), uncertainty_max=jnp.max(u), threshold=thr[-1])
         state = state.replace(strategy=s.replace(uncertainty=pool))
         if not self.demonstrator.in_graph:  # answered on the host (clfd_jax.human.live)

@@ -167,13 +167,15 @@ class Steps:
 
         key, sub = jax.random.split(state.key)
         init = (state.learner, state.rollout_buffer, self.new_tally())
-        (learner, rollout_buffer, tally), traj = jax.lax.scan(chunk, init, (chunks, jax.random.split(sub, chunks.shape[0])))
+        (learner, rollout_buffer, tally), traj = jax.lax.scan(chunk, init,
+                                                              (chunks, jax.random.split(sub, chunks.shape[0])))
         traj = jax.tree.map(lambda x: x.reshape(-1, *x.shape[2:]), traj)
         n_eps, n_steps = starts.shape[0], jnp.sum(traj.length).astype(jnp.int32)
         metrics = means(tally)
         metrics.update(
             train_steps=n_steps,
-            train_success=jnp.mean(traj.success), train_return=jnp.sum(traj.reward) / n_eps, train_length=n_steps / n_eps,
+            train_success=jnp.mean(traj.success), train_return=jnp.sum(traj.reward) / n_eps,
+            train_length=n_steps / n_eps,
         )
         new = state.replace(
             learner=learner, rollout_buffer=rollout_buffer, key=key, env_steps=state.env_steps + n_steps,
@@ -189,5 +191,6 @@ class Steps:
         key, sub = jax.random.split(state.key)
         tally = self._tally_of(metrics)
         n_updates = jnp.where(state.live, n_updates, 0)
-        learner, tally = self.update_loop(state.learner, state.demo_buffer, state.rollout_buffer, n_updates, sub, hp, tally)
+        learner, tally = self.update_loop(state.learner, state.demo_buffer, state.rollout_buffer,
+                                          n_updates, sub, hp, tally)
         return state.replace(learner=learner, key=key), {**metrics, **means(tally)}

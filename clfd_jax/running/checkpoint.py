@@ -79,7 +79,8 @@ class RunCheckpoints:
             if not replace:
                 return
             self.manager.delete(step)
-        self.manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
+        self.manager.save(step,
+                          args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
         self.manager.wait_until_finished()
 
     def latest(self, template: Any) -> tuple[Any, dict] | None:

@@ -86,8 +86,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         "cluster's environment as JAX detects it (SLURM, Open MPI, Kubernetes)")
     g.add_argument("--coordinator", metavar="HOST:PORT", default=None,
                    help="process 0's address and a free port (process 0 serves the coordinator there); implies --distributed")
-    g.add_argument("--num-processes", type=int, default=None, help="how many processes run the sweep; implies --distributed")
-    g.add_argument("--process-id", type=int, default=None, help="this process's number, 0 .. N-1; implies --distributed")
+    g.add_argument("--num-processes", type=int, default=None,
+                   help="how many processes run the sweep; implies --distributed")
+    g.add_argument("--process-id", type=int, default=None,
+                   help="this process's number, 0 .. N-1; implies --distributed")
     g.add_argument("--connect-timeout", type=float, default=CONNECT_TIMEOUT,
                    help="seconds to wait for the coordinator and for every process to join")
     g.add_argument("--barrier-timeout", type=float, default=BARRIER_TIMEOUT,

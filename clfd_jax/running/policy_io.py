@@ -76,7 +76,8 @@ class Policy:
         protocol's ``run.eval_episodes`` starts on the start line, as the run evaluated itself):
         the success rate and each episode's start, success and length."""
         protocol = starts is None
-        starts = self.trainer.eval_starts() if protocol else jnp.asarray(starts, jnp.float32).reshape(-1, self.env.start_size)
+        starts = self.trainer.eval_starts() if protocol else jnp.asarray(starts, jnp.float32).reshape(-1,
+                                                                                                      self.env.start_size)
         if protocol:  # the run's own evaluation (its compiled program, from the compile cache when it ran here)
             key = jax.random.fold_in(self.state.key, 0x5EED)
         else:
@@ -94,7 +95,8 @@ class Policy:
 def _rollouts(trainer):
     """``trainer.steps.rollouts`` jitted for deterministic episodes (one compile per trainer and shape)."""
     if not hasattr(trainer, "_policy_rollouts"):
-        trainer._policy_rollouts = jax.jit(lambda learner, starts, key: trainer.steps.rollouts(learner, starts, key, True))
+        trainer._policy_rollouts = jax.jit(lambda learner, starts, key: trainer.steps.rollouts(learner,
+                                                                                               starts, key, True))
     return trainer._policy_rollouts
 
 
@@ -186,7 +188,8 @@ def main(argv: list[str] | None = None) -> int:
         key = jax.random.PRNGKey(args.seed)
         result["views"] = []
         for start, out in zip(shown, _view_paths(pathlib.Path(args.view), len(shown))):
-            episode = view.write_rollout(policy.env, policy.rollout_policy(), jnp.zeros(()), np.asarray(start, np.float32),
+            episode = view.write_rollout(policy.env, policy.rollout_policy(), jnp.zeros(()),
+                                         np.asarray(start, np.float32),
                                          key, out, fmt)
             result["views"].append({"path": str(out), "success": episode["success"], "length": episode["length"]})
     print(json.dumps(result))

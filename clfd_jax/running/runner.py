@@ -83,7 +83,8 @@ def state_template(trainer: Trainer, cfg: Config, sharding=None):
     """The shapes and dtypes of ``initial_state`` (on ``sharding``; default: the first device),
     for a checkpoint to restore into: nothing is simulated, no offline phase runs."""
     sharding = sharding or jax.sharding.SingleDeviceSharding(jax.local_devices()[0])
-    shapes = jax.eval_shape(trainer.init, jax.random.PRNGKey(0), _pool_shape(cfg, trainer.env), trainer.hparams_for(cfg))
+    shapes = jax.eval_shape(trainer.init, jax.random.PRNGKey(0), _pool_shape(cfg, trainer.env),
+                            trainer.hparams_for(cfg))
     return jax.tree.map(lambda x: jax.ShapeDtypeStruct(x.shape, x.dtype, sharding=sharding), shapes)
 
 
@@ -147,7 +148,8 @@ def config_changes(saved: dict, now: dict, reads: frozenset[str] | None = None, 
         for key, value in body.items():
             name = f"{section}.{key}"
             old = saved.get(section, {}).get(key, missing)
-            if name in exempt or old == value or (old is missing and reads is not None and not methods.reads(reads, name)):
+            if name in exempt or old == value or (old is missing and reads is not None
+                                                  and not methods.reads(reads, name)):
                 continue
             changes.append(f"{name}: {'(absent)' if old is missing else repr(old)} -> {value!r}")
     return changes
@@ -325,7 +327,8 @@ def write_summary(trainer: Trainer, state: TrainState, evals: list[dict], out_di
     ran, total = int(state.env_steps), cfg.run.total_env_steps
     if ran > total:
         say(f"ran {ran} env steps for run.total_env_steps={total}: the iteration that crosses the budget runs whole")
-    plots.run_curve(steps, success, out_dir / "learning_curve.png", f"{cfg.env.task} / {cfg.method.name}, seed {cfg.run.seed}",
+    plots.run_curve(steps, success, out_dir / "learning_curve.png",
+                    f"{cfg.env.task} / {cfg.method.name}, seed {cfg.run.seed}",
                     converged, total)
     summary = {
         "run": run_name(cfg), "task": cfg.env.task, "method": cfg.method.name, "seed": cfg.run.seed,

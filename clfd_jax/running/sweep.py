@@ -320,7 +320,8 @@ def _point_records(sweep: Sweep, rows: dict[str, np.ndarray]) -> list[dict]:
     for i, point in enumerate(sweep.points):
         mine = dedupe_evaluations({k: v[i, :n_points] for k, v in rows.items()})
         steps, succ = mine["env_steps"].tolist(), mine["success_rate"].astype(float).tolist()
-        last = {k.removeprefix("iter/"): to_python(v[-1]) for k, v in mine.items() if k.startswith("iter/")}  # NaN: null
+        last = {k.removeprefix("iter/"): to_python(v[-1]) for k, v in mine.items()
+                if k.startswith("iter/")}  # NaN: null
         out.append({
             "name": _point_name(point), **point,
             "final_success": succ[-1], "best_success": max(succ),
@@ -356,7 +357,8 @@ def _check_same_everywhere(sweep: Sweep, record: dict, out: pathlib.Path, resume
         changes += ([f"overrides it adds: {' '.join(added)}"] if added else []) + (
             [f"overrides it lacks: {' '.join(missing)}"] if missing else [])
         changes += runner.config_changes(a["static_config"], b["static_config"])
-        changes += [f"{k}: {a['settings'].get(k)!r} -> {v!r}" for k, v in b["settings"].items() if a["settings"].get(k) != v]
+        changes += [f"{k}: {a['settings'].get(k)!r} -> {v!r}" for k, v in b["settings"].items()
+                    if a["settings"].get(k) != v]
         changes += [f"{k}: {first[k]!r} -> {other[k]!r}" for k in ("out", "resume") if first[k] != other[k]]
         digest = [hashlib.sha256(t.encode()).hexdigest()[:12] for t in (texts[0], text)]
         raise GridError(f"process {p} was started with another sweep than process 0 (hash {digest[1]} against "

@@ -46,7 +46,8 @@ def collect(teacher, env, n: int, out: str | pathlib.Path, label: str = "free de
         start = teacher.choose_start(label=f"{label} {k} of {n}: choose the start")
         t_choose = time.monotonic()
         res = teacher.demonstrate(start, label=f"{label} {k} of {n}", chosen=True)
-        row = {"demo": k, "time": time.time(), **res.log_row(), "choose_to_end_s": round(time.monotonic() - t_choose, 3)}
+        row = {"demo": k, "time": time.time(), **res.log_row(),
+               "choose_to_end_s": round(time.monotonic() - t_choose, 3)}
         with open(log_path(out), "a") as f:
             f.write(json.dumps(row) + "\n")
         if res.demo is None:
