@@ -201,7 +201,8 @@ def print_table(results: dict) -> None:
         for name, c in configs.items():
             xla = f"{c['update_flops_xla'] / 1e9:.2f}" if c["update_flops_xla"] else "n/a"
             for i, (mode, r) in enumerate(c["modes"].items()):
-                extra = f"   {xla}/{c['update_flops_analytic'] / 1e9:.2f}, {c['floor_updates_per_s']:.1f}" if i == 0 else ""
+                extra = (f"   {xla}/{c['update_flops_analytic'] / 1e9:.2f}, {c['floor_updates_per_s']:.1f}"
+                         if i == 0 else "")
                 print(f"{batch:>6} {name:<13}{mode:<9}{r['updates_per_s']:>11.1f}{r['ms_per_update']:>11.1f}"
                       f"{r['achieved_gflops']:>9.1f}{r['fraction_of_floor']:>10.2f}{r['compile_s']:>11.1f}{extra}")
 

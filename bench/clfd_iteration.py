@@ -54,9 +54,8 @@ def main(argv: list[str]) -> dict:
     candidate_eval = jax.jit(lambda lr, s, k: tr.steps.rollouts(lr, s.reshape(-1, env.start_size), k, False).length)
     rollouts_only = jax.jit(lambda lr, s, k: tr.steps.rollouts(lr, s, k, False).length)
     # D stands in for R too: at init R is empty, and sampling cost does not depend on content.
-    updates = jax.jit(lambda st, k: tr.steps.update_loop(st.learner, st.demo_buffer, st.demo_buffer,
-                                                         a.updates, k, tr.hp,
-                                                      tr.steps.new_tally())[1]["critic_loss"])
+    updates = jax.jit(lambda st, k: tr.steps.update_loop(st.learner, st.demo_buffer, st.demo_buffer, a.updates, k,
+                                                         tr.hp, tr.steps.new_tally())[1]["critic_loss"])
     iteration = jax.jit(lambda st: {k: tr.iteration(st, tr.hp)[1][k] for k in ITERATION_METRICS})
     pieces = {
         "candidate_eval": (candidate_eval, state.learner, eval_starts, key),

@@ -80,7 +80,8 @@ def main(argv: list[str]) -> dict:
                 row[x]["speedup_vs_default"] = {b: row["default"]["timing"][b]["ms_per_control_step"]
                                                 / row[x]["timing"][b]["ms_per_control_step"] for b in row[x]["timing"]}
         rec.save(results)
-    print(f"{'task':<22}{'preset':<10}" + "".join(f"{'ms@' + str(b):>10}" for b in batches) + f"{'oracle ok':>11}{'cube m/s':>10}")
+    print(f"{'task':<22}{'preset':<10}" + "".join(f"{'ms@' + str(b):>10}" for b in batches)
+          + f"{'oracle ok':>11}{'cube m/s':>10}")
     for t, row in results["tasks"].items():
         for x, r in row.items():
             f = r["fidelity"]

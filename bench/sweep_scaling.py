@@ -93,7 +93,8 @@ def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], t
                 axes=(("run.seed", tuple(range(runs))),))
     sweep = Sweep(grid, n_devices=1, segment_points=1)
     if sweep.n_segments < warmup + segments:
-        raise SystemExit(f"run.total_env_steps / run.eval_every gives {sweep.n_segments} segments; need {warmup + segments}")
+        raise SystemExit(f"run.total_env_steps / run.eval_every gives {sweep.n_segments} segments; "
+                         f"need {warmup + segments}")
     plan = sweep.plan()
     state, hp = sweep.batch_inputs(sweep.batch_indices(plan["batch"], 0))
     for s in range(warmup):  # from the initial state, untimed (many: to time the converged regime)
@@ -110,7 +111,8 @@ def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], t
     steps = np.asarray(jax.device_get(rows["env_steps"]))[:, -1]
     per_run = float(np.mean(steps - steps0))  # env steps each run advanced while timed
     if per_run == 0:
-        raise SystemExit(f"the {segments} timed segment(s) advanced no env steps (one iteration spans them): raise --segments")
+        raise SystemExit(f"the {segments} timed segment(s) advanced no env steps (one iteration spans them): "
+                         "raise --segments")
     out = {"runs": runs, "compile_s": plan["compile_s"], "warmup_points": warmup,
            "success_rate_at_end": round(float(np.mean(np.asarray(jax.device_get(rows["success_rate"]))[:, -1])), 3),
            "timed_s": round(wall, 3), "env_steps_per_run": per_run,

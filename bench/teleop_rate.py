@@ -35,7 +35,8 @@ def main(argv: list[str]) -> dict:
         a.attempts = 1
     chromium = shutil.which("chromium") or shutil.which("chromium-browser")
     if chromium is None:
-        raise SystemExit("teleop_rate needs Chromium (apt-get install chromium) and playwright (pip install -e '.[test]')")
+        raise SystemExit("teleop_rate needs Chromium (apt-get install chromium) "
+                         "and playwright (pip install -e '.[test]')")
     from playwright import sync_api
 
     import envs

@@ -484,7 +484,8 @@ def claims_table(records: dict[tuple[str, str], dict], axis: str = "all") -> str
              f"Mann-Whitney U statistic across seeds (ties at mid-ranks), significant at p < {ALPHA}. \"Undecidable "
              f"here\": the seed counts cannot reach p < {ALPHA}, or a convergence did not come within a budget below "
              f"what the claim needs. Budget axis: {axis}.", "",
-             "| claim | task | methods | rule | statistic | ours (mean ± std over seeds, n) | verdict | why | the paper's words |",
+             "| claim | task | methods | rule | statistic | ours (mean ± std over seeds, n) | verdict | why "
+             "| the paper's words |",
              "|---|---|---|---|---|---|---|---|---|"]
     lines += [f"| {r['claim']} | {r['task']} | {r['methods']} | {r['rule']} | {r['statistic']} | {r['ours']} | "
               f"{r['verdict']} | {r['reason']} | \"{r['quote']}\" |" for r in rows]
@@ -513,4 +514,5 @@ def cost_table(records: dict[tuple[str, str], dict]) -> str:
 def _cost_cells(row: np.ndarray) -> str:
     compile_s, run_s, steps = row
     rate = steps / run_s
-    return f"{compile_s:.0f} | {run_s:.0f} | {steps:,.0f} | {rate:,.0f} | {rate / ORIGINAL_STACK_ENV_STEPS_PER_S:,.1f}x |"
+    return (f"{compile_s:.0f} | {run_s:.0f} | {steps:,.0f} | {rate:,.0f} | "
+            f"{rate / ORIGINAL_STACK_ENV_STEPS_PER_S:,.1f}x |")

@@ -170,7 +170,8 @@ class CurriculumConfig:
     count_eval_steps: bool = _f(True, "clfd: curriculum-evaluation roll-outs count toward run.total_env_steps and the "
                                       "env-step axis (the paper does not say; false counts training and demo steps "
                                       "only)")
-    # Rules where the authors' code differs from Algorithm 1 as written (configs/variants/clfd_authors.yaml sets them all)
+    # Rules where the authors' code differs from Algorithm 1 as written
+    # (configs/variants/clfd_authors.yaml sets them all)
     update_on_eval: bool = _f(False, "clfd: one learner update per curriculum-evaluation step too, candidate and "
                                      "post-update (the authors' code: every simulated step updates); false: after "
                                      "training roll-outs only (Algorithm 1)")
@@ -276,7 +277,8 @@ def _suggest(name: str, allowed) -> str:
 
 def read_yaml(path: pathlib.Path) -> dict:
     if not path.is_file():
-        known = sorted(str(p.relative_to(CONFIG_DIR)) for p in CONFIG_DIR.glob("**/*.yaml")) if CONFIG_DIR.is_dir() else []
+        known = (sorted(str(p.relative_to(CONFIG_DIR)) for p in CONFIG_DIR.glob("**/*.yaml"))
+                 if CONFIG_DIR.is_dir() else [])
         raise ConfigError(f"config file {str(path)!r} not found; configs in {CONFIG_DIR}: {', '.join(known)}")
     try:
         doc = yaml.safe_load(path.read_text())

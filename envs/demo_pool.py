@@ -66,9 +66,9 @@ def build(
         if n_kept >= size:
             break
     if n_kept < size:
-        raise DemoPoolError(f"only {n_kept} of {size} {env.spec.name} demos reached the goal within {env.spec.horizon} steps "
-                            f"in {max_rounds} rounds at pace {speed:g} and noise {noise:g}: raise the pace (--speed) or "
-                            f"lower the noise (--noise)")
+        raise DemoPoolError(f"only {n_kept} of {size} {env.spec.name} demos reached the goal within "
+                            f"{env.spec.horizon} steps in {max_rounds} rounds at pace {speed:g} and noise {noise:g}: "
+                            f"raise the pace (--speed) or lower the noise (--noise)")
     return jax.tree.map(lambda *xs: jnp.asarray(np.concatenate(xs)[:size]), *kept)
 
 
@@ -143,7 +143,8 @@ def load(path: str | pathlib.Path, env: ObstacleEnv) -> Trajectory:
     if missing:
         raise DemoPoolError(f"demo file {path} lacks {missing}; {hint}")
     if int(data["format_version"]) != FORMAT_VERSION:
-        raise DemoPoolError(f"demo file {path} has format_version {data['format_version']}, expected {FORMAT_VERSION}; {hint}")
+        raise DemoPoolError(f"demo file {path} has format_version {data['format_version']}, "
+                            f"expected {FORMAT_VERSION}; {hint}")
     if str(data["task"]) != env.spec.name:
         raise DemoPoolError(f"demo file {path} is for task {data['task']}, not {env.spec.name}; {hint}")
     n = data["length"].shape[0] if data["length"].ndim == 1 else -1
@@ -197,7 +198,8 @@ def main(argv: list[str] | None = None) -> None:
     pathlib.Path(a.out).parent.mkdir(parents=True, exist_ok=True)
     save(a.out, pool, env.spec.name)
     lengths = np.asarray(pool.length)
-    print(f"wrote {a.out}: {a.size} demos of {a.task}, length {lengths.min()}-{lengths.max()} (mean {lengths.mean():.1f})")
+    print(f"wrote {a.out}: {a.size} demos of {a.task}, "
+          f"length {lengths.min()}-{lengths.max()} (mean {lengths.mean():.1f})")
 
 
 if __name__ == "__main__":

@@ -87,7 +87,8 @@ def test_outperforming_a_baseline_that_also_solves_the_task_means_converging_soo
     records |= {(task, m): _rec(task, m, [0.0] * 6) for m in ("awac", "ddpgfd_bc")}
     assert _verdict(claims.verdicts(records), "clfd outperforms all baselines", task)["verdict"] == claims.REPRODUCED
     records[(task, "early")] = _rec(task, "early", [1.0] * 6, [20_000] * 6)  # as fast: no advantage
-    assert _verdict(claims.verdicts(records), "clfd outperforms all baselines", task)["verdict"] == claims.NOT_REPRODUCED
+    row = _verdict(claims.verdicts(records), "clfd outperforms all baselines", task)
+    assert row["verdict"] == claims.NOT_REPRODUCED
 
 
 # The paper's Section V-A numbers, 10 seeds each: (final success per seed, convergence step per seed;
@@ -133,7 +134,8 @@ def test_the_ordering_reversed_fails_the_ordering_claims():
     failed = {(r["task"], r["claim"]) for r in rows if r["verdict"] == claims.NOT_REPRODUCED}
     for task in ("reach_v0", "reach_v1", "push_v0", "push_v1"):
         assert (task, "clfd outperforms all baselines") in failed
-    assert ("reach_v0", "clfd converges ~68.6 % faster than EARLY (~22k vs ~70k env steps); clfd on all env steps") in failed
+    assert ("reach_v0",
+            "clfd converges ~68.6 % faster than EARLY (~22k vs ~70k env steps); clfd on all env steps") in failed
     assert ("reach_v1", "only clfd converges to 100 %") in failed
     # 10 seeds at 100k decide all but clfd's Push convergence (baselines' numbers, unconverged below Push's 1M)
     assert {(r["task"], r["claim"]) for r in rows if r["verdict"] == claims.UNDECIDABLE} == PUSH_CONVERGES
@@ -229,7 +231,8 @@ def test_only_clfd_converging_needs_every_baseline_run_to_the_task_budget():
             recs[(task, "early")] = _rec(task, "early", [1.0] * 5, [early_at] * 5, budget=budget)
         return recs
     row = _verdict(claims.verdicts(records(20_000)), claim, task)
-    assert row["verdict"] == claims.UNDECIDABLE and "awac not converged in a budget of 20,000 < 100,000" in row["reason"]
+    assert row["verdict"] == claims.UNDECIDABLE
+    assert "awac not converged in a budget of 20,000 < 100,000" in row["reason"]
     assert _verdict(claims.verdicts(records(100_000)), claim, task)["verdict"] == claims.REPRODUCED
     row = _verdict(claims.verdicts(records(20_000, early_at=5_000)), claim, task)
     assert row["verdict"] == claims.NOT_REPRODUCED and row["reason"].startswith("early converges too")

@@ -223,7 +223,8 @@ def test_paper_protocol_gives_each_baseline_its_own_learner():
     assert paper["early"].train.episodes_per_iteration == 1 and shared["early"].train.episodes_per_iteration == 20
     # EARLY (Hou et al. 2024): SAC-v1, 2x256, lr 3e-4, tau 0.01, batch 128 = 64 + 64.
     L, E = paper["early"].learner, paper["early"]
-    assert (E.early.learner, E.sac.alpha, E.sac.policy_reg) == ("sac", 1.0, 0.0) and shared["early"].early.learner == "awac"
+    assert (E.early.learner, E.sac.alpha, E.sac.policy_reg) == ("sac", 1.0, 0.0)
+    assert shared["early"].early.learner == "awac"
     assert (L.policy_hidden, L.critic_hidden, L.layer_norm, L.tau, L.batch_size, L.demo_fraction) == (
         (256, 256), (256, 256), False, 0.01, 128, 0.5)
 
@@ -255,7 +256,8 @@ def test_a_key_the_method_does_not_read_is_refused_with_what_to_do(tmp_path):
     assert f"early.rho (set in {f})" in _err(path=f)
     # the value the run has anyway, and a setting given to several methods at once, are accepted
     assert load_config(C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml", ["learner.lam=0.3"]).learner.lam == 0.3
-    assert load_config(C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml", ["learner.lam=0.5"], unread="ignore").learner.lam == 0.5
+    cfg = load_config(C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml", ["learner.lam=0.5"], unread="ignore")
+    assert cfg.learner.lam == 0.5
     # the pool must hold the offline demos only where a method takes them
     assert load_config(C.CONFIG_DIR / "reach_v0" / "clfd.yaml", ["demos.pool_size=4"]).demos.pool_size == 4
 

@@ -161,7 +161,11 @@ def test_uniform_arc_is_uniform_over_its_valid_part(reach):
     @jax.jit
     def sample(keys):
         starts, ok = jax.vmap(lambda k: C.sample_arc(reach, k, reference, C.ARC_SAMPLES["uniform"]))(keys)
-        on_grid = jax.vmap(lambda a: C._valid(reach, jnp.concatenate([goal + radius * jnp.array([jnp.cos(a), jnp.sin(a)]), reference[2:]])))(grid)
+
+        def on_circle(a):
+            return jnp.concatenate([goal + radius * jnp.array([jnp.cos(a), jnp.sin(a)]), reference[2:]])
+
+        on_grid = jax.vmap(lambda a: C._valid(reach, on_circle(a)))(grid)
         return starts, ok, jax.vmap(lambda s: C._valid(reach, s))(starts), on_grid
 
     starts, ok, valid, on_grid = map(np.asarray, sample(jax.random.split(jax.random.PRNGKey(6), 400)))

@@ -65,7 +65,8 @@ def test_bc_loss_hand_case():
     mask = np.array([1.0, 0.0, 1.0, 0.0], np.float32)
     is_demo = np.array([True, True, True, False])
     expected = (0.25 + (1.0 + 4.0)) / 3  # lambda2 = 1 / N_D, N_D = 3 demo rows (filtered ones included)
-    assert float(G.bc_loss(jnp.asarray(pi), jnp.asarray(a), jnp.asarray(mask), jnp.asarray(is_demo))) == pytest.approx(expected)
+    loss = G.bc_loss(jnp.asarray(pi), jnp.asarray(a), jnp.asarray(mask), jnp.asarray(is_demo))
+    assert float(loss) == pytest.approx(expected)
     none = np.zeros(4, bool)
     assert float(G.bc_loss(jnp.asarray(pi), jnp.asarray(a), jnp.zeros(4), jnp.asarray(none))) == 0.0  # no demo rows
 
@@ -75,8 +76,10 @@ def test_actor_loss_composition_against_numpy():
     hp = _hp(lambda1=0.3)
     loss, (q_pi_mean, bc, keep) = G.actor_loss(s.actor_params, s.critic_params, batch, IS_DEMO, hp, CFG)
     pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
-    q_all = lambda a: np.asarray(networks.make_critic(CFG).apply(s.critic_params, batch.obs,
-                                                                 jnp.asarray(a, jnp.float32)))  # noqa: E731
+
+    def q_all(a):
+        return np.asarray(networks.make_critic(CFG).apply(s.critic_params, batch.obs, jnp.asarray(a, jnp.float32)))
+
     q_pi, q_data = q_all(pi).min(0), q_all(batch.action).min(0)
     demo = np.asarray(IS_DEMO)
     m = demo & (q_data > q_pi)
@@ -178,7 +181,8 @@ def test_random_eps_replaces_that_share_of_training_actions_by_uniform_ones():
     obs, key = jax.random.normal(jax.random.key(1), (4000, OBS)), jax.random.key(2)
     pi = G.policy(s.actor_params, obs, CFG)
     gaussian = jnp.clip(pi + CFG.exploration_std * jax.random.normal(key, pi.shape), -1.0, 1.0)
-    np.testing.assert_array_equal(G.act(s, obs, key, CFG, jnp.array(False)), gaussian)  # random_eps 0: the key draws the noise alone
+    # random_eps 0: the key draws the noise alone
+    np.testing.assert_array_equal(G.act(s, obs, key, CFG, jnp.array(False)), gaussian)
     for eps in (0.3, 1.0):
         cfg = dataclasses.replace(CFG, random_eps=eps)
         a = np.asarray(G.act(s, obs, key, cfg, jnp.array(False)))

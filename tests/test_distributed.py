@@ -1,12 +1,7 @@
-"""A sweep over several processes (``clfd_jax/running/distributed.py``): two local processes of one
-CPU device each, talking through gloo with the coordinator on 127.0.0.1, give point for point
-(bitwise) the records of the same grid in one process on two devices; one process killed mid-sweep
-stops the other with a message naming it, and both restarted with ``--resume`` end with the records
-of the uninterrupted sweep; processes started with different sweeps, a coordinator that cannot be
-reached, bad process numbers, a grid too small for its processes and a resume with other process
-or device counts are refused, each with its message; ``python -m clfd_jax.reproduce`` with the same
-flags writes its docs on process 0 alone and refuses ``--jobs`` and ``--compile-ahead``. The grid trains on the point hand
-(``conftest.POINT``), three runs, so that the second device holds a padding copy."""
+"""A sweep over several processes (two local processes of one CPU device each, gloo on 127.0.0.1)
+gives bitwise the records of the same grid in one process on two devices, resumes after a kill, and
+refuses each mismatch with its message. The grid trains on the point hand, three runs, so that the
+second device holds a padding copy."""
 
 from __future__ import annotations
 
@@ -163,7 +158,8 @@ def test_processes_started_with_different_sweeps_are_refused(tmp_path):
         assert rc == 2, text[-3000:]
         assert re.search(r"error: process \d/2: process 1 was started with another sweep than process 0 \(hash "
                          r"[0-9a-f]{12} against [0-9a-f]{12}: overrides it adds: learner\.discount=0\.9; "
-                         r"learner\.discount: 0\.99 -> 0\.9\); start every process with the same grid", text), text[-3000:]
+                         r"learner\.discount: 0\.99 -> 0\.9\); start every process with the same grid",
+                         text), text[-3000:]
     assert not (tmp_path / "duo").exists()  # nothing written
 
 

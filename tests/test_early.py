@@ -176,7 +176,8 @@ def test_each_episode_is_judged_against_the_pool_before_it(early):
     wants, _ = _replay(before, after.u, after.start, hp.method.rho, 0, hp.method.demo_budget)
     assert int(m["queried"]) == sum(wants)
     assert float(m["threshold"]) == max(float(before.u[-1]), float(after.u[0]))  # the 2nd episode's pool
-    assert np.isfinite(float(m["uncertainty"])) and float(m["uncertainty"]) == pytest.approx(float(np.mean(after.u)), rel=1e-6)
+    assert np.isfinite(float(m["uncertainty"]))
+    assert float(m["uncertainty"]) == pytest.approx(float(np.mean(after.u)), rel=1e-6)
 
 
 def test_queries_follow_the_rule_and_the_budget(early):

@@ -86,7 +86,8 @@ def test_statistics_match_scipy_on_the_known_numbers(study):
         tests_seen.add(r["test"])
     assert tests_seen == {"t-test", "Mann-Whitney U"}  # both branches are exercised
     # the planted effects are found: clfd takes less human time, transfer only under clfd
-    assert rows["human_time_min"]["p"] < 1e-3 and rows["human_time_min"]["clfd_median"] < rows["human_time_min"]["early_median"]
+    time = rows["human_time_min"]
+    assert time["p"] < 1e-3 and time["clfd_median"] < time["early_median"]
     assert rows["transfer_success"]["test"] == "Mann-Whitney U" and rows["transfer_success"]["p"] < 1e-3
 
 

@@ -95,9 +95,11 @@ def test_free_phases_fill_the_session_folder_and_are_not_redone(fns, tables, tmp
         assert pool.length.shape == (3,) and bool(np.all(pool.success))
         rows = [json.loads(x) for x in (tmp_path / "P01" / f"phase{k}" / "demos.jsonl").read_text().splitlines()]
         assert [r["demo"] for r in rows] == [1, 2, 3] and all("human_s" in r and "failed_attempts" in r for r in rows)
-    assert json.loads((tmp_path / "P01" / "phase1" / "questionnaire.json").read_text()) == {"strategy": "from easy to hard"}
+    answers = json.loads((tmp_path / "P01" / "phase1" / "questionnaire.json").read_text())
+    assert answers == {"strategy": "from easy to hard"}
     assert not (tmp_path / "P01" / "phase4" / "questionnaire.json").exists()  # none after the transfer test
-    assert [m.env.spec.name for m in made] == ["ReachWithObstacleV0", "ReachWithObstacleV1"] and all(m.closed for m in made)
+    assert [m.env.spec.name for m in made] == ["ReachWithObstacleV0", "ReachWithObstacleV1"]
+    assert all(m.closed for m in made)
     assert session.meta()["done"] == ["phase1", "phase3", "phase4"]
     n_log = len(log)
     study.run_session(session, teacher_for, log=lambda s: None, phases=(1, 3, 4))  # finished phases: nothing asked
@@ -139,4 +141,5 @@ def test_whole_session_trains_the_phase_policies_and_analyses(fns, tables, tmp_p
     assert set(results) == {"phase1", "phase2", "phase3", "phase4"}
     assert results["phase2"]["env_steps"] >= 1500
     m = analysis.participant(tmp_path / "P")
-    assert m["failed_attempts"] == sum(r["failed_attempts"] for r in rows) and m["human_time_min"] == pytest.approx(3 / 60)
+    assert m["failed_attempts"] == sum(r["failed_attempts"] for r in rows)
+    assert m["human_time_min"] == pytest.approx(3 / 60)

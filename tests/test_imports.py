@@ -1,8 +1,6 @@
-"""No import circle in ``clfd_jax/`` or ``envs/``: every import of a project module, at the top of a
-file, inside a function or under ``if TYPE_CHECKING:`` (a type a module names is a dependency
-too, even if it is never loaded), read from the source. A circle means two modules that cannot be
-understood, or loaded, one without the other. And the imports go one way through the layers (``LAYERS``, lowest first): no
-module imports from a layer above its own."""
+"""No import circle in ``clfd_jax/`` or ``envs/`` (a circle means two modules that cannot be
+understood, or loaded, one without the other), and the imports go one way through the layers
+(``LAYERS``, lowest first). Every import counts: top level, in a function, under ``TYPE_CHECKING``."""
 
 from __future__ import annotations
 
@@ -226,5 +224,6 @@ def test_the_check_finds_a_private_read():
                "b.py": "import a\n\ndef f(t):\n    a._helper()\n    t._step()\n    return t._n, t._own\n\n_own = 1\n"}
     assert private_reads(sources) == ["b.py:4 a._helper (defined in a.py)", "b.py:5 t._step (defined in a.py)",
                                       "b.py:6 t._n (defined in a.py)"]
-    assert private_reads({**sources, "c.py": "import a\n\nclass U(a.T):\n    def g(self):\n        return self.t._step, super()._step\n"}) == [
+    subclass = "import a\n\nclass U(a.T):\n    def g(self):\n        return self.t._step, super()._step\n"
+    assert private_reads({**sources, "c.py": subclass}) == [
         *private_reads(sources), "c.py:5 self.t._step (defined in a.py)"]

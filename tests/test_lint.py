@@ -16,4 +16,4 @@ def test_ruff_check_passes():
     pytest.importorskip("ruff", reason="ruff is not installed (pip install -e '.[test]' installs it)")
     out = subprocess.run([sys.executable, "-m", "ruff", "check", "--no-cache", "--output-format", "concise", "."],
                          cwd=ROOT, capture_output=True, text=True)
-    assert out.returncode == 0, f"ruff check found problems (`ruff check --fix` sorts imports):\n{out.stdout}{out.stderr}"
+    assert out.returncode == 0, f"ruff check (`ruff check --fix` sorts imports):\n{out.stdout}{out.stderr}"

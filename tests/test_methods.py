@@ -60,7 +60,8 @@ def test_iteration_counts_every_step_and_advances_the_base_stage(clfd):
     n_active_before = int(jnp.sum(state.strategy.candidates.active))
     assert int(m["eval_steps"]) > 0 and n_active_before == 1
     assert int(new.env_steps) == int(m["eval_steps"]) + int(m["train_steps"]) + int(m["post_steps"])
-    assert int(new.strategy.curriculum_eval_steps) == int(m["curriculum_eval_steps"]) == int(m["eval_steps"]) + int(m["post_steps"])
+    assert (int(new.strategy.curriculum_eval_steps) == int(m["curriculum_eval_steps"])
+            == int(m["eval_steps"]) + int(m["post_steps"]))
     assert int(m["updates"]) == int(m["train_steps"])  # utd 1: one update per training step
     # eval roll-outs of the active candidate and the training roll-outs entered R
     assert int(new.rollout_buffer.size) == int(m["eval_steps"]) + int(m["train_steps"])
@@ -107,7 +108,8 @@ def test_removal_exactly_when_post_update_success_reaches_w(clfd, w):
 def test_empty_list_trains_from_rho0_without_queries(clfd):
     trainer, state = clfd
     s = state.strategy
-    empty = state.replace(strategy=s.replace(candidates=s.candidates.replace(active=jnp.zeros_like(s.candidates.active))))
+    none_active = s.candidates.replace(active=jnp.zeros_like(s.candidates.active))
+    empty = state.replace(strategy=s.replace(candidates=none_active))
     new, m = trainer.iteration(empty, _with(trainer, query_every=1))
     assert not bool(m["curriculum_active"])
     assert int(m["eval_steps"]) == 0 and int(m["post_steps"]) == 0
@@ -238,7 +240,8 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
     assert f"{ran}/{ran}" in last_bar and f"success={summary['final_success']:.2f}" in last_bar
     assert f"stage={summary['final_stage']}/{summary['base_length']}" in last_bar  # clfd's own fields (Method.progress)
     assert "warning" not in err.lower()
-    assert (run_dir / "learning_curve.png").stat().st_size > 0 and summary["learning_curve"].endswith("learning_curve.png")
+    assert (run_dir / "learning_curve.png").stat().st_size > 0
+    assert summary["learning_curve"].endswith("learning_curve.png")
     assert summary["convergence_step"] is None and summary["convergence_note"]
     assert summary["queries"] and all(q["demo_length"] > 0 for q in summary["queries"])
     assert summary["queries"][0]["query_stage"] == 1
@@ -277,7 +280,9 @@ def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path, tiny):
                       [*tiny("clfd", POINT), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
                                                      "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
     with pytest.raises(runner.TrainingDiverged,
-                       match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ \((the replay data is finite|non-finite transitions).*learner.critic_lr.*checkpoint of step 0: `python train.py --resume"):
+                       match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ "
+                             r"\((the replay data is finite|non-finite transitions).*learner.critic_lr.*"
+                             r"checkpoint of step 0: `python train.py --resume"):
         runner.run(cfg, progress=False, trainer=trainer)
     run_dir = tmp_path / runner.run_name(cfg)
     assert metrics_log.read(run_dir / "metrics.jsonl", "eval")  # the evaluation at step 0
@@ -304,7 +309,8 @@ def test_a_divergence_message_says_whether_the_replay_data_went_bad_first():
         return types.SimpleNamespace(demo_buffer=buffers.ReplayBuffer.create(8, 4), rollout_buffer=buf,
                                      env_steps=jnp.int32(env_steps))
 
-    assert runner.divergence_source(state(10, 100), state(20, 110)) == "the replay data is finite: the learner itself diverged"
+    assert (runner.divergence_source(state(10, 100), state(20, 110))
+            == "the replay data is finite: the learner itself diverged")
     message = runner.divergence_source(state(10, 100), state(20, 110, nan_row=15))
     assert "rollout_buffer: 1 of 20 rows, the first written 5 rows into this iteration" in message
     assert "written before this iteration" in runner.divergence_source(state(10, 100), state(20, 110, nan_row=3))
@@ -345,7 +351,8 @@ def test_a_demonstrator_answers_in_the_graph_or_leaves_the_query_to_the_host():
 
     def made(name):
         run = dataclasses.replace(cfg, curriculum=dataclasses.replace(cfg.curriculum, demonstrator=name))
-        return demonstrators.make(run, env, lambda pool, start: ("from the pool", pool, start)), demonstrators.config_keys(run)
+        from_pool = demonstrators.make(run, env, lambda pool, start: ("from the pool", pool, start))
+        return from_pool, demonstrators.config_keys(run)
 
     (pool, pool_keys), (expert, _), (person, person_keys) = made("pool"), made("oracle"), made("human")
     assert pool.in_graph and pool("P", "s", "k") == ("from the pool", "P", "s")

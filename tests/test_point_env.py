@@ -147,7 +147,8 @@ def test_straight_line_to_goal_touches_the_wall(fns):
     direction = np.asarray((f.env.goal - start) / jnp.linalg.norm(f.env.goal - start))
     steps = _run(f, start, [direction] * 20)
     first = next(i for i, s in enumerate(steps) if s.done)
-    assert steps[first].reward == -1000.0 and steps[first].metrics["touched"] == 1.0 and steps[first].metrics["success"] == 0.0
+    assert steps[first].reward == -1000.0
+    assert steps[first].metrics["touched"] == 1.0 and steps[first].metrics["success"] == 0.0
     assert all(s.reward == -1.0 and not s.done for s in steps[:first])
     assert bool(f.env.hand_touches(jnp.asarray(steps[first].obs[:3])))
 
@@ -159,7 +160,8 @@ def test_success_gives_plus_1000_and_ends(fns):
     first = next(i for i, s in enumerate(steps) if s.done)
     assert first == 1  # 12 cm at 5 cm a step: 7 cm, then 2 cm from the goal (success radius 5 cm)
     assert steps[0].reward == -1.0
-    assert steps[first].reward == 1000.0 and steps[first].metrics["success"] == 1.0 and steps[first].metrics["touched"] == 0.0
+    assert steps[first].reward == 1000.0
+    assert steps[first].metrics["success"] == 1.0 and steps[first].metrics["touched"] == 0.0
     np.testing.assert_allclose(steps[first].info["achieved"], goal + np.array([0.0, 0.02, 0.0]), atol=1e-6)
 
 

@@ -126,7 +126,8 @@ def test_with_workers_this_process_starts_no_jax_backend_before_them(tmp_path):
         "def workers(*args, **kwargs):\n"
         "    print('backend started before the workers:', xb.backends_are_initialized()); sys.exit(0)\n"
         "reproduce.run_in_workers = workers\n"
-        f"reproduce.main(['--tasks', 'reach_v0', '--methods', 'awac,early', '--jobs', '2', '--out', r'{tmp_path / 'r'}',"
+        "reproduce.main(['--tasks', 'reach_v0', '--methods', 'awac,early', '--jobs', '2',"
+        f" '--out', r'{tmp_path / 'r'}',"
         f" '--docs', r'{tmp_path / 'd'}', '--no-progress'])\n"
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, timeout=120)

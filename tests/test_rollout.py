@@ -35,9 +35,11 @@ def test_inactive_episodes_are_not_simulated_and_leave_the_others_unchanged(fns)
     active = jnp.array([True, False, True, False])
     full = jax.jit(lambda s, k: run_episodes(env, policy, jnp.zeros(3), s, k))(starts, keys)
     for chunk in (0, 16):
-        some = jax.jit(lambda s, k, a, c=chunk: run_episodes(env, policy, jnp.zeros(3), s, k, c, a))(starts, keys, active)
+        some = jax.jit(lambda s, k, a, c=chunk: run_episodes(env, policy, jnp.zeros(3), s, k, c, a))(
+            starts, keys, active)
         for name, a, b in zip(full.__dataclass_fields__, jax.tree.leaves(full), jax.tree.leaves(some)):
             np.testing.assert_array_equal(np.asarray(a)[np.asarray(active)],
                                           np.asarray(b)[np.asarray(active)], err_msg=name)
         np.testing.assert_array_equal(np.asarray(some.length), np.where(np.asarray(active), np.asarray(full.length), 0))
-        assert not np.any(np.asarray(some.valid)[~np.asarray(active)]) and not np.any(np.asarray(some.success)[~np.asarray(active)])
+        idle = ~np.asarray(active)
+        assert not np.any(np.asarray(some.valid)[idle]) and not np.any(np.asarray(some.success)[idle])

@@ -114,7 +114,8 @@ def add_transitions(buffer: ReplayBuffer, steps: Transitions, valid: jax.Array) 
     obs_size = buffer.data.obs.shape[-1]
     action_size = buffer.data.action.shape[-1]
     if steps.obs.shape != (*lead, obs_size) or steps.next_obs.shape != (*lead, obs_size):
-        raise ValueError(f"obs/next_obs must have shape {(*lead, obs_size)}, got {steps.obs.shape}, {steps.next_obs.shape}")
+        raise ValueError(f"obs/next_obs must have shape {(*lead, obs_size)}, "
+                         f"got {steps.obs.shape}, {steps.next_obs.shape}")
     if steps.action.shape != (*lead, action_size):
         raise ValueError(f"action must have shape {(*lead, action_size)}, got {steps.action.shape}")
     if steps.reward.shape != lead or steps.done.shape != lead:

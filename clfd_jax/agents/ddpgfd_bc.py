@@ -3,7 +3,7 @@
 Pure functions, like ``awac``, on the shared ``networks`` and ``optim``:
 
     bound = learner(load_config("configs/reach_v0/ddpgfd_bc.yaml"))   # every value from the run config
-    cfg, hp = bound.static, bound.hparams   # DDPGfDBCAgentConfig (static: shapes, exploration), DDPGfDBCHparams (traced)
+    cfg, hp = bound.static, bound.hparams   # DDPGfDBCAgentConfig (static), DDPGfDBCHparams (traced)
     state = init(key, obs_size, action_size, cfg)
     state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: [B] bool
 

@@ -59,7 +59,8 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--json", action="store_true", help="one JSON object per run instead of a table row")
     a = p.parse_args(argv)
     if not a.json:
-        print("| run | env steps | updates | candidate eval | post-update eval | training | q = 0 | 0 < q < w | q >= w |")
+        print("| run | env steps | updates | candidate eval | post-update eval | training "
+              "| q = 0 | 0 < q < w | q >= w |")
         print("|---|---|---|---|---|---|---|---|---|")
     for run in a.runs:
         log = run / "metrics.jsonl"
@@ -75,7 +76,8 @@ def main(argv: list[str] | None = None) -> None:
             continue
         s = c["share_of_candidate_eval"]
         print(f"| {run.name} | {c['env_steps']:,.0f} | {c['updates']:,} | {c['share_candidate_eval']:.0%} | "
-              f"{c['share_post_eval']:.0%} | {c['share_training']:.0%} | {s['q=0']:.0%} | {s['0<q<w']:.0%} | {s['q>=w']:.0%} |")
+              f"{c['share_post_eval']:.0%} | {c['share_training']:.0%} | "
+              f"{s['q=0']:.0%} | {s['0<q<w']:.0%} | {s['q>=w']:.0%} |")
 
 
 if __name__ == "__main__":

@@ -103,7 +103,8 @@ def _draw_curves(ax, curves: Mapping[str, tuple[Sequence[float], np.ndarray]]) -
     ax.legend(fontsize=7)
 
 
-def learning_curves(curves: Mapping[str, tuple[Sequence[float], np.ndarray]], path: str | pathlib.Path, title: str) -> None:
+def learning_curves(curves: Mapping[str, tuple[Sequence[float], np.ndarray]], path: str | pathlib.Path,
+                    title: str) -> None:
     """One line per label: the mean over seeds of success rate vs env steps, shaded min-max.
     ``curves[label] = (grid, per_seed)`` with ``per_seed`` of shape [seeds, len(grid)]."""
     fig, ax = plt.subplots(figsize=(6, 4))
@@ -144,7 +145,8 @@ def _training_axis(evals: Sequence[Mapping], iterations: Sequence[Mapping]) -> n
     return np.asarray(out)
 
 
-def curriculum_trace(spec, rows: Sequence[Mapping], path: str | pathlib.Path, w: float, title: str | None = None) -> None:
+def curriculum_trace(spec, rows: Sequence[Mapping], path: str | pathlib.Path, w: float,
+                     title: str | None = None) -> None:
     """A clfd run's curriculum beside its learning curve, from its ``metrics.jsonl`` rows: the
     evaluation success on both budget axes; per iteration the base-demo and query-demo stages
     (g / T_b, g~ / T_b), the queries and removals; every candidate's distance to the goal

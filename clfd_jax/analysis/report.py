@@ -54,7 +54,8 @@ def table_row(label: str, result: dict) -> str:
     return "| " + " | ".join([label, *summary_cells(result)]) + " |"
 
 
-TABLE_HEAD = ("| method | seeds | final success | converged | median convergence step | reached 95 % | median first step at 95 % |\n"
+TABLE_HEAD = ("| method | seeds | final success | converged | median convergence step | reached 95 % "
+              "| median first step at 95 % |\n"
               "|---|---|---|---|---|---|---|")
 
 

@@ -19,7 +19,8 @@ import envs
 from clfd_jax.analysis.eval_cost import cost
 
 HEADER = ("| run | env steps | updates | candidate / post-update evaluation | stage g of T_b reached | "
-          "farthest candidate at q >= w (cm from the goal) | queries | evaluation success: last, best | training success: best (env steps) |")
+          "farthest candidate at q >= w (cm from the goal) | queries | evaluation success: last, best | "
+          "training success: best (env steps) |")
 
 
 def within_budget(rows: list[dict], budget: float | None) -> list[dict]:
@@ -65,7 +66,8 @@ def row(rows: list[dict], w: float, goal_xy: np.ndarray) -> dict:
 
 def markdown(name: str, r: dict) -> str:
     return (f"| {name} | {r['env_steps']:,.0f} | {r['updates']:,} | {r['candidate_eval']:.0%} / {r['post_eval']:.0%} | "
-            f"{r['stage']} of {r['base_length']} | {r['mastered_cm']:.1f} | {r['queries']} | {r['eval_last']:.2f}, {r['eval_best']:.2f} | "
+            f"{r['stage']} of {r['base_length']} | {r['mastered_cm']:.1f} | {r['queries']} | "
+            f"{r['eval_last']:.2f}, {r['eval_best']:.2f} | "
             f"{r['train_best']:.2f} ({r['train_best_at']:,}) |")
 
 

@@ -58,7 +58,8 @@ def write_tables(out: pathlib.Path, grid, points: list[dict]) -> str:
         for p in points:
             w.writerow([p.get(c) for c in cols])
     keys = [k for k in knobs if k != SEED]
-    lines = [f"| {' | '.join(keys)} | seeds | final success (mean ± std) | convergence step (median) | converged | diverged |",
+    lines = [f"| {' | '.join(keys)} | seeds | final success (mean ± std) | convergence step (median) "
+             "| converged | diverged |",
              "|" + "---|" * (len(keys) + 5)]
     for setting, group in settings(grid, points).items():
         final = np.array([p["final_success"] for p in group])
@@ -92,7 +93,8 @@ def write_knob_plots(out: pathlib.Path, grid, points: list[dict]) -> list[pathli
                 setting.insert(j, x)
                 group = groups.get(tuple(setting), [])
                 final = np.array([p["final_success"] for p in group], float)
-                conv = np.array([np.nan if p["convergence_step"] is None else p["convergence_step"] for p in group], float)
+                conv = np.array([np.nan if p["convergence_step"] is None else p["convergence_step"]
+                                 for p in group], float)
                 mean_s.append(final.mean() if len(final) else np.nan)
                 std_s.append(final.std() if len(final) else np.nan)
                 med_c.append(np.nanmedian(conv) if np.any(~np.isnan(conv)) else np.nan)

@@ -65,7 +65,8 @@ class Candidates:
         )
 
 
-def add_candidate(c: Candidates, centre: jax.Array, origin: int | jax.Array, when: jax.Array | bool = True) -> Candidates:
+def add_candidate(c: Candidates, centre: jax.Array, origin: int | jax.Array,
+                  when: jax.Array | bool = True) -> Candidates:
     """Puts a new active candidate in the first free slot (if ``when``); counts it as dropped
     when the table is full."""
     free = ~c.active
@@ -142,8 +143,8 @@ def sample_disk(env: ObstacleEnv, key: jax.Array, centre: jax.Array, radius: jax
         u = jax.random.uniform(k_r)
         r = radius * (jnp.sqrt(u) if draw == "area" else u)
         a = jax.random.uniform(k_a, minval=-jnp.pi, maxval=jnp.pi)
-        return _place_hand(env,
-                           env.with_key_position(centre, centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)])), push_hand)
+        key_xy = centre[:2] + r * jnp.array([jnp.cos(a), jnp.sin(a)])
+        return _place_hand(env, env.with_key_position(centre, key_xy), push_hand)
 
     starts, ok = rejection_sample(key, propose, lambda s: _valid(env, s), n)
     return jnp.where(jnp.any(ok), starts, centre[None])
@@ -172,8 +173,9 @@ def sample_arc(env: ObstacleEnv, key: jax.Array, reference: jax.Array, n_samples
     """A query start of the same difficulty as ``reference``: on the goal-centred arc through
     it (radius = xy distance to the goal). Push: the hand as ``sample_disk`` places it, the
     reference's hand-cube offset turned with the cube about the goal (``"behind"``: a reference
-    from a pushing-contact state would otherwise give no valid start). ``rule="uniform"``: uniform over the arc's valid part, the first valid of
-    ``n_samples`` proposals uniform over the whole circle (the paper's distribution).
+    from a pushing-contact state would otherwise give no valid start). ``rule="uniform"``: uniform
+    over the arc's valid part, the first valid of ``n_samples`` proposals uniform over the whole
+    circle (the paper's distribution).
     ``"farthest"``: of ``n_samples`` proposals within +-90 degrees of the goal-to-reference
     direction, the valid one farthest from ``reference`` (the prototype's rule).
 

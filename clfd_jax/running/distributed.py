@@ -46,7 +46,8 @@ from typing import Any
 
 CONNECT_TIMEOUT = 120  # s a process waits for the coordinator (and JAX for every process to join)
 BARRIER_TIMEOUT = 3600  # s a process waits at a barrier for the others (the skew of a segment between hosts)
-STARTUP_TIMEOUT = 1800  # s at least at the points before the first segment and after the last (compiles, restores, report)
+# s at least at the points before the first segment and after the last (compiles, restores, report)
+STARTUP_TIMEOUT = 1800
 HEARTBEAT_TIMEOUT = 100  # s of silence after which JAX's coordination service declares a process dead (JAX's default)
 EXIT_LOST = 3  # the exit status after another process was lost
 
@@ -85,7 +86,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="join a multi-process sweep; what the three flags below do not give is read from the "
                         "cluster's environment as JAX detects it (SLURM, Open MPI, Kubernetes)")
     g.add_argument("--coordinator", metavar="HOST:PORT", default=None,
-                   help="process 0's address and a free port (process 0 serves the coordinator there); implies --distributed")
+                   help="process 0's address and a free port (process 0 serves the coordinator there); "
+                        "implies --distributed")
     g.add_argument("--num-processes", type=int, default=None,
                    help="how many processes run the sweep; implies --distributed")
     g.add_argument("--process-id", type=int, default=None,

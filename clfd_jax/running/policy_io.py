@@ -76,8 +76,8 @@ class Policy:
         protocol's ``run.eval_episodes`` starts on the start line, as the run evaluated itself):
         the success rate and each episode's start, success and length."""
         protocol = starts is None
-        starts = self.trainer.eval_starts() if protocol else jnp.asarray(starts, jnp.float32).reshape(-1,
-                                                                                                      self.env.start_size)
+        starts = (self.trainer.eval_starts() if protocol
+                  else jnp.asarray(starts, jnp.float32).reshape(-1, self.env.start_size))
         if protocol:  # the run's own evaluation (its compiled program, from the compile cache when it ran here)
             key = jax.random.fold_in(self.state.key, 0x5EED)
         else:
@@ -95,8 +95,8 @@ class Policy:
 def _rollouts(trainer):
     """``trainer.steps.rollouts`` jitted for deterministic episodes (one compile per trainer and shape)."""
     if not hasattr(trainer, "_policy_rollouts"):
-        trainer._policy_rollouts = jax.jit(lambda learner, starts, key: trainer.steps.rollouts(learner,
-                                                                                               starts, key, True))
+        trainer._policy_rollouts = jax.jit(
+            lambda learner, starts, key: trainer.steps.rollouts(learner, starts, key, True))
     return trainer._policy_rollouts
 
 
@@ -126,8 +126,8 @@ def check_run_dir(run_dir: pathlib.Path) -> None:
     """``NoRun`` with what is there instead, unless ``run_dir`` holds a run with checkpoints."""
     if not run_dir.is_dir():
         parent = run_dir.parent if run_dir.parent.is_dir() else None
-        runs = sorted(p.name for p in parent.iterdir() if (p / "config.yaml").is_file() or (p / "sweep.yaml").is_file()) \
-            if parent else []
+        runs = sorted(p.name for p in parent.iterdir()
+                      if (p / "config.yaml").is_file() or (p / "sweep.yaml").is_file()) if parent else []
         there = f"; runs in {parent}: {', '.join(runs)}" if runs else ""
         raise NoRun(f"no run folder {run_dir}{there}")
     if not (run_dir / "config.yaml").is_file():

@@ -55,8 +55,8 @@ def divergence_source(before: TrainState, after: TrainState) -> str:
         if bad.size:
             start = int(getattr(before, name).insert)
             first = int(np.min((bad - start) % capacity))  # in write order from this iteration's first row
-            where = f"the first written {first} rows into this iteration" if first < int(after.env_steps - before.env_steps) \
-                else "written before this iteration"
+            where = (f"the first written {first} rows into this iteration"
+                     if first < int(after.env_steps - before.env_steps) else "written before this iteration")
             found.append(f"{name}: {bad.size} of {size} rows, {where}")
     if found:
         return "non-finite transitions in the replay data: " + "; ".join(found)
@@ -267,7 +267,8 @@ class HostLoop:
         if not self.evals or self.evals[-1]["env_steps"] != self.steps():  # (a resumed finished run has it)
             self.evaluate()
         self.bar.set_postfix({**self.fix, "success": f"{self.evals[-1]['success_rate']:.2f}"})  # the final evaluation's
-        self.next_eval = (self.steps() // self.eval_every + 1) * self.eval_every  # a resume that goes on does not redo it
+        # a resume that goes on does not redo it
+        self.next_eval = (self.steps() // self.eval_every + 1) * self.eval_every
         self.checkpoint(final=True)
 
     def iterate(self) -> int:
@@ -282,7 +283,8 @@ class HostLoop:
             raise TrainingDiverged(
                 f"The {trainer.cfg.method.name} run's losses became NaN/inf between env steps {before} and "
                 f"{int(m['env_steps'])}, first at update {int(m['first_nonfinite_update'])} of the iteration's "
-                f"{int(m['updates'])} ({divergence_source(self.state, new_state)}); {trainer.learner.divergence_advice}, "
+                f"{int(m['updates'])} ({divergence_source(self.state, new_state)}); "
+                f"{trainer.learner.divergence_advice}, "
                 f"then rerun (metrics so far: {self.out_dir / 'metrics.jsonl'}; the state before the diverging "
                 f"iteration is the checkpoint of step {before}: `python train.py --resume {self.out_dir}` repeats that "
                 f"iteration)"

@@ -262,8 +262,9 @@ class Sweep:
             f"{self.n_processes} processes x {self.n_local} x {plan['device']}"
         padded = n_batches * batch - n
         log(f"sweep {self.grid.name}: {n} runs on {where}; state {plan['per_run_state_mb']} MB/run; "
-            f"program for {batch} runs needs {plan['program_mb']} MB per device of {plan['memory_limit_mb']} MB planned -> "
-            f"{n_batches} batch(es) of {batch}; {self.n_segments} segment(s) of {self.segment_points} evaluation points; "
+            f"program for {batch} runs needs {plan['program_mb']} MB per device of {plan['memory_limit_mb']} MB "
+            f"planned -> {n_batches} batch(es) of {batch}; {self.n_segments} segment(s) of {self.segment_points} "
+            "evaluation points; "
             f"compiled in {compile_s:.1f} s"
             + (f"; {padded} padding copies of the last run fill the last batch (dropped)" if padded else ""))
         self._plan = plan
@@ -279,9 +280,9 @@ class Sweep:
             most = math.ceil(n / per_process)
             raise GridError(
                 f"the grid has {n} runs; over {self.n_processes} processes x {self.n_local} devices they go "
-                f"{batch // len(self.devices)} per device, {per_process} per process, so process {self.n_processes - 1} "
-                f"would run only padding copies: run it on at most {most} processes, or fewer devices per process "
-                f"(--devices), or sweep more runs")
+                f"{batch // len(self.devices)} per device, {per_process} per process, "
+                f"so process {self.n_processes - 1} would run only padding copies: run it on at most {most} "
+                f"processes, or fewer devices per process (--devices), or sweep more runs")
 
     def gather(self, rows):
         """A segment's rows, whole, on every process (process 0 writes them; every process saves them)."""
