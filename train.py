@@ -34,7 +34,8 @@ def sweep_main(argv) -> int:
     p.add_argument("--devices", type=int, default=None,
                    help="local devices to shard the runs over, per process (default: all; a resume: as started)")
     p.add_argument("--segment-points", type=int, default=None,
-                   help="evaluation points per compiled call (progress and checkpoints in between; default: 1/10 of the run)")
+                   help="evaluation points per compiled call (progress and checkpoints in between; "
+                        "default: 1/10 of the run)")
     p.add_argument("--max-batch", type=int, default=None, help="at most this many runs at once (default: what fits)")
     p.add_argument("--out-dir", default=None, help="root of the sweep folder (default: the config's run.out_dir)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar (e.g. for logs)")
@@ -51,9 +52,9 @@ def sweep_main(argv) -> int:
     except distributed.DistributedError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    from clfd_jax.running import runner, sweep
     from clfd_jax.config import ConfigError
     from clfd_jax.core.grid import load_grid
+    from clfd_jax.running import runner, sweep
 
     try:
         if args.resume:

@@ -1,6 +1,7 @@
 """The comparison command: every method on one task for N seeds, one figure and one table.
 
-    python -m clfd_jax.compare --task reach_v0 --seeds 3 [--methods clfd,awac] [--protocol shared] [section.key=value ...]
+    python -m clfd_jax.compare --task reach_v0 --seeds 3 [--methods clfd,awac] [--protocol shared]
+                               [section.key=value ...]
 
 Runs the task's ``configs/<task>/<method>.yaml`` (``envs.tasks``) under ``--protocol`` (``method.protocol``; default
 ``paper``: each baseline on its own paper's learner) + the overrides, applied to every method
@@ -19,11 +20,11 @@ from __future__ import annotations
 import argparse
 import pathlib
 
+from clfd_jax import config
 from clfd_jax.analysis import report
+from clfd_jax.config import PROTOCOLS
 from clfd_jax.running import compile_cache, other_protocol
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
-from clfd_jax import config
-from clfd_jax.config import PROTOCOLS
 from clfd_jax.running.curves import run_seeds
 from envs import tasks
 
@@ -35,7 +36,8 @@ def main(argv=None) -> str:
     p.add_argument("--seeds", type=int, default=3, help="seeds 0..N-1 for every method")
     p.add_argument("--methods", default=",".join(config.METHODS), help="comma-separated methods")
     add_comparison_arguments(
-        p, PROTOCOLS, out_help="folder for the records, runs, figure and table (default: runs/compare/<protocol>/<task>)",
+        p, PROTOCOLS,
+        out_help="folder for the records, runs, figure and table (default: runs/compare/<protocol>/<task>)",
         progress_help="no progress bars (e.g. for logs)",
         overrides_help="config overrides for every method and seed, e.g. run.total_env_steps=40000")
     a = p.parse_args(argv)
@@ -57,7 +59,8 @@ def main(argv=None) -> str:
             run_seeds(path, seeds, overrides, out / f"{method}.json", progress=not a.no_progress)
         records[method] = elsewhere or out / f"{method}.json"
     title = f"{tasks.TASKS[a.task].env}, {a.seeds} seeds, protocol {a.protocol}"
-    table = report.main([f"{m}={records[m]}" for m in methods] + ["--out", str(out / "comparison.png"), "--title", title])
+    table = report.main([f"{m}={records[m]}" for m in methods] + ["--out", str(out / "comparison.png"),
+                                                                  "--title", title])
     (out / "table.md").write_text(f"Protocol: {a.protocol}.\n\n{table}\n")
     return table
 

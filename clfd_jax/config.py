@@ -29,8 +29,21 @@ import dataclasses
 import pathlib
 
 from clfd_jax.schema import (
-    CONFIG_DIR, DEFAULTS_PATH, PROTOCOLS, Config, ConfigError, build, config_to_dict, merge,
-    parse_override, protocol_free, protocol_layer, read_yaml, runs_of, save_config, under_other_protocols,
+    CONFIG_DIR,
+    DEFAULTS_PATH,
+    PROTOCOLS,
+    Config,
+    ConfigError,
+    build,
+    config_to_dict,
+    merge,
+    parse_override,
+    protocol_free,
+    protocol_layer,
+    read_yaml,
+    runs_of,
+    save_config,
+    under_other_protocols,
 )
 
 
@@ -193,8 +206,9 @@ def run_name(cfg: Config) -> str:
     return f"{tasks.find(cfg.env.task).short}_{cfg.method.name}_s{cfg.run.seed}"
 
 
+# the registries in capitals (METHODS, ...) are looked up on access by ``__getattr__``, so not listed
 __all__ = [
-    "CONFIG_DIR", "DEFAULTS_PATH", "DEMONSTRATORS", "EARLY_LEARNERS", "METHODS", "PROTOCOLS", "WEIGHTINGS",
+    "CONFIG_DIR", "DEFAULTS_PATH", "PROTOCOLS",
     "Config", "ConfigError", "config_to_dict", "load_config", "parse_override", "protocol_free", "protocol_layer",
     "read_yaml", "registries", "run_name", "runs_of", "save_config", "under_other_protocols",
 ]

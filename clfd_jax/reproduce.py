@@ -47,16 +47,15 @@ import numpy as np
 import yaml
 from tqdm.auto import tqdm
 
-from envs import tasks as task_records
-from clfd_jax import claims
+from clfd_jax import claims, config
 from clfd_jax.analysis import plots, report, stats, sweep_report
+from clfd_jax.analysis.stats import TRAINING_AXIS
+from clfd_jax.config import PROTOCOLS, protocol_free
+from clfd_jax.core.grid import Grid
 from clfd_jax.running import compile_cache, distributed, other_protocol, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
-from clfd_jax import config
-from clfd_jax.config import PROTOCOLS, protocol_free
-from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.running.curves import first_reaching
-from clfd_jax.core.grid import Grid
+from envs import tasks as task_records
 
 BUDGET_AXES = ("all", "training")  # --budget-axis: what clfd's budget counts (curriculum.count_eval_steps)
 
@@ -195,15 +194,16 @@ def side_by_side(records: dict[tuple[str, str], dict], not_run: list[tuple[str, 
     paper's rule (``stats.convergence_step``) and the first step at 95 % (``report.summary_cells``),
     the mean success at the task's ``CHECKPOINTS``; the sweeps in ``not_run`` (``--report-only``'s
     unfinished, under ``protocol``) as rows that say so."""
-    lines = ["| task | method | protocol | seeds | final success (mean ± std) | converged | median convergence step | reached 95 % "
-             "| median first step at 95 % | mean success at checkpoints | diverged | paper |",
+    lines = ["| task | method | protocol | seeds | final success (mean ± std) | converged | median convergence step "
+             "| reached 95 % | median first step at 95 % | mean success at checkpoints | diverged | paper |",
              "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     order = {t: i for i, t in enumerate(task_records.TASKS)}, {m: i for i, m in enumerate(config.METHODS)}
     order[1][TRAINING_AXIS] = order[1]["clfd"] + 0.5  # (with_training_axis's rows, after clfd's)
     for task, method in sorted([*records, *not_run], key=lambda job: (order[0][job[0]], order[1][job[1]])):
         record = task_records.TASKS[task]
         if (task, method) not in records:
-            lines.append(f"| {record.env} | {method} | {protocol} | not run yet | | | | | | | | {record.paper.get(method, '')} |")
+            lines.append(f"| {record.env} | {method} | {protocol} | not run yet | | | | | | | | "
+                         f"{record.paper.get(method, '')} |")
             continue
         rec = records[(task, method)]
         checkpoints = record.checkpoints
@@ -231,7 +231,8 @@ def parser() -> argparse.ArgumentParser:
         progress_help="no progress bars: a line per segment (e.g. for logs)",
         overrides_help="config overrides for every run, e.g. learner.batch_size=512")
     p.add_argument("--budget", action="append", default=[], metavar="TASK=STEPS",
-                   help=f"env-step budget of a task, repeatable (defaults: {', '.join(f'{t}={b}' for t, b in ((r.short, r.budget) for r in task_records.TASKS.values()))})")
+                   help="env-step budget of a task, repeatable (defaults: "
+                        f"{', '.join(f'{r.short}={r.budget}' for r in task_records.TASKS.values())})")
     p.add_argument("--budget-axis", choices=BUDGET_AXES, default="all",
                    help="all: clfd's budget counts every simulated step; training: its training and demo steps only")
     p.add_argument("--docs", default=None,
@@ -241,8 +242,8 @@ def parser() -> argparse.ArgumentParser:
                         "where compiling is host work that would otherwise leave the device idle, and a sweep runs "
                         "longer than the next one compiles; 0 on CPU and in several processes)")
     p.add_argument("--jobs", type=int, default=1, metavar="N",
-                   help="run the sweeps in N worker processes at once (default %(default)s: one after another in this one; "
-                        "more only pays on CPU cores left idle, not on one GPU)")
+                   help="run the sweeps in N worker processes at once (default %(default)s: one after another in "
+                        "this one; more only pays on CPU cores left idle, not on one GPU)")
     p.add_argument("--report-only", action="store_true",
                    help="run nothing: the figure and table from the sweeps finished under --out, the others listed "
                         "as not run yet (e.g. after a sitting that finished some of them)")
@@ -293,7 +294,8 @@ def read_arguments(a: argparse.Namespace) -> tuple[list[str], list[str], dict[st
     tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]
     bad = [t for t in tasks if t not in task_records.TASKS] + [m for m in methods if m not in config.METHODS]
     if bad:
-        raise SystemExit(f"error: unknown {bad}; tasks: {', '.join(task_records.TASKS)}; methods: {', '.join(config.METHODS)}")
+        raise SystemExit(f"error: unknown {bad}; tasks: {', '.join(task_records.TASKS)}; "
+                         f"methods: {', '.join(config.METHODS)}")
     budgets = {t: record.budget for t, record in task_records.TASKS.items()}
     for item in a.budget:
         task, _, steps = item.partition("=")
@@ -344,7 +346,8 @@ def plan_comparison(a: argparse.Namespace, tasks: list[str], methods: list[str],
     not_run = todo if a.report_only else []
     if a.report_only:
         if len(todo) == len(grids):
-            raise SystemExit(f"error: --report-only found no finished sweep under {out} (a finished one holds summary.json)")
+            raise SystemExit(f"error: --report-only found no finished sweep under {out} "
+                             "(a finished one holds summary.json)")
         grids = {job: g for job, g in grids.items() if job not in todo}
         todo = []
     return Comparison(tasks, budgets, out, docs, grids, roots, todo, not_run, primary)
@@ -356,7 +359,8 @@ def run_sweeps(a: argparse.Namespace, plan: Comparison) -> dict[tuple[str, str],
     log = print if a.no_progress else tqdm.write
     todo = plan.todo
     if a.jobs > 1 and todo:
-        run_in_workers(sorted(todo, key=lambda job: -plan.budgets[job[0]]), a.jobs, lambda job: worker_argv(a, plan, job),
+        run_in_workers(sorted(todo, key=lambda job: -plan.budgets[job[0]]), a.jobs,
+                       lambda job: worker_argv(a, plan, job),
                        plan.out, log)
         todo = []  # all finished: the loop below reads them
     # the workers ran the sweeps; this process starts no JAX backend before them: on a GPU it would
@@ -388,7 +392,8 @@ def run_sweeps(a: argparse.Namespace, plan: Comparison) -> dict[tuple[str, str],
 
 def worker_argv(a: argparse.Namespace, plan: Comparison, job: tuple[str, str]) -> list[str]:
     """The command line of the ``--jobs`` worker that runs one (task, method) sweep."""
-    return ["--tasks", job[0], "--methods", job[1], "--seeds", str(a.seeds), "--budget", f"{job[0]}={plan.budgets[job[0]]}",
+    return ["--tasks", job[0], "--methods", job[1], "--seeds", str(a.seeds),
+            "--budget", f"{job[0]}={plan.budgets[job[0]]}",
             "--protocol", a.protocol, "--budget-axis", a.budget_axis, "--out", str(plan.out), "--docs", str(plan.docs),
             "--compile-ahead", "0", "--sweeps-only", "--no-progress", *a.overrides]
 
@@ -409,7 +414,8 @@ def write_report(a: argparse.Namespace, plan: Comparison, records: dict, ran: li
     plots.learning_curve_panels(panels, plan.docs / "reproduction.png")
     table = side_by_side(shown, plan.not_run, a.protocol)
     (plan.docs / "reproduction.md").write_text(
-        f"Protocol: {a.protocol}; budget axis: {a.budget_axis}.\n\n{table}\n{claims.claims_table(shown, a.budget_axis)}\n"
+        f"Protocol: {a.protocol}; budget axis: {a.budget_axis}.\n\n{table}\n"
+        f"{claims.claims_table(shown, a.budget_axis)}\n"
         f"{claims.cost_table(records)}\nThis invocation ran {len(ran)} of the {len(records)} sweeps (the others were "
         f"finished) in {wall_s:.0f} s on {jax.devices()[0].device_kind}.\n")
     print(table)

@@ -37,7 +37,8 @@ class Task:
     spec: TaskSpec  # the env's parameters; ``spec.name`` is the env's name
     budget: int  # env-step budget of the reproduction's sweeps
     checkpoints: tuple[int, ...]  # env steps at which the reproduction's table reads the mean success
-    paper: Mapping[str, str] = dataclasses.field(default_factory=dict)  # method -> the paper's result, quoted, never used
+    # method -> the paper's result, quoted, never used
+    paper: Mapping[str, str] = dataclasses.field(default_factory=dict)
     in_paper: bool = False  # one of the paper's tasks: ``reproduce`` runs it by default
     configs: pathlib.Path | None = None  # the folder of its method files; None: configs/<short>
 
@@ -70,7 +71,8 @@ _PUSH_V1_BARS = (Box(center=(-0.05, 0.01, 0.01), size=(0.01, 0.1, 0.02)),
 TASKS: dict[str, Task] = {t.short: t for t in (
     Task("reach_v0", ReachWithObstacle, _REACH_V0, 100_000, (20_000, 50_000), in_paper=True, paper=(
         {"clfd": "100 % (~22k)", "early": "100 % (~70k)", "awac": "~40 %", "ddpgfd_bc": "~0 %"})),
-    Task("reach_v1", ReachWithObstacle, dataclasses.replace(_REACH_V0, name="ReachWithObstacleV1", obstacles=(_WALL, _COLUMN)),
+    Task("reach_v1", ReachWithObstacle,
+         dataclasses.replace(_REACH_V0, name="ReachWithObstacleV1", obstacles=(_WALL, _COLUMN)),
          100_000, (20_000, 50_000), in_paper=True, paper=(
              {"clfd": "100 %", "early": "fails", "awac": "fails", "ddpgfd_bc": "fails"})),
     Task("push_v0", PushWithObstacle, _PUSH_V0, 1_000_000, (100_000, 500_000), in_paper=True, paper=(

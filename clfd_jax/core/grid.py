@@ -50,7 +50,8 @@ def program_key(cfg: Config) -> dict:
     and how long) and the traced knobs. Two configs with equal keys share one ``Trainer``."""
     traced = {tuple(k.split(".")) for k in TRACED_KEYS if k not in CAPACITY_KEYS}
     tree = config_to_dict(cfg)
-    return {sec: {k: v for k, v in body.items() if (sec, k) not in traced} for sec, body in tree.items() if sec != "run"}
+    return {sec: {k: v for k, v in body.items() if (sec, k) not in traced} for sec, body in tree.items()
+            if sec != "run"}
 
 
 class GridError(ValueError):
@@ -97,7 +98,8 @@ class Grid:
         for key, values in self.axes:
             if key in CAPACITY_KEYS:
                 section, name = key.split(".")
-                cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section), **{name: max(values)})})
+                cfg = dataclasses.replace(cfg, **{section: dataclasses.replace(getattr(cfg, section),
+                                                                               **{name: max(values)})})
         return cfg
 
     def to_dict(self) -> dict:

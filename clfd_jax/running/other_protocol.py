@@ -41,7 +41,8 @@ def record(out: pathlib.Path, method: str, protocol: str, config: str, overrides
         if not (there / name).is_file():
             return False
         rec = json.loads((there / name).read_text())
-        return same_runs(rec["config"], rec["overrides"], config, overrides) and {str(s) for s in seeds} <= set(rec["seeds"])
+        return (same_runs(rec["config"], rec["overrides"], config, overrides)
+                and {str(s) for s in seeds} <= set(rec["seeds"]))
 
     there = _first(out, method, protocol, holds)
     return None if there is None else there / name

@@ -38,7 +38,6 @@ import sys
 import time
 from typing import Any, Callable
 
-import jax
 import numpy as np
 
 from envs import tasks
@@ -51,9 +50,12 @@ TLX = (
     ("mental", "Mental demand: how mentally demanding was the task?", "very low", "very high"),
     ("physical", "Physical demand: how physically demanding was the task?", "very low", "very high"),
     ("temporal", "Temporal demand: how hurried or rushed was the pace of the task?", "very low", "very high"),
-    ("performance", "Performance: how successful were you in accomplishing what you were asked to do?", "perfect", "failure"),
-    ("effort", "Effort: how hard did you have to work to accomplish your level of performance?", "very low", "very high"),
-    ("frustration", "Frustration: how insecure, discouraged, irritated, stressed and annoyed were you?", "very low", "very high"),
+    ("performance", "Performance: how successful were you in accomplishing what you were asked to do?",
+     "perfect", "failure"),
+    ("effort", "Effort: how hard did you have to work to accomplish your level of performance?",
+     "very low", "very high"),
+    ("frustration", "Frustration: how insecure, discouraged, irritated, stressed and annoyed were you?",
+     "very low", "very high"),
 )
 TLX_RANGE = (0, 20)  # the 21 gradations of the raw TLX scales
 
@@ -81,8 +83,8 @@ class Session:
 
     def meta(self) -> dict[str, Any]:
         if not self.meta_path.exists():
-            raise FileNotFoundError(f"{self.root} is not a session folder (no session.json); start one with "
-                                    f"`python -m clfd_jax.study.session run --participant ID --group clfd --out {self.root}`")
+            raise FileNotFoundError(f"{self.root} is not a session folder (no session.json); start one with `python "
+                                    f"-m clfd_jax.study.session run --participant ID --group clfd --out {self.root}`")
         return json.loads(self.meta_path.read_text())
 
     def create(self, participant: str, group: str, n: int, overrides: list[str],
@@ -99,7 +101,8 @@ class Session:
             return meta
         self.root.mkdir(parents=True, exist_ok=True)
         meta = {"participant": participant, "group": group, "demos_per_phase": n, "overrides": overrides,
-                "tasks": {str(k): v for k, v in (tasks or TASKS).items()}, "created": datetime.datetime.now().isoformat(),
+                "tasks": {str(k): v for k, v in (tasks or TASKS).items()},
+                "created": datetime.datetime.now().isoformat(),
                 "done": []}
         self.meta_path.write_text(json.dumps(meta, indent=2))
         return meta
@@ -207,9 +210,9 @@ def train_policies(session: Session, env_steps: int, phase_learner: str = "group
                    log: Callable[[str], None] = print, phases=(1, 2, 3, 4)) -> dict[str, float]:
     """The per-phase policies of a finished session; writes and returns ``results.json``."""
     import envs
-    from clfd_jax.running import runner
     from clfd_jax.config import load_config
     from clfd_jax.human.live import ReplayTeacher
+    from clfd_jax.running import runner
     from envs import demo_pool
 
     meta = session.meta()
@@ -224,12 +227,14 @@ def train_policies(session: Session, env_steps: int, phase_learner: str = "group
         out = [f"run.out_dir={session.root / 'policies'}", f"run.name=phase{k}", f"run.total_env_steps={env_steps}"]
         if k == 2:
             run_dir = d / "run"
-            cfg = load_config(run_dir / "config.yaml", [f"run.out_dir={d}", "run.name=run", f"run.total_env_steps={env_steps}"])
+            cfg = load_config(run_dir / "config.yaml",
+                              [f"run.out_dir={d}", "run.name=run", f"run.total_env_steps={env_steps}"])
             summary = runner.run(cfg, progress=False, resume=True)
         elif phase_learner == "awac":
             cfg = phase_config("awac", task, overrides, [*out, f"demos.pool_path={d / 'demos.npz'}",
                                                          f"demos.pool_size={n}", f"demos.num_offline_demos={n}"])
-            summary = runner.run(cfg, progress=False, resume=runner.has_checkpoint(session.root / "policies" / f"phase{k}"))
+            summary = runner.run(cfg, progress=False,
+                                 resume=runner.has_checkpoint(session.root / "policies" / f"phase{k}"))
         else:
             cfg = phase_config(group, task, overrides, [*out, "demonstrator=human", f"curriculum.demo_budget={n}"])
             demos = demo_pool.load(d / "demos.npz", envs.make(task))
@@ -243,9 +248,9 @@ def train_policies(session: Session, env_steps: int, phase_learner: str = "group
 
 
 def main(argv=None) -> int:
-    from clfd_jax.running import compile_cache
     from clfd_jax.config import ConfigError
     from clfd_jax.human.teleop import Teleop, TeleopError
+    from clfd_jax.running import compile_cache
 
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     sub = p.add_subparsers(dest="cmd", required=True)
