@@ -1,50 +1,15 @@
 """The paper's method (Algorithm 1): active curriculum learning from online demonstrations.
 
-One call of ``iteration`` is one iteration k of Algorithm 1, entirely in-graph:
-
-1. evaluate every active candidate curriculum: ``n_eval`` episodes each from its disk, all
-   candidates in one vmapped roll-out (their steps enter R and count as env steps);
-2. reachability scores (2 / 3 / 1 around w), pick c* uniformly among the best;
-3. ``n_train`` training episodes from c*'s disk (rho_0 when no candidate is left) with AWAC
-   updates (``Steps.train_on``);
-4. post-update evaluation of c*: removed if its success rate >= w; if c* came from the base
-   demo and g < T_b, g <- min(g + delta_g, T_b) and a candidate at s_base[T_b - g] is added;
-5. every ``query_every`` iterations while fewer than ``demo_budget`` demos were queried: a
-   start on the goal-centred arc through s_base[T_b - g~] (``curriculum.query_rule``: uniform
-   over the arc's valid part, the paper's distribution, or the prototype's farthest-of-10),
-   answered by the demonstrator; the demo goes to D, a candidate centred on the queried start
-   is added, g~ <- min(g~ + delta_g, T_b).
-
-The demonstrator seam (``methods.demonstrators``): ``answer_query`` takes any demo for a queried
-start, so a demonstrator outside the graph (a person) answers between iterations with the same
-function that the in-graph ones (``pool``: the partial pool demo from the closest pool state, the
-paper's protocol; ``oracle``: the scripted expert from the exact start) use inside it. For one
-outside the graph the iteration only decides the query (metrics ``human_query`` and
-``human_query_start``) and ``clfd_jax.human.live`` answers it between iterations; the base demo
-then comes from the pool, as in ``pool`` mode (the paper counts the 10 queried demos only). The
-rules of the curriculum itself are pure functions in ``methods.curriculum``.
-
-The base demo starts from a rho_0 start (``curriculum.base_start=random``, the paper) or at the
-centre of the start line (``centre``, the prototype). The query interval N_q has two readings in
-the paper: Algorithm 1's line ``k % N_train == 0`` over iterations (a query every N_train = 20
-iterations) and the text's N_q = n N_train episodes (with N_train = 20 episodes per iteration, a
-query every n iterations). ``query_every`` is the text's n, in iterations; its default 5 is the
-prototype's (every 100 episodes); ``query_every=20`` is the algorithm line's reading. A Push
-disk start keeps the rest of its centre state, the hand moved with the cube
-(``curriculum.push_hand=centre``), so the disk around the base demo's start has the hand at the
-neutral pose as the evaluation does; where that start is invalid (the centre is a
-pushing-contact state, the hand touching the cube) the hand goes just clear behind the cube.
-
-Where the authors' code differs from Algorithm 1 as written, each rule is an option of
-``[curriculum]`` (all of them: ``configs/variants/clfd_authors.yaml``): evaluation steps update too
-(``update_on_eval``), one base candidate moved in place on mastery and then widened along the start
-line (``base_candidate=in_place``), fixed evaluation starts (``fixed_eval_starts``), q == w at the
-edge (``score_at_w``), N_d counting the base demo (``budget_counts_base``), r ~ U(0, R)
-(``disk_draw``).
-
-Choices where the paper is silent (see docs/ARCHITECTURE.md): g~ starts at 1 like g; queried
-demo steps count as env steps; the candidate-evaluation roll-outs use the stochastic policy, as
-training roll-outs do.
+``iteration`` is one iteration k of Algorithm 1, in-graph: evaluate the active candidates
+(``n_eval`` episodes each, one vmapped roll-out), score them around w and pick c*, train
+``n_train`` episodes from c*'s disk, evaluate c* again (removed at >= w; a mastered base candidate
+advances the stage g), and every ``query_every`` iterations (its help in ``clfd_jax/schema.py``
+gives the paper's two readings of N_q) query a start on the arc through s_base[T_b - g~]. The
+curriculum's rules are pure functions in ``methods.curriculum``; a demonstrator outside the graph
+(a person) answers the query between iterations through ``methods.demonstrators``. Where the
+authors' code differs from Algorithm 1 each rule is a ``[curriculum]`` option (all set in
+``configs/variants/clfd_authors.yaml``); the choices where the paper is silent are in
+docs/ARCHITECTURE.md.
 """
 
 from __future__ import annotations
