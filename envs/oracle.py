@@ -51,6 +51,7 @@ PUSH_SPEED = 0.7  # action cap while pushing: a fast hit sends the cube sliding 
 REPULSION_RANGE = 0.05  # clearance (m) below which the cube is steered away from an obstacle
 REPULSION_GAIN = 1.5
 RETREAT = 0.02  # how far the hand backs away from the cube while lifting
+ORBIT_STEP = 0.5  # rad a step the low hand circles the cube by (TaskSpec.push_orbit)
 
 
 def toward(env: ObstacleEnv, target: jax.Array, ee: jax.Array) -> jax.Array:
@@ -91,6 +92,20 @@ def _repulsion(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array) -
     return jnp.sum(strength * away / jnp.maximum(dist, 1e-6), axis=0)
 
 
+def _circling(env: ObstacleEnv, cube_xy, rel, back, fingers_half) -> tuple[jax.Array, jax.Array]:
+    """The turn (rad) about the cube from the hand's bearing ``rel`` to ``back``, and the next EE
+    target of a low hand circling the cube toward it, at most ORBIT_STEP along."""
+    bearing = rel / jnp.maximum(jnp.linalg.norm(rel), 1e-6)
+    turn = jnp.arctan2(bearing[0] * back[1] - bearing[1] * back[0], jnp.dot(bearing, back))
+    # Clear of the cube at any yaw, whichever side of the hand faces it; a hand nearer than that
+    # backs straight away first, so that circling does not sweep the cube along.
+    radius = env.spec.cube_half * jnp.sqrt(2.0) + jnp.max(fingers_half) + PUSH_GAP
+    step = jnp.where(jnp.linalg.norm(rel) > radius - PUSH_GAP, jnp.clip(turn, -ORBIT_STEP, ORBIT_STEP), 0.0)
+    c, s = jnp.cos(step), jnp.sin(step)
+    heading = jnp.array([c * bearing[0] - s * bearing[1], s * bearing[0] + c * bearing[1]])
+    return turn, jnp.concatenate([cube_xy + radius * heading, jnp.array([PUSH_Z])])
+
+
 def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     s = env.state_of(env_state.pipeline_state)
     cube, ee = s[:3], s[3:6]
@@ -118,7 +133,8 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     contact = half + jnp.dot(fingers_half, jnp.abs(d))
     push_target = jnp.concatenate([cube[:2] + d * (PUSH_LEAD - contact), jnp.array([PUSH_Z])])
 
-    # Re-positioning: lift clear of the cube, travel above it, descend behind it.
+    # Re-positioning: lift clear of the cube, travel above it, descend behind it (a task with
+    # push_orbit circles it low instead, for turns up to that).
     xy_err = jnp.linalg.norm(ee[:2] - pre_push)
     high = ee[2] > TRANSIT_Z - 0.01
     descend = jnp.concatenate([pre_push, jnp.array([PUSH_Z])])
@@ -127,6 +143,10 @@ def push_action(env: ObstacleEnv, env_state) -> tuple[jax.Array, jax.Array]:
     lift = jnp.concatenate([ee[:2] + RETREAT * away, jnp.array([TRANSIT_Z])])
     travel = jnp.concatenate([pre_push, jnp.array([TRANSIT_Z])])
     reposition = jnp.where(xy_err < 0.008, descend, jnp.where(high, travel, lift))
+    if env.spec.push_orbit:  # static: a task without it re-positions only over the cube
+        turn, circle = _circling(env, cube[:2], rel, -d, fingers_half)
+        orbit = jnp.where(jnp.abs(turn) > ORBIT_STEP, circle, descend)
+        reposition = jnp.where(low & (jnp.abs(turn) < env.spec.push_orbit), orbit, reposition)
     target = jnp.where(aligned, push_target, reposition)
     action = toward(env, target, ee)
     return jnp.where(aligned, PUSH_SPEED * action, action), clearance

@@ -34,6 +34,9 @@ class TaskSpec:
     start_z: float = 0.02
     # Push only: where the EE starts in rho_0 (panda-gym's neutral pose in these coordinates).
     ee_neutral: Vec3 = (0.038, 0.0, 0.197)
+    # Push only: up to this turn (rad) from behind the cube to the pre-push pose, the oracle's low
+    # hand circles the cube to it instead of lifting over the cube (0: it always lifts).
+    push_orbit: float = 0.0
     horizon: int = 120
     success_radius: float = 0.05
     action_scale: float = 0.05  # metres of EE displacement per unit action per control step

@@ -77,7 +77,10 @@ TASKS: dict[str, Task] = {t.short: t for t in (
              {"clfd": "100 %", "early": "fails", "awac": "fails", "ddpgfd_bc": "fails"})),
     Task("push_v0", PushWithObstacle, _PUSH_V0, 1_000_000, (100_000, 500_000), in_paper=True, paper=(
         {"clfd": "100 %", "early": "~40 %", "awac": "~30 %", "ddpgfd_bc": "~5 %"})),
-    Task("push_v1", PushWithObstacle, dataclasses.replace(_PUSH_V0, name="PushWithObstacleV1", obstacles=_PUSH_V1_BARS),
+    # PushV1's detour around two bars has more turns: its oracle circles the cube low to a new push
+    # direction instead of lifting over it (at the human pace it runs into the 120 steps otherwise).
+    Task("push_v1", PushWithObstacle, dataclasses.replace(_PUSH_V0, name="PushWithObstacleV1", obstacles=_PUSH_V1_BARS,
+                                                          push_orbit=2.5),
          1_000_000, (100_000, 500_000), in_paper=True, paper=(
              {"clfd": "> 90 %", "early": "~40 %", "awac": "~70 %", "ddpgfd_bc": "fails"})),
     # ReachWithObstacleV0's geometry, rules and budget on the pure-JAX point hand: what the tests
