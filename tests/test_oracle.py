@@ -11,16 +11,18 @@ from envs import oracle, sampling
 from envs.push import PushWithObstacle
 
 N_STARTS = 200
-# The target is 98 % everywhere. PushWithObstacleV1 with human-like noise does not quite
-# reach it yet (measured 98.5 % without noise, 95.0-97.0 % with noise 0.1 on 200 starts across
-# sessions): a push along y meets the cube with one finger, and the cube can drift into the
-# second bar on the final approach. Its bound pins today's level so that a regression fails.
-MIN_SUCCESS = {"PushWithObstacleV1": 0.94}
+# The target is 98 % everywhere. PushWithObstacleV1, whose detour has the most turns, measures
+# 100 % without noise and 98.5 % with the human noise on these 200 starts at the human pace (its
+# oracle circles the cube low to a new push direction, TaskSpec.push_orbit; lifting over it, 97 %
+# and 92 % on 64 starts): a push along y meets the cube with one finger, and the cube can drift into
+# the second bar. Its bound leaves room for the binomial spread (9+ failures at 1.5 % has
+# probability ~0.4 %), so that a regression fails.
+MIN_SUCCESS = {"PushWithObstacleV1": 0.96}
 # The default suite checks 64 starts (the 200-start measurement is `-m slow`, ~4 min); its bounds
-# allow the binomial spread of 64 draws at the measured rates (PushV1: 9+ failures at 4 % has
-# probability ~0.1 %).
+# allow the binomial spread of 64 draws at the measured rates (PushV1: 6+ failures at 1.5 % has
+# probability ~0.04 %).
 N_STARTS_QUICK = 64
-MIN_SUCCESS_QUICK = {"PushWithObstacleV1": 0.875, "PushWithObstacleV0": 0.95}
+MIN_SUCCESS_QUICK = {"PushWithObstacleV1": 0.92, "PushWithObstacleV0": 0.95}
 
 
 def _check_oracle(fns, name: str, n: int, bound: float) -> None:
