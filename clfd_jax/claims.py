@@ -1,34 +1,13 @@
 """The paper's simulation claims (Section V-A, 10 seeds) as data, each checked against the
 reproduction's records, and what each sweep of the reproduction cost.
 
-``claims_table(records, axis)`` gives a tally and one Markdown row per claim: the claim, its task
-and methods, the rule that decides it, the statistic, our numbers (mean ± std over seeds, n), a
-verdict and its reason. A verdict is ``reproduced``, ``not reproduced``, ``undecidable here``
-(the seeds or the budget cannot decide it: the reason says which) or ``not yet run`` (a record it
-needs is missing). ``cost_table(records)`` gives one row per sweep: wall time, env steps simulated
-per second, and that rate against the original stack's. ``python -m clfd_jax.reproduce`` appends
-both to ``reproduction.md``.
-
-The rules, one per kind of sentence:
-
-- "X converges to 100 %" (``Converges``): X's mean curve over seeds converges by the paper's rule
-  (``stats.convergence_step``: within 5 % over 10k env steps, held to the end) at a level of at
-  least ``SOLVED``; the paper reads convergence off its figure's mean curves. "Only clfd converges"
-  (``OnlyConverges``): clfd's does and no baseline's does.
-- "X achieves ~Y %", "X fails" (``Level``): X's mean final success over seeds lies in a band,
-  read at the sweep's budget.
-- "clfd outperforms all baselines" (``Better``) and "converges faster than EARLY" (``Faster``):
-  one-sided exact permutation tests of the Mann-Whitney U statistic across seeds (``exact_u_test``:
-  every split of the pooled seeds, ties at mid-ranks), significant at p < ``ALPHA``.
-
-Where the seeds or the budget cannot decide a claim its verdict is ``undecidable here``, never
-``not reproduced``: a test whose smallest attainable p at the seed counts (``smallest_p``: 0.05 at
-3 seeds against 3) is not below ``ALPHA``; a convergence that did not come within a budget below
-what the claim needs (``Converges.needs``: the paper's convergence step plus the 10k-step window,
-as EARLY's ~70k on ReachV0, else the task's reproduction budget where the paper states no step).
-What a short budget can decide still decides: a convergence that came, a baseline that converged
-where only clfd should, a convergence comparison that fails even with every unconverged seed of the
-slower side counted as converging after all of the other's.
+``claims_table(records, axis)``: a tally and one Markdown row per claim (rule, statistic, our
+numbers, verdict and its reason); ``cost_table(records)``: one row per sweep (wall time, env steps
+/ s, against the original stack's); ``python -m clfd_jax.reproduce`` appends both to
+``reproduction.md``. One rule per kind of sentence (``Converges``, ``OnlyConverges``, ``Level``,
+``Better``, ``Faster``; docs/ARCHITECTURE.md, ``claims.py``). Where the seed counts (``smallest_p``)
+or a budget below what the claim needs (``Converges.needs``) cannot decide a claim, its verdict is
+``undecidable here``, never ``not reproduced``; what a short budget can decide still decides.
 """
 
 from __future__ import annotations

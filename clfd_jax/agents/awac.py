@@ -1,34 +1,13 @@
 """AWAC (Nair et al., 2020) with RLPD-style LayerNorm critics, as pure functions.
 
-One file, read top to bottom: configuration -> networks -> losses -> update -> acting -> the
-``Learner`` a run trains (``learner(cfg)``). The MLP, critic ensemble and batch are
-``networks``', the Adam step and Polyak update ``optim``'s, shared with the other learners.
-
-    bound = learner(load_config("configs/reach_v0/clfd.yaml"))   # every value from the run config
-    cfg, hp = bound.static, bound.hparams   # AWACConfig (static, hashable: shapes and modes),
-                                            # AWACHparams (traced float32 scalars: vmap a sweep over them)
-    state = init(key, obs_size, action_size, cfg)
-    step = jax.jit(update, static_argnames="cfg")
-    state, metrics = step(state, batch, key, hp, cfg)
-
-What follows the AWAC reference code (rlkit ``AWACTrainer`` + ``GaussianPolicy``):
-  * policy: MLP -> tanh mean, state-independent log-std ``-6 + 6 * sigmoid(param)`` (so
-    std in (0.0025, 1), 0.05 at init); the distribution is a plain diagonal Normal around the
-    squashed mean (no tanh change of variables), log-probabilities of the dataset actions;
-  * twin critics, min over the ensemble both for the TD target and for the advantage;
-    V(s) = min_i Q_i(s, a') with a' ~ pi(s); no entropy term;
-  * both losses are computed from the *pre-update* parameters, then one Adam step each
-    (torch-style coupled L2 ``policy_weight_decay`` on the policy), then the Polyak update
-    ``target <- (1 - tau) target + tau online`` with the new online critic;
-  * weights ``softmax(A / lambda) * B`` over the batch (``weighting="softmax"``, the reference
-    default), ``min(exp(A / lambda), max_weight)`` (``weighting="clip"``), or the softmax of the
-    batch-standardised advantage (``weighting="standardised"``: scale-free in the rewards);
-    ``weight_ess`` logs the weights' effective sample size, (sum w)^2 / sum w^2, of B rows.
-What follows RLPD: LayerNorm after every hidden Dense of the critic, the ensemble as one
-``nn.vmap``-ed module.
-
-Sampled actions a' (for the TD target and for V) are clipped to [-1, 1], the action box the
-environment applies, so the critics are only ever queried inside the box.
+Read top to bottom: configuration -> networks -> losses -> update -> acting -> the ``Learner`` a
+run trains (``learner(cfg)``); the MLP, critic ensemble and Adam / Polyak steps are shared with
+the other learners (``networks``, ``optim``). As the AWAC reference code (rlkit ``AWACTrainer``,
+``GaussianPolicy``): a plain diagonal Normal around the tanh mean (no change of variables), twin
+critics with the min for the TD target and the advantage, no entropy term, both losses from the
+pre-update parameters; as RLPD: LayerNorm after every hidden layer of the critic. Why softmax
+weights: docs/ARCHITECTURE.md, "AWAC weights". Sampled actions are clipped to [-1, 1], the env's
+action box, so the critics are only queried inside it.
 """
 
 from __future__ import annotations

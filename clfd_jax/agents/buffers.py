@@ -1,44 +1,16 @@
 """Fixed-capacity replay buffers on device: pure functions over a ``flax.struct`` pytree.
 
-    buf = ReplayBuffer.create(capacity=1_000_000, obs_size=env.observation_size)
-    buf = add_trajectories(buf, traj)          # traj: envs.trajectory.Trajectory, [N, T] or [T]
-    batch = sample_balanced(demo_buf, buf, key, batch_size=1024, demo_fraction=0.5)
-    batches = sample_many(demo_buf, buf, key, 1024, 0.5, num=utd)   # [utd, 1024], for lax.scan
+A buffer's capacity is the static length of its arrays and its fill state two int32 scalars, so a
+stack of buffers (one per run) is the same pytree with a leading axis: every function is jittable
+and vmappable. Our own, not flashbax's or Brax's ``UniformSamplingQueue``: episodes arrive padded
+to the horizon and only their real steps may enter, a data-dependent count; both libraries insert
+fixed-size batches with no mask (and Brax's keeps a Python counter on the buffer object, wrong
+under ``vmap``). The masked insert scatters valid rows to ``(insert + exclusive cumsum of the
+mask) % capacity`` and invalid rows to index ``capacity``, dropped (``mode="drop"``).
 
-Every function is jittable and vmappable: a buffer's capacity is the (static) length of its
-arrays and its fill state is two int32 scalars, so a stack of buffers (one per seed / per
-hyperparameter setting) is just the same pytree with a leading axis, and
-``jax.vmap(add_trajectories)`` / ``jax.vmap(sample_balanced, in_axes=(0, 0, 0, None, None))``
-work unchanged.
-
-Why our own and not a library buffer
-------------------------------------
-The one operation this project needs most is *masked* insertion: demos and roll-outs arrive as
-episodes padded to the horizon T, each with its own real length, and only the valid steps may
-enter the buffer, contiguously, so the number written per call is data-dependent. Checked:
-
-- ``flashbax`` (0.1.3, on PyPI, not installed): its flat / item / trajectory buffers are
-  jittable and vmappable, but ``add`` writes a fixed-size batch every time (all
-  ``add_batch_size x T`` rows, padding included) and has no mask, and it would pull in
-  ``chex`` and ``tensorstore``. Padding would enter the buffer and be sampled.
-- ``brax.training.replay_buffers.UniformSamplingQueue`` (installed): also fixed-size inserts
-  with no mask; it ravels every sample into one flat array of one dtype, keeps the sampling
-  key inside the buffer state, and its ``insert``/``sample`` run host-side checks that update
-  a Python counter on the buffer *object* (``self._size``), which is wrong under ``vmap`` over
-  runs and not something to put inside a jitted iteration.
-
-The masked insert is a few lines here: positions are an exclusive cumulative sum of the valid
-mask, and one scatter writes valid rows at ``(insert + position) % capacity`` while every
-invalid row is sent to the out-of-range index ``capacity`` and dropped (``mode="drop"``).
-
-Conventions
------------
-- The ring always fills from index 0, so the filled part is ``[0, size)``; sampling is uniform
-  over it (with replacement).
-- Sampling an *empty* buffer returns row 0 (zeros for a fresh buffer): keep at least one of the
-  two buffers of ``sample_balanced`` non-empty (the trainer seeds the demo buffer first).
-- If one insert carries more valid steps than the capacity, only the last ``capacity`` of them
-  are kept (as if they had been written one by one).
+The ring fills from index 0, so ``[0, size)`` is filled (sampled uniformly, with replacement);
+an empty buffer samples row 0, so one of ``sample_balanced``'s two must be non-empty (the trainer
+seeds D first); an insert of more valid steps than the capacity keeps the last ``capacity``.
 """
 
 from __future__ import annotations

@@ -1,32 +1,16 @@
 """EARLY (Hou et al., HAI 2024): query a demo from the start of the most uncertain recent episode.
 
-One call of ``iteration``, entirely in-graph (fixed shapes, vmappable over runs):
-
-1. ``train.episodes_per_iteration`` training episodes from rho_0 with their learner updates
-   (``steps.Steps.train_episodes``; the learner is AWAC, or EARLY's own SAC-v1 with ``early.learner=sac``);
-2. for each of them in turn (``decide``, in EARLY's code's order), with the critics after those
-   updates: its uncertainty U (the mean absolute TD error over its real steps against the
-   learner's own critic target, ``episode_uncertainty``); once the FIFO pool of the last
-   ``early.pool_size`` (U, s_0) pairs is full, the episode queries if U >= the pool's
-   rho-quantile from the top (``threshold``) and fewer than ``curriculum.demo_budget`` demos
-   were queried; the query is the s_0 of the highest U in the pool or the episode itself; then
-   the episode's pair enters the pool;
-3. the demonstrator (``methods.demonstrators``) answers all queries of the iteration in one
-   vmapped call (``pool``: the pool demo whose start is closest, ``demo_pool.closest_start``;
-   ``oracle``: the scripted expert from the exact start); one outside the graph (a person) gets
-   them reported (metrics ``human_query``, ``human_query_start``) and answers on the host through
-   ``answer_queries``. Successful demos go to D, their steps count as env steps and are trained
-   on: as many extra updates as demo steps (times ``learner.utd``).
-
-EARLY's code decides after every episode, with the critics after that episode's updates, and
-trains on a queried demo before the next episode: ``train.episodes_per_iteration=1`` (the
-``paper`` protocol's setting) does exactly that; with more episodes per iteration their queries
-are decided in order but with the critics after all of the iteration's updates, and the demos'
-updates follow them. A queried pool entry stays (EARLY's code). Choices where the reference is
-silent: D starts with ONE pool demo (the one starting closest to the centre of the start line,
-like clfd's base demo; balanced batches need a non-empty D), counted neither in the budget nor
-in env steps; a failed oracle demo is discarded without using the budget or counting its steps
-(as in clfd).
+One ``iteration``, in-graph (fixed shapes, vmappable over runs): ``train.episodes_per_iteration``
+training episodes with their updates; for each in turn (``decide``, EARLY's code's order) its
+uncertainty U (``episode_uncertainty``) against the FIFO pool of the last ``early.pool_size``
+(U, s_0) pairs, a query if the pool is full, U is at or above its rho-quantile from the top and
+budget is left; then one vmapped answer of the iteration's queries by the demonstrator (a person's
+from the host, ``answer_queries``), successful demos into D and trained on. With one episode per
+iteration (the ``paper`` protocol) each decision sees the critics after that episode's updates, as
+EARLY's code does; with more, after all of the iteration's updates. Where the reference is silent:
+D starts with ONE pool demo (closest to the start line's centre; balanced batches need a non-empty
+D), counted neither in the budget nor in env steps; a failed oracle demo is discarded without
+using the budget or counting its steps (as in clfd).
 """
 
 from __future__ import annotations

@@ -6,31 +6,12 @@
     # SLURM, Open MPI, Kubernetes: JAX reads the three from the job's environment
     srun python train.py sweep --grid G --distributed
 
-Every process calls ``jax.distributed.initialize`` (``initialize``) before JAX starts; the sweep's
-mesh then spans ``jax.devices()`` of all of them, each process feeding and holding whole runs
-(``running/sweep.py``). What the processes must agree on goes through the coordinator's
-key-value store and barriers, each with a timeout, so that no process waits forever on one that
-is gone:
-
-- ``initialize``: a process other than 0 first waits up to ``--connect-timeout`` for the
-  coordinator's port to accept a connection, and says which address it could not reach
-  (``DistributedError``); process 0 first checks that it can serve on that port.
-- ``exchange`` / ``agree``: every process posts a text (the sweep it was asked to run, the
-  error it hit at start-up, the batch its memory allows) and reads every other one's; a process
-  that does not post in time is named (``ProcessLost``).
-- ``sync``: a barrier (after each segment), with the same message.
-
-A barrier between segments waits ``--barrier-timeout``; the points around them (``patient``:
-the start-up checks, the plan after each process compiled, the restore, a batch's first segment,
-which includes its initial states, the final report) wait at least ``STARTUP_TIMEOUT``, since
-compile times differ between hosts (one may find a program in its compile cache).
-- a process that dies (killed, its host gone) stops sending heartbeats; after
-  ``--heartbeat-timeout`` JAX's coordination service stops every other process with an error
-  that names it.
-
-After a ``ProcessLost`` the runtime cannot shut down cleanly (its shutdown waits for every
-process), so the command leaves at once (``leave``); the sweep resumes from its last
-checkpoint, which orbax committed on all processes or not at all.
+What the processes agree on goes through the coordinator's key-value store and barriers, each with
+a timeout that names a process that is gone (``ProcessLost``), so none waits forever
+(docs/ARCHITECTURE.md, "In several processes"). Between segments a barrier waits
+``--barrier-timeout``; the ``patient`` points (start-up, the plan, the restore, a batch's first
+segment, the report) at least ``STARTUP_TIMEOUT``, since compile times differ between hosts. After
+a ``ProcessLost`` the runtime cannot shut down cleanly, so the command leaves at once (``leave``).
 """
 
 from __future__ import annotations

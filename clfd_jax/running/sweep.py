@@ -4,33 +4,12 @@
     python train.py --resume runs/<sweep>          # continues an interrupted sweep
     python train.py sweep --grid G --coordinator host-a:9876 --num-processes 2 --process-id 0   # (and 1 on host-b)
 
-How it runs:
-
-- one ``Trainer`` is built from the grid's static config; each point's traced hyperparameters
-  (``Trainer.hparams_for``) and initial state (``runner.initial_state``, so a point *is* the
-  run ``train.py`` would do with its config) are stacked along a leading run axis;
-- the run axis is split over the local devices with ``jax.shard_map`` over a 1-D mesh
-  (``--devices``; every device runs ``vmap(WholeRun.segment)`` on its own runs, with no
-  communication, so one device's slow lanes never hold another back);
-- memory is planned up front: the program is compiled for a batch of runs and XLA's own
-  ``memory_analysis`` of it is compared with the device memory; when the grid does not fit, it
-  runs in batches of equal size (the last one padded with copies, which are dropped), and the
-  plan is printed before anything runs;
-- each batch runs in segments of ``--segment-points`` evaluation points; after each segment
-  the progress bar moves and a checkpoint (orbax) holds the batch's state and every row so far,
-  so an interrupted sweep continues from its last segment with the same results;
-- in several processes (``running/distributed.py``: ``--coordinator``, ``--num-processes``,
-  ``--process-id``, or ``--distributed`` on SLURM / Open MPI / Kubernetes) the mesh spans every
-  process's devices, each process builds and holds a block of whole runs (``Sweep.my_rows``), the
-  rows of each segment are gathered to every process, process 0 writes the files below and every
-  process its shards of each checkpoint; the results are those of one process with as many
-  devices.
-
-Outputs in ``runs/<sweep>/``: ``sweep.yaml`` (the grid and the static config), ``points.jsonl``
-(one line per point: its knobs, its evaluation curve, its summary), ``table.csv`` / ``table.md``
-(one row per point, and the mean over seeds per setting), ``<knob>.png`` per swept knob
-(final success and convergence step vs the knob, one line per setting of the other knobs),
-``curves.png`` and ``summary.json``.
+One ``Trainer`` for the grid; each point's hparams and initial state (the run ``train.py`` would do
+with its config) stacked along a run axis, split over the devices by ``shard_map`` with no
+communication; batches sized by XLA's ``memory_analysis``; segments of ``--segment-points``
+evaluation points, each checkpointed (docs/ARCHITECTURE.md, "A sweep in detail"). Outputs in
+``runs/<sweep>/``: ``sweep.yaml``, ``points.jsonl``, ``table.csv`` / ``table.md``, ``<knob>.png``
+per swept knob, ``curves.png``, ``summary.json``.
 """
 
 from __future__ import annotations
