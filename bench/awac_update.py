@@ -3,29 +3,14 @@
     python -m bench awac_update                    # batch 1024, UTD 20, 16 vmapped runs, best of 3
     python -m bench awac_update --batch 256,1024,4096 --runs 4
 
-What is measured, in one process, on the ``Trainer`` of ``CONFIG`` (clfd's AWAC learner on
-ReachWithObstacleV0: obs size 10, action size 3) with ``learner.batch_size`` set to each ``--batch``:
-  * matmul floor: GFLOP/s of a jitted chain of 200 dependent 1024x256 @ 256x256 float32 matmuls
-    (one ``lax.fori_loop``, orthogonal right factor so values stay bounded);
-  * FLOPs of one ``Learner.update`` at each ``--batch``: XLA's ``compile().cost_analysis()["flops"]``
-    where the backend reports it, and an analytic count of the Dense-layer matmuls (forward,
-    weight and input gradients); floor updates/s = matmul GFLOP/s / update GFLOP;
-  * for two learners (``--learners``), ``policy2x256`` (``learner.policy_hidden=[256, 256]``: policy
-    and critics 2x256) and ``paper`` (the config's own: policy 4x256, critics 2x256, LayerNorm),
-    updates/s and fraction of the floor of
-      - ``utdN``: one jitted call of ``Steps.update_loop``, the update loop ``train_on`` runs after each
-        batch of roll-outs: a ``fori_loop`` of ``--utd`` ``Learner.update`` calls, each on a batch it
-        samples from D and R (``learner.demo_fraction``), metrics tallied; its trip count is traced,
-        as in a run;
-      - ``vmapN``: that loop under ``jax.vmap`` over ``--runs`` independent learner states, buffers and
-        hyperparameters (``Trainer.hparams_for`` of configs differing in learner.lam and the learning
-        rates, as a sweep's points), the trip count one per run, as in a sweep: aggregate updates/s.
-
-Data is random: D holds ``DEMO_ROWS`` transitions, R ``ROLLOUT_ROWS`` (at most
-``learner.buffer_capacity``); obs / next_obs ~ N(0, 1), actions ~ U(-1, 1), rewards -1, 5% of done = 1.
-Timing: ``bench.common.timed`` (one call with compilation, then the best of ``--repeats``). On a
-GPU the float32 matmuls (floor and networks alike) run at JAX's default precision (TF32 on
-recent NVIDIA cards).
+On the ``Trainer`` of ``CONFIG`` (clfd's AWAC on ReachWithObstacleV0), per ``--batch`` and learner
+(``--learners``: ``policy2x256``, ``paper``): the FLOPs of one update (XLA's ``cost_analysis``
+where the backend reports it, and an analytic count of the Dense matmuls), the floor updates/s
+they give at the GFLOP/s of a chain of 200 dependent 1024x256 @ 256x256 float32 matmuls, and the
+measured updates/s of ``Steps.update_loop`` (``--utd`` updates on batches sampled from D and R,
+trip count traced as in a run: ``utdN``) and of that loop vmapped over ``--runs`` learners with
+their own hparams, as a sweep (``vmapN``). Data is random (D ``DEMO_ROWS``, R ``ROLLOUT_ROWS``
+rows). On a GPU the matmuls run at JAX's default precision (TF32 on recent NVIDIA cards).
 """
 
 from __future__ import annotations

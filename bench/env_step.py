@@ -4,26 +4,13 @@
     python -m bench env_step --tasks ReachWithObstacleV0 --batch-sizes 1,256 --steps 20
     python -m bench env_step --jobs 16             # a many-core GPU host: compile in 16 threads
 
-For each task it measures
-  * compile time of ``jax.jit(jax.vmap(env.step))`` and of the vmapped ``reset`` /
-    ``reset_to`` (first call, compile included, minus the best later call);
-  * for each batch size, env steps/s of one jitted ``jax.lax.scan`` of ``--steps`` env steps,
-    vmapped over the batch, in three modes from the same valid uniform starts
-    (``envs.sampling.valid_uniform_starts``):
-      - ``oracle``: actions from ``envs.oracle.make_policy(env, 0.2, 1.0)`` (policy cost included),
-        so the hand moves, pushes the cube and makes contacts like in real roll-outs;
-      - ``random``: uniform random actions in [-1, 1]^3 (env cost without the planner);
-      - ``raw``: plain ``mujoco.mjx.step`` on ``mjx.put_model(env.mj_model)``, ``substeps`` physics
-        steps per env step, ctrl = EE + action_scale * random action (no Brax/env logic).
-    A zero action at rest would be misleadingly fast: the MJX solver exits early.
-
-Timing: ``bench.common.timed`` (one call with compilation, then the best of 3). steps/s =
-batch * steps / best time. With ``--jobs N`` the (mode, batch) programs of a task are first
-compiled ahead of time in N threads, and their ``compile_s`` is the lower+compile time under that
-concurrency; the step/reset compile times are always measured alone, before.
-
-Episodes are not auto-reset inside the scan (an env that is done keeps stepping), so keep
-``--steps`` below the horizon (120) for representative motion.
+Per task: compile times of the vmapped ``step``, ``reset`` and ``reset_to`` (measured alone), and
+per batch size the env steps/s of one jitted ``lax.scan`` of ``--steps`` vmapped steps from valid
+uniform starts, with ``oracle`` actions (the hand moves and makes contacts as in roll-outs),
+``random`` ones, or ``raw`` ``mujoco.mjx.step`` with no env logic; never a zero action at rest,
+which the MJX solver exits early on. ``--jobs N`` compiles a task's programs in N threads first
+(their ``compile_s`` then under that concurrency). No auto-reset inside the scan: keep ``--steps``
+below the horizon (120) for representative motion.
 """
 
 from __future__ import annotations

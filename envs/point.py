@@ -1,27 +1,15 @@
 """PointReachV0: ReachWithObstacleV0 on a kinematic point-mass hand, in pure JAX (no MJX).
 
-Why it exists: every program that steps an MJX task costs 10-40 s of XLA compilation on a 2-core
-CPU, and the tests of the methods, the trainer, sweeps, checkpoints and the demo pool (and quick
-smoke runs, ``env.task=PointReachV0``) need the env *interface*, not MuJoCo's physics. The same
-programs on this env compile in a few seconds.
-
-What differs from Reach is only the simulator: each control step the end effector moves exactly
-to the target that Reach's position servos chase,
-
-    ee' = clip(ee + action_scale * clip(action, -1, 1), ee_low, ee_high),
-
-and its velocity (observation ``[3:6]``) is that displacement over the control step (0.04 s).
-The MJX hand lags its target (critically damped servos: from rest it covers ~80 % of a step);
-``tests/test_point_env.py`` measures the difference. Everything else is Reach's own code
-(``PointReach`` is a ``ReachWithObstacle``, so the oracle, curricula and start sampling treat it
-as Reach): the task's ``TaskSpec``, observation layout (10), start vector (3), touching (the
-hand's boxes, read from the same MuJoCo scene, against the obstacle boxes: ``hand_touches``),
-rewards, success, time limit, valid starts and start line. The MuJoCo model is built
-(host-side, ~1 ms) for that geometry, the Gymnasium wrapper's bounds and rendering, and
-``envs.view``'s pages; nothing steps it. The env's ``pipeline_state`` is a ``PointState``
-carrying ``qpos``/``qvel`` with Reach's layout (the hand's three slide joints). ``PointHand``
-is that simulator for any kind whose joints are the hand's three slides.
-Not for results: learning on it says nothing about the paper's tasks.
+Why: a program that steps an MJX task compiles for 10-40 s on a 2-core CPU, and the tests of
+methods, trainer, sweeps, checkpoints and the demo pool need the env interface, not MuJoCo's
+physics; on this env they compile in seconds. Only the simulator differs from Reach: each control
+step the hand lands on the target Reach's servos chase, ``ee' = clip(ee + action_scale *
+clip(a, -1, 1), ee_low, ee_high)``, its velocity (obs ``[3:6]``) that displacement over 0.04 s
+(the MJX hand lags: ``tests/test_point_env.py`` measures it). Everything else is Reach's code
+(``PointReach`` is a ``ReachWithObstacle``); the MuJoCo model is built for geometry, bounds and
+rendering, never stepped; ``pipeline_state`` is a ``PointState`` with Reach's ``qpos``/``qvel``.
+``PointHand`` is this simulator for any kind whose joints are the hand's three slides. Not for
+results: learning on it says nothing about the paper's tasks.
 """
 
 from __future__ import annotations

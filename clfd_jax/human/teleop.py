@@ -1,9 +1,7 @@
 """The teleoperation demonstrator: a local web page served by the trainer's process.
 
-A person opens the page (``Teleop.url``) in a browser, sees the task scene live (top view and
-side view: hand, cube, obstacles, goal, a marker of the queried start) and drives the hand with
-the keyboard or a gamepad (the browser's Gamepad API). The host side calls blocking methods
-from its own (training) thread:
+A person opens ``Teleop.url``, sees the scene live and drives the hand with the keyboard or a
+gamepad; the host calls blocking methods from its own (training) thread:
 
     t = Teleop(env, host="127.0.0.1", port=8765); t.start(); print(t.url)
     result = t.demonstrate(start, label="query 3 of 10")     # a DemoResult
@@ -11,19 +9,10 @@ from its own (training) thread:
     answers = t.ask(form)                                     # questionnaire (NASA-TLX, ...)
     t.close()
 
-Attempt logic (``demonstrate``): the scene is reset exactly to ``start``; the attempt begins
-with the person's first non-zero input and is stepped at ``rate`` control steps per second
-(0.04 s of simulated time per step: 25 is real time) with one jitted single-env step compiled
-once; each step is streamed to the page. It ends in success (the demo is returned), a touch
-or a time-out (the task horizon): both count as failed attempts, the scene is reset to the
-same start and the person tries again, up to ``max_attempts``. Human time is wall-clock from
-presenting the query until the successful attempt ends. If the page disconnects mid-attempt,
-that attempt is discarded (not counted as a failure) and restarts once a page is connected
-again; finished demos are already in the caller's hands.
-
-The page's server, its access checks and the connection are ``server.PageServer``; the messages
-and their checks ``protocol``. This module is the teaching session on top: the attempt loop, the
-start choice, the questionnaires, and the recorded demo in the shared ``Trajectory`` format.
+The teaching session on top of ``server.PageServer`` (server, access checks, connection) and
+``protocol`` (messages): the attempt loop (success, touch, time-out, retry from the same start; a
+disconnect discards the attempt), the start choice, the questionnaires, the demo as a
+``Trajectory``; human time and attempts as docs/HUMAN_STUDY.md defines them.
 """
 
 from __future__ import annotations
