@@ -1,14 +1,10 @@
 """The paper's demonstration pool: 60 successful demos per task from the task's start line.
 
-The pool is the stand-in for a human expert in the simulated experiments. It answers queries in
-the two ways the paper uses, both pure JAX (usable inside jit and vmap):
-
-- ``closest_start`` (EARLY): the whole pool demo whose initial state is closest to the query;
-- ``partial_from_closest_state`` (ours): the pool state closest to the query, anywhere along
-  any demo, and the rest of that demo from there to its end.
-
-Distances use the first three entries of the start vector (the position that must reach the
-goal: EE for Reach, cube for Push), the quantity curricula and queries are defined on.
+The simulated experiments' stand-in for a human expert. It answers a query in the paper's two ways,
+pure JAX: ``closest_start`` (EARLY: the pool demo whose start is closest) and
+``partial_from_closest_state`` (ours: the pool state closest to the query, along any demo, and that
+demo's rest). Distances use the start vector's first three entries, the position that must reach
+the goal, on which curricula and queries are defined.
 
 File schema (``.npz``, written by ``save`` and checked by ``load``):
     format_version  () int      == FORMAT_VERSION

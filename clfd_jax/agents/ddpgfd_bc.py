@@ -1,25 +1,12 @@
 """DDPGfD-BC (Nair et al., 2018): DDPG with a Q-filtered behaviour-cloning term on demo rows.
 
-Pure functions, like ``awac``, on the shared ``networks`` and ``optim``:
-
-    bound = learner(load_config("configs/reach_v0/ddpgfd_bc.yaml"))   # every value from the run config
-    cfg, hp = bound.static, bound.hparams   # DDPGfDBCAgentConfig (static), DDPGfDBCHparams (traced)
-    state = init(key, obs_size, action_size, cfg)
-    state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: [B] bool
-
-  * actor: deterministic ``tanh(MLP(s))``; ``learner.num_critics`` critics (``networks.CriticEnsemble``),
-    a target actor and target critics, both Polyak-averaged;
-  * critic: y = r + discount * (1 - done) * min_i Q_target_i(s', pi_target(s')), clipped to
-    [target_low, target_high] (the HER code's ``clip_return``; null in the config: unbounded);
-  * actor loss = -lambda1 * mean_B Q(s, pi(s)) + lambda1 * action_l2 * mean_{B, A} pi(s)^2
-    + lambda2 * sum_{demo rows} m_i ||pi(s_i) - a_i||^2, lambda2 = 1 / N_D (N_D demo rows in the batch),
-    Q-filter m_i = 1[Q(s_i, a_i) > Q(s_i, pi(s_i))]; the action penalty is the one of Nair et al.'s code
-    (HER baselines' ``action_l2``, scaled by the Q term's weight there too);
-  * Q = min over the critics everywhere (as the AWAC learner; Nair et al. had one critic);
-  * as in ``awac.update``, both losses come from the pre-update parameters.
-Acting: pi(s) for evaluation; for training pi(s) + N(0, exploration_std^2) clipped to [-1, 1], each
-action replaced with probability ``random_eps`` by a uniform one in [-1, 1]^A (HER baselines' random_eps).
-``learner(cfg)``: the ``Learner`` of method ddpgfd_bc.
+Pure functions, like ``awac``, on the shared ``networks`` and ``optim``, one per loss (each
+docstring gives its formula): a deterministic ``tanh(MLP(s))`` actor, ``learner.num_critics``
+critics, Polyak-averaged target actor and critics, both losses from the pre-update parameters.
+From Nair et al.'s code (HER baselines): the TD target's clip (``clip_return``; unbounded by
+default), the action penalty ``action_l2`` scaled by the Q term's weight, ``random_eps`` uniform
+exploration actions. Q is the min over the critics everywhere (as the AWAC learner; Nair et al.
+had one critic). ``learner(cfg)``: the ``Learner`` of method ddpgfd_bc.
 """
 
 from __future__ import annotations

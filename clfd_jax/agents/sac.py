@@ -1,26 +1,11 @@
 """SAC-v1 (Haarnoja et al., 2018a), the learner of EARLY's public code, as pure functions.
 
-Like ``awac``, on the shared ``networks`` (MLP, critic ensemble) and ``optim`` (Adam step, Polyak update):
-
-    bound = learner(load_config("configs/reach_v0/early.yaml"))   # every value from the run config
-    cfg, hp = bound.static, bound.hparams   # SACConfig (static: shapes, regulariser weight), SACHparams (traced)
-    state = init(key, obs_size, action_size, cfg)
-    state, metrics = update(state, batch, is_demo, key, hp, cfg)   # is_demo: unused
-
-  * a state-value network V and its Polyak target V'; twin soft Q networks without targets;
-  * policy: MLP -> (mean, log_std) per state, log_std clamped to [log_std_min, log_std_max];
-    a~ = tanh(mean + std * eps), eps ~ N(0, 1), log pi(a~|s) with the tanh change of variables
-    (``log(1 - a~^2 + 1e-6)``, EARLY's form);
-  * Q_i loss: mean_B (Q_i(s, a) - y)^2, y = r + discount (1 - done) V'(s') (a constant), summed
-    over the critics (their parameters are disjoint, so each Q_i gets its own loss's gradient);
-  * V loss: mean_B (V(s) - (min_i Q_i(s, a~) - alpha log pi(a~|s)))^2, the target a constant;
-  * policy loss (reparameterised through a~): mean_B (alpha log pi(a~|s) - min_i Q_i(s, a~))
-    + policy_reg * (mean mean^2 + mean log_std^2);
-  * alpha fixed (EARLY: 1); one a~ per state serves the V target and the policy loss; as in
-    ``awac.update`` all three losses come from the pre-update parameters, then one Adam step each
-    and Polyak on V' only.
-Acting: tanh(mean) for evaluation, a~ for training roll-outs. ``learner(cfg)``: the ``Learner``
-EARLY trains with ``early.learner=sac``.
+Like ``awac``, on the shared ``networks`` and ``optim``, one function per loss (each docstring
+gives its formula). As EARLY's code: a state-value network V with a Polyak target V', twin soft Q
+networks without targets, a tanh-Gaussian policy with state-dependent, clamped log-std (the tanh
+correction ``log(1 - a~^2 + 1e-6)``), a fixed entropy weight alpha (EARLY: 1), one a~ per state for
+the V target and the policy loss. As ``awac.update``, all losses from the pre-update parameters,
+then one Adam step each and Polyak on V' only. ``learner(cfg)``: EARLY's with ``early.learner=sac``.
 """
 
 from __future__ import annotations

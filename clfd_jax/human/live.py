@@ -1,23 +1,12 @@
 """Live queries: a person answers clfd's / EARLY's queries while training pauses.
 
-With ``curriculum.demonstrator=human`` (``python train.py --config configs/push_v0/clfd.yaml
-demonstrator=human``) the jitted iteration only *decides* its queries (metrics ``human_query``
-and ``human_query_start``, see ``methods/clfd.py`` and ``methods/early.py``). Between
-iterations the runner calls ``LiveQueries.answer``: each wanted query is presented to the
-teacher (``Teleop.demonstrate``: the scene reset to the queried start), the finished demo is
-applied with the method's own jitted ``answer_queries`` (``methods.base.AsksQueries``: the
-code the in-graph demonstrators go through), and the runner
-checkpoints right away, so an interrupted session resumes with every finished demo kept.
-
-Per query a row goes to ``<run>/human_queries.jsonl`` (human time, failed attempts, every
-attempt's outcome, the achieved control rate, env step, ...) and the demo to
-``<run>/human_demos/q<NNN>.npz`` (demo-pool format); the iteration's metrics row gets
-``human_s`` and ``human_failed``. A resume drops rows (and demo files) that were written after
-the checkpoint it restores, since their iteration is redone.
-
-A *teacher* is anything with ``demonstrate(start, label) -> teleop.DemoResult``: ``Teleop``
-(a person at the web page) or ``ReplayTeacher`` (recorded demos fed in order, the paper's way
-of training on the free demos of the study's phases 1, 3 and 4).
+With ``curriculum.demonstrator=human`` the jitted iteration only decides its queries (metrics
+``human_query``, ``human_query_start``); between iterations the runner calls
+``LiveQueries.answer``, which presents each to the teacher and applies the demos with the method's
+own jitted ``answer_queries`` (the code the in-graph demonstrators go through), and checkpoints at
+once, so an interrupted session keeps every finished demo. A teacher is anything with
+``demonstrate(start, label) -> teleop.DemoResult``: ``Teleop`` (a person at the page) or
+``ReplayTeacher`` (recorded demos in order). Its records and their resume: docs/HUMAN_STUDY.md.
 """
 
 from __future__ import annotations

@@ -2,22 +2,10 @@
 
     python -m clfd_jax.study.analysis study/P* --out study/analysis
 
-Per participant (one session folder each, ``clfd_jax.study.session``):
-
-- ``human_time_min``: human time for the guided demos (phase 2), the sum over queries of
-  wall-clock from presenting a query to its successful demo, in minutes (``session_time_min``:
-  from the start of phase-2 training until the last demo, the paper's literal definition,
-  which also holds the compute time between queries);
-- ``failed_attempts``: touches and time-outs during phase 2;
-- ``tlx_*``: the six raw NASA-TLX scales (0-20) after phase 2;
-- ``pre_success`` / ``post_success`` (post-guidance teaching efficacy) / ``transfer_success``:
-  final success rates of the phase 1 / 3 / 4 policies; ``success_increment`` = post - pre.
-
-Group comparison per metric (two-sided, alpha 0.05): Shapiro-Wilk in each group; an
-independent-samples t-test (pooled variance, as the paper's t(24)) if both groups pass,
-otherwise a Mann-Whitney U test; with medians, IQRs (25th / 75th percentiles), means and
-SDs. Writes ``participants.csv``, ``comparison.csv``, ``comparison.md`` and box plots
-(``fig_teaching.png``, ``fig_workload.png``, ``fig_adaptivity_transfer.png``).
+Per participant (one session folder each, ``clfd_jax.study.session``): human time, failed
+attempts, NASA-TLX scales, the phases' success rates; per metric, Shapiro-Wilk in each group, then
+a pooled-variance t-test (the paper's t(24)) if both pass, else Mann-Whitney U, two-sided. The
+metrics' definitions and the files written: docs/HUMAN_STUDY.md, "Analysis".
 """
 
 from __future__ import annotations
