@@ -5,16 +5,12 @@
         SECTION = "curriculum"
         w: jax.Array = config_keys.field(jnp.float32)   # reads curriculum.w, traced as float32
 
-A declared field reads the key of its own name in the class's ``SECTION`` (or in its own
-``section=``); the key's type, default, range and help are its field in ``clfd_jax.schema``, so a
-settings class says only which keys it reads and which of them are traced. ``from_config(cls,
-cfg)`` builds one from a run config, ``keys(cls)`` lists the keys it reads: the sweepable keys
-(``grid.TRACED_KEYS``) and the keys each method reads (the check that refuses a key a run would
-ignore, ``clfd_jax.config.load_config``) are derived from these declarations. A field declared
-with a ``dtype`` becomes a traced array of that dtype (a sweep vmaps over it); one without stays
-a Python value (a static setting that fixes shapes or code).
-
-This module imports nothing of the project, so the agents can use it without knowing the config.
+A field reads the key of its own name in its class's ``SECTION`` (or its own ``section=``); the
+key's type, default, range and help are the schema's, so a settings class says only which keys it
+reads and which are traced (declared with a ``dtype``: an array a sweep vmaps over; without, a
+static Python value). ``from_config(cls, cfg)`` builds one, ``keys(cls)`` lists its keys, from
+which the sweepable keys and the keys each method reads are derived. It imports nothing of the
+project, so the agents can use it without knowing the config.
 """
 
 from __future__ import annotations

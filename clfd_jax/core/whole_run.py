@@ -1,19 +1,12 @@
 """A whole training run as one compiled program: ``lax.scan`` over evaluation points.
 
-The run's env-step axis is cut into a fixed grid of evaluation points
-(0, eval_every, 2 eval_every, ..., total_env_steps). For each point the program iterates the
-method (``Trainer.iteration``, in a ``lax.while_loop``) until ``env_steps`` reaches the point,
-then runs the evaluation protocol, and records a fixed-size row: the env step it got to, the
-evaluation metrics and the last iteration's metrics. Because the schedule is the host
-runner's (``runner.run`` evaluates at the first iteration boundary at or past each multiple
-of ``eval_every``, and stops at the first one past ``total_env_steps``), a run done here makes
-exactly the iterations the host loop makes; when one iteration jumps over several points,
-the later points repeat the same evaluation (evaluation never changes training).
-
-Every knob in ``steps.Hparams`` is traced and the state has fixed shapes, so
-``jax.vmap(segment)`` runs a grid of runs (seeds x w x delta_g x ...) as one program
-(``clfd_jax.running.sweep``), and ``segment`` over a slice of the points lets the host show progress
-and checkpoint between slices without changing any result.
+For each point of the fixed grid (0, eval_every, ..., total_env_steps) the program iterates the
+method in a ``lax.while_loop`` until ``env_steps`` reaches the point, runs the evaluation protocol
+and records a fixed-size row. The schedule is the host runner's (the first iteration boundary at
+or past each multiple of ``eval_every``, stopping at the first past ``total_env_steps``), so it
+makes exactly the host loop's iterations; points one iteration jumps over repeat its evaluation.
+Traced knobs and fixed shapes let ``jax.vmap(segment)`` run a grid of runs as one program
+(``running.sweep``), and segments over slices of the points let the host checkpoint between them.
 """
 
 from __future__ import annotations

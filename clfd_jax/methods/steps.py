@@ -1,21 +1,12 @@
 """What every method's iteration runs through, the same for all methods so comparisons are fair.
 
-A method (``clfd_jax.methods``) decides *where episodes start* and *what enters the demo
-buffer*; ``Steps`` does the rest, bound to a run's env, learner and settings:
-
-- ``rollouts``: one batched call of ``envs.rollout.run_episodes`` over a batch of starts;
-- ``train_on``: roll out episodes from given starts in batches of
-  ``train.episodes_per_iteration``, insert only their real steps into the roll-out buffer R,
-  then run as many learner updates as there were real steps (times ``learner.utd``), each on a
-  balanced batch (``learner.demo_fraction`` from the demo buffer D, its rows flagged);
-- ``extra_updates``: more updates folded into an iteration's metrics.
-
-The Trainer (``clfd_jax.core.trainer``) builds one and hands it to ``Method.iteration``; a method
-calls nothing of the Trainer. Env-step accounting: ``TrainState.env_steps`` counts every step a
-method simulates (training roll-outs, curriculum-evaluation roll-outs, steps of demos queried
-online), the x-axis of every curve; demos given before training (offline demos, the base demo)
-start it at 0. Evaluation-protocol steps are a measurement, not part of any method, and are
-counted in ``eval_env_steps`` (counting them would make the x-axis depend on how often one looks).
+A method decides where episodes start and what enters the demo buffer; ``Steps``, bound to a
+run's env, learner and settings, does the rest: ``rollouts`` (one batched ``run_episodes``),
+``train_on`` (roll-outs in batches of ``train.episodes_per_iteration``, their real steps into R,
+then as many updates as real steps, times ``learner.utd``, on balanced batches) and
+``extra_updates``. The Trainer builds one and hands it to ``Method.iteration``; no method calls
+the Trainer. What ``TrainState.env_steps`` counts (and ``eval_env_steps`` apart):
+docs/ARCHITECTURE.md, "Env-step accounting".
 """
 
 from __future__ import annotations
