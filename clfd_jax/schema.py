@@ -5,18 +5,12 @@ becomes them (read, merge, coerce, check), and back (save).
     schema.merge(tree, schema.read_yaml(schema.DEFAULTS_PATH), origin, "defaults.yaml")
     cfg = schema.build(tree, origin, names)  # names: the allowed values the plug-ins define
 
-A key is declared once, as a field of its section here: its type, default, range check, allowed
-values and help. ``configs/defaults.yaml`` is written from these fields (``python -m
-clfd_jax.schema --write-defaults``; a test checks that the file is what they give), and the
-settings classes of the learners and methods read a key by its section and field name
-(``clfd_jax.config_keys``). Every key is checked here: an unknown section or key, a value of the
-wrong type, a choice outside its allowed values, a non-positive size raise ``ConfigError`` naming
-the key, where it came from (file or override) and what is allowed. Lists become tuples, so a
-``Config`` is hashable and can be a static argument to ``jax.jit``. The values a key may take
-that the plug-ins define (the methods, demonstrators, learners, physics presets: a field's
-``registry``) come in as ``names`` from the loader (``clfd_jax.config.registries``), which sits
-above the plug-ins; so this module imports nothing of them, and methods and learners can name
-``Config`` in their signatures.
+A key is declared once, here (type, default, range, allowed values, help; ``configs/defaults.yaml``
+is written from them, ``python -m clfd_jax.schema --write-defaults``). A bad key or value raises
+``ConfigError`` naming the key, where it came from and what is allowed. Lists become tuples, so a
+``Config`` is hashable and can be a static argument to ``jax.jit``. The plug-ins' names come in as
+``names`` from the loader, so this module imports nothing of them and they can name ``Config``
+(docs/ARCHITECTURE.md, "Imports run one way").
 """
 
 from __future__ import annotations

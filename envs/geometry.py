@@ -90,15 +90,12 @@ def point_in_rect(p, rect_center, rect_half):
 def shortest_path_next(start, goal, rect_centers, rect_halves, corner_margin, edge_margin, skip_radius):
     """First waypoint on the shortest 2-D path from ``start`` to ``goal`` around rectangles.
 
-    A visibility graph over the start, the goal and the corners of every rectangle (pushed out
-    by ``corner_margin``), solved with Floyd-Warshall: with at most a handful of obstacles this
-    is ~10 nodes, so planning every control step costs far less than one physics substep and
-    makes the demonstrator closed-loop (it recovers from noise and drift). Edges between
-    corners and the goal must clear every rectangle grown by ``edge_margin``; edges leaving the
-    current position clear each rectangle by ``edge_margin`` too, or by a little less than the
-    current clearance if that is smaller, so that a hand that strayed inside the margin still
-    finds its way out without being allowed to graze. Corners within ``skip_radius`` of ``start`` are treated as
-    reached. Rectangles are given already grown by the moving object's half-extent.
+    Floyd-Warshall over a visibility graph of start, goal and the rectangles' corners (pushed out
+    by ``corner_margin``): ~10 nodes, cheap enough to replan every control step, so the
+    demonstrator is closed-loop. Edges clear every rectangle by ``edge_margin``; edges leaving
+    ``start`` by a little less than its current clearance where that is smaller, so a hand that
+    strayed inside the margin finds its way out without grazing. Corners within ``skip_radius``
+    of ``start`` count as reached. Rectangles come grown by the moving object's half-extent.
     Returns the waypoint (2,) and whether a path exists.
     """
     n_rect = rect_centers.shape[0]

@@ -1,8 +1,8 @@
 """A thin Gymnasium view of the MJX tasks, for tools that speak Gymnasium (SB3, CleanRL, checkers).
 
-The Brax env stays the source of truth: these classes only jit its ``reset``/``reset_to``/``step``
-once per wrapper, keep the PRNG key on the host and convert results to NumPy. Gymnasium is an
-optional extra (``pip install -e .[gym]``); ``import envs`` never imports this module.
+The Brax env stays the source of truth: these classes jit its ``reset``/``reset_to``/``step`` once
+per wrapper, keep the PRNG key on the host and return NumPy. Gymnasium is an optional extra
+(``pip install -e .[gym]``); ``import envs`` never imports this module.
 
     env = GymnasiumEnv("ReachWithObstacleV0", seed=0)
     obs, info = env.reset(options={"start": [0.15, 0.0, 0.02]})   # start: like env.reset_to
@@ -10,13 +10,9 @@ optional extra (``pip install -e .[gym]``); ``import envs`` never imports this m
     register_gymnasium(); gymnasium.make("clfd/ReachWithObstacleV0-v0", horizon=60)
     env = GymnasiumEnv("PushWithObstacleV0", render_mode="rgb_array"); env.reset(); frame = env.render()
 
-Observation bounds are finite where the task geometry bounds a value (the hand's position by
-its joint ranges, the goal inside them, the time feature in [0, 1], the cube's Euler angles in
-[-pi, pi]) and infinite where nothing does (velocities, the cube's position, which a push can
-carry anywhere on the table plane), so ``gymnasium.utils.env_checker.check_env`` still notes
-infinite bounds for those. ``render_mode="rgb_array"`` renders with ``mujoco.Renderer``; without
-a display, MuJoCo needs an offscreen OpenGL backend chosen before it is imported: start Python
-with ``MUJOCO_GL=egl`` (or ``osmesa``, software).
+Observation bounds are finite where the geometry bounds a value, infinite where nothing does
+(velocities, the cube's position), which ``check_env`` notes. Rendering without a display needs
+``MUJOCO_GL=egl`` (or ``osmesa``) set before MuJoCo is imported.
 """
 
 from __future__ import annotations

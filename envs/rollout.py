@@ -79,13 +79,10 @@ def run_episodes(
     ``active`` [N] (default all): the others are over before their first step (length 0), so a
     caller that discards some episodes of a fixed-shape batch does not make the batch wait for them.
 
-    ``chunk`` > 0 stops stepping after the first chunk of that many steps at whose end every
-    episode of the batch is over, instead of always simulating the whole horizon. The result
-    is the same (a finished episode is frozen and its rows are padding: zeros, its final
-    state), so this only changes cost: a batch of short, successful episodes then costs about
-    its longest one (frozen steps are not free: an episode that ended in contact keeps the
-    solver busy). The price is ~4 s more compilation per roll-out program on the CPU
-    (``train.rollout_chunk``, docs/PERFORMANCE.md)."""
+    ``chunk`` > 0 stops after the first chunk of that many steps at whose end every episode is
+    over: the same result (finished episodes are frozen padding), at about the cost of the
+    longest episode rather than the horizon (frozen steps in contact still keep the solver busy),
+    for ~4 s more compilation per roll-out program on the CPU (``train.rollout_chunk``)."""
     horizon, n = env.spec.horizon, starts.shape[0]
     active = jnp.ones(n, bool) if active is None else jnp.asarray(active, bool)
     if chunk <= 0:

@@ -51,12 +51,10 @@ def convergence_step(
     mean from t to the end) above ``FAILED_LEVEL``; None if the curve never settles, settles only
     at a failing level, or is shorter than ``window`` past t.
 
-    The paper says "variance within 5 % over 10k consecutive steps"; we read it as the spread,
-    and require the settled level to hold to the end so that a lucky plateau before a
-    collapse does not count. Success rates are k/N counts, compared exactly (``LEVEL_SLACK``):
-    a seed alternating between 0.95 and 1.00 has settled. A curve settled at a failing level
-    (0.00, or alternating 0.00 / 0.05) has not converged: it would otherwise "converge" at its
-    first evaluation, and no claim's "converges" means failing."""
+    The paper's "variance within 5 % over 10k consecutive steps", read as the spread, held to the
+    end so a plateau before a collapse does not count. Rates are k/N counts compared exactly
+    (``LEVEL_SLACK``: 0.95 / 1.00 alternating has settled). A curve settled at a failing level
+    would "converge" at its first evaluation, and no claim's "converges" means failing."""
     steps, succ = np.asarray(env_steps, float), np.asarray(success, float)
     for i in range(len(steps)):
         if steps[-1] - steps[i] < window:
