@@ -252,3 +252,17 @@ def test_a_train_py_run_prints_no_warning_lines(whole_run, tmp_path):
     assert noise == [], noise
     assert not any("warn" in line.lower() for line in lines)
     assert "success: final" in proc.stdout and proc.stdout.count("\n") <= 5
+
+
+def test_an_interrupt_during_a_save_waits_for_the_save_to_finish():
+    """Ctrl-C or SIGTERM mid-save is delivered after it: the save is never cut short."""
+    from clfd_jax.running.checkpoint import signals_held
+
+    done = []
+    with pytest.raises(KeyboardInterrupt):
+        with signals_held():
+            os.kill(os.getpid(), signal.SIGINT)
+            time.sleep(0.05)  # a signal arriving here would interrupt the block
+            done.append(True)
+    assert done == [True]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler

@@ -15,9 +15,13 @@ one is refused.
 
 from __future__ import annotations
 
+import contextlib
 import logging
+import os
 import pathlib
+import signal
 import sys
+import threading
 from collections.abc import Callable
 from typing import Any
 
@@ -60,6 +64,26 @@ def _reason(error: BaseException) -> str:
     return text if len(text) <= 200 else text[:200] + "..."
 
 
+@contextlib.contextmanager
+def signals_held():
+    """Holds SIGINT and SIGTERM back until the block ends, then delivers them: an interrupt raised
+    inside orbax's wait for its finalize thread fails that save (orbax logs a traceback) and the
+    interrupted run's own save then writes it again."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    pending: list[int] = []
+    held = (signal.SIGINT, signal.SIGTERM)
+    before = {s: signal.signal(s, lambda signum, frame: pending.append(signum)) for s in held}
+    try:
+        yield
+    finally:
+        for s, handler in before.items():
+            signal.signal(s, handler)
+        for s in dict.fromkeys(pending):
+            os.kill(os.getpid(), s)  # to the handler now back in place
+
+
 class RunCheckpoints:
     """``save(step, state, meta)`` / ``latest(template) -> (state, meta) | None`` under ``<run>/checkpoints``."""
 
@@ -79,9 +103,10 @@ class RunCheckpoints:
             if not replace:
                 return
             self.manager.delete(step)
-        self.manager.save(step,
-                          args=ocp.args.Composite(state=ocp.args.StandardSave(state), meta=ocp.args.JsonSave(meta)))
-        self.manager.wait_until_finished()
+        with signals_held():
+            self.manager.save(step, args=ocp.args.Composite(state=ocp.args.StandardSave(state),
+                                                            meta=ocp.args.JsonSave(meta)))
+            self.manager.wait_until_finished()
 
     def latest(self, template: Any) -> tuple[Any, dict] | None:
         """The newest checkpoint that restores, into the structure/dtypes of ``template``; None
