@@ -3,7 +3,7 @@
     python -m bench awac_update                    # batch 1024, UTD 20, 16 vmapped runs, best of 3
     python -m bench awac_update --batch 256,1024,4096 --runs 4
 
-On the ``Trainer`` of ``CONFIG`` (clfd's AWAC on ReachWithObstacleV0), per ``--batch`` and learner
+On the ``Trainer`` of ``SETTING`` (clfd's AWAC on ReachWithObstacleV0), per ``--batch`` and learner
 (``--learners``: ``policy2x256``, ``paper``): the FLOPs of one update (XLA's ``cost_analysis``
 where the backend reports it, and an analytic count of the Dense matmuls), the floor updates/s
 they give at the GFLOP/s of a chain of 200 dependent 1024x256 @ 256x256 float32 matmuls, and the
@@ -25,10 +25,10 @@ import numpy as np
 from bench import common
 from clfd_jax.agents import buffers
 from clfd_jax.agents.awac import AWACConfig
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 
-CONFIG = "configs/reach_v0/clfd.yaml"
+SETTING = tuple(paper_setting("reach_v0", "clfd"))  # the paper's clfd on ReachWithObstacleV0
 CONFIGS = {"policy2x256": ("learner.policy_hidden=[256, 256]",), "paper": ()}  # the learners' overrides
 QUICK = ("learner.buffer_capacity=2000",)
 MATMUL_M, MATMUL_K, MATMUL_ITERS = 1024, 256, 200
@@ -96,8 +96,8 @@ def sweep_hparams(trainer: Trainer, overrides: list[str], runs: int):
     """``runs`` stacked ``Trainer.hparams_for`` of sweep points (lambda and learning rates differ per run)."""
     lams = np.linspace(0.1, 1.0, runs)
     lrs = np.geomspace(1e-4, 1e-3, runs)
-    points = [trainer.hparams_for(load_config(CONFIG, [*overrides, f"learner.lam={lam}", f"learner.actor_lr={lr}",
-                                                       f"learner.critic_lr={lr}"]))
+    points = [trainer.hparams_for(load_config(None, [*SETTING, *overrides, f"learner.lam={lam}",
+                                                     f"learner.actor_lr={lr}", f"learner.critic_lr={lr}"]))
               for lam, lr in zip(lams.tolist(), lrs.tolist())]
     return jax.tree.map(lambda *xs: jnp.stack(xs), *points)
 
@@ -110,7 +110,7 @@ def _row(updates: int, t: dict, update_gflop: float, floor: float, finite) -> di
 
 def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_gflops: float,
                  seed: int = 0, log=print) -> dict:
-    trainer = Trainer(load_config(CONFIG, overrides))
+    trainer = Trainer(load_config(None, [*SETTING, *overrides]))
     cfg, env, batch = trainer.learner.static, trainer.env, trainer.cfg.learner.batch_size
     obs_size, action_size = env.observation_size, env.action_size
     log(f"  policy {cfg.policy_hidden}, critics {cfg.num_critics} x {cfg.critic_hidden}, layer norm "
@@ -206,7 +206,7 @@ def main(argv: list[str]) -> dict:
         a.batch, a.runs, a.utd, a.repeats, a.learners, extra = "32", 2, 2, 1, "policy2x256", QUICK
     batches = [int(b) for b in a.batch.split(",")]
     learners = {n: CONFIGS[n] for n in a.learners.split(",")}
-    rec = common.Record(__name__, argv, {"config": CONFIG, "batch": batches,
+    rec = common.Record(__name__, argv, {"setting": list(SETTING), "batch": batches,
                                          "learners": {n: list(o) for n, o in learners.items()},
                                          "overrides": list(extra),
                                          "utd": a.utd, "runs": a.runs, "repeats": a.repeats, "demo_rows": DEMO_ROWS,

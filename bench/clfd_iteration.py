@@ -1,8 +1,8 @@
 """Where one clfd iteration's time goes: candidate evaluation, training roll-outs, updates.
 
-    python -m bench clfd_iteration [--config configs/reach_v0/clfd.yaml] [--updates 500] [section.key=value ...]
+    python -m bench clfd_iteration [--task reach_v0] [--updates 500] [section.key=value ...]
 
-Builds the clfd ``Trainer`` of ``--config`` and times, each jitted alone on the same state
+Builds the clfd ``Trainer`` of ``--task`` (the paper's setting) and times, each jitted alone on the same state
 (``bench.common.timed``: best of ``--repeats`` after a first call; compile time = first call
 minus best):
   * ``candidate_eval``: the roll-out of all K x N_eval candidate-evaluation episodes;
@@ -31,13 +31,14 @@ QUICK = (*common.TINY_LEARNER, "curriculum.max_candidates=2", "curriculum.n_eval
 
 def main(argv: list[str]) -> dict:
     p = common.parser(__name__, __doc__)
-    p.add_argument("--config", default="configs/reach_v0/clfd.yaml")
+    common.add_setting(p, "clfd")
     p.add_argument("--updates", type=int, default=500)
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
     if a.quick:
         a.updates, a.repeats, a.overrides = 4, 1, [*QUICK, *a.overrides]
+    a.overrides = common.setting(a)
     cfg = load_config(a.config, a.overrides)
     tr = Trainer(cfg)
     key = jax.random.PRNGKey(0)

@@ -49,6 +49,21 @@ def parser(module: str, doc: str) -> argparse.ArgumentParser:
     return p
 
 
+def add_setting(p: argparse.ArgumentParser, method: str) -> None:
+    """``--task`` / ``--method``, the paper's setting as ``train.py`` takes them, and ``--config``, a
+    run config file under them (``setting``)."""
+    p.add_argument("--task", default="reach_v0", help="short task name (default: reach_v0)")
+    p.add_argument("--method", default=method, help=f"method (default: {method})")
+    p.add_argument("--config", default=None, help="a run config file (default: configs/defaults.yaml)")
+
+
+def setting(a: argparse.Namespace) -> list[str]:
+    """The overrides of ``add_setting``'s task and method, then the benchmark's own."""
+    from clfd_jax.config import paper_setting
+
+    return [*paper_setting(a.task, a.method), *a.overrides]
+
+
 def timed(fn: Callable, *args, repeats: int = 3, chain: bool = False) -> tuple[dict, Any]:
     """Times ``fn(*args)``: one first call (compilation included), then ``repeats`` more, each
     blocked until its result is ready (``jax.block_until_ready``).

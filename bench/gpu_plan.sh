@@ -41,7 +41,7 @@ steps() {
     --out "$STATE/bench/awac_update.json"
   step sweep_scaling python -m bench sweep_scaling $QUICK --runs 1,10,40 --trace 10 \
     --trace-dir "$STATE/bench/sweep_scaling_trace" --out "$STATE/bench/sweep_scaling.json"
-  step train_run python -m bench train_run $QUICK --config configs/reach_v0/clfd.yaml --steps "$STEPS" \
+  step train_run python -m bench train_run $QUICK --task reach_v0 --method clfd --steps "$STEPS" \
     --out "$STATE/bench/train_run.json"
   for task in reach_v1 reach_v0; do
     step ${task}_paper python -m clfd_jax.reproduce --protocol paper --tasks $task \

@@ -1,6 +1,6 @@
 """How does a sweep's cost grow with its number of runs: ms per vmapped env step for R runs, and a trace.
 
-    python -m bench sweep_scaling [--config configs/reach_v0/awac.yaml] [--runs 1,10,40] [--trace 10] \
+    python -m bench sweep_scaling [--task reach_v0 --method awac] [--runs 1,10,40] [--trace 10] \
         [section.key=value ...]
 
 For each run count R, one sweep over R seeds (``clfd_jax.running.sweep.Sweep``, the program
@@ -87,7 +87,7 @@ def summarise_trace(trace_dir: pathlib.Path, wall_s: float, env_steps: int) -> d
             "threads": per_thread}
 
 
-def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], trace_dir: pathlib.Path | None,
+def profile(config: str | None, runs: int, segments: int, overrides: tuple[str, ...], trace_dir: pathlib.Path | None,
             warmup: int = 1) -> dict:
     grid = Grid(name=f"profile_{runs}", config=config, overrides=overrides,
                 axes=(("run.seed", tuple(range(runs))),))
@@ -133,7 +133,7 @@ def profile(config: str, runs: int, segments: int, overrides: tuple[str, ...], t
 
 def main(argv: list[str]) -> dict:
     p = common.parser(__name__, __doc__)
-    p.add_argument("--config", default="configs/reach_v0/awac.yaml")
+    common.add_setting(p, "awac")
     p.add_argument("--runs", default="1,10,40", help="comma-separated run counts")
     p.add_argument("--segments", type=int, default=2, help="timed segments of 1,000 env steps")
     p.add_argument("--warmup-points", type=int, default=1, help="untimed segments first")
@@ -144,7 +144,7 @@ def main(argv: list[str]) -> dict:
     if a.quick:
         a.runs, a.segments, a.overrides = "1,2", 1, [*common.TINY_LEARNER, *a.overrides]
     overrides = (f"run.total_env_steps={1000 * (a.warmup_points + a.segments + 2)}", "run.eval_every=1000",
-                 *a.overrides)
+                 *common.setting(a))
     rec = common.Record(__name__, argv, {"config": a.config, "overrides": list(overrides), "runs": a.runs,
                                          "segments": a.segments, "warmup_points": a.warmup_points}, a.out)
     rows = []

@@ -1,6 +1,6 @@
 """How long does a sweep take: N runs vmapped as one program against the same N runs one after another.
 
-    python -m bench sweep_vs_sequential [--config configs/reach_v0/clfd.yaml] [--runs 16] [section.key=value ...]
+    python -m bench sweep_vs_sequential [--task reach_v0 --method clfd] [--runs 16] [section.key=value ...]
 
 Both sides run the whole-run program (``clfd_jax.core.whole_run``) over N seeds: the sweep as one
 ``vmap``-ed call (``clfd_jax.running.sweep.Sweep``, one device, the whole run in one segment), the
@@ -27,12 +27,13 @@ QUICK = (*common.TINY_LEARNER, "curriculum.max_candidates=2", "run.total_env_ste
 
 def main(argv: list[str]) -> dict:
     p = common.parser(__name__, __doc__)
-    p.add_argument("--config", default="configs/reach_v0/clfd.yaml")
+    common.add_setting(p, "clfd")
     p.add_argument("--runs", type=int, default=16)
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
     if a.quick:
         a.runs, a.overrides = 2, [*QUICK, *a.overrides]
+    a.overrides = common.setting(a)
     rec = common.Record(__name__, argv, {"config": a.config, "overrides": a.overrides, "runs": a.runs}, a.out)
     grid = Grid(name="bench", config=a.config, overrides=tuple(a.overrides), axes=(("run.seed", tuple(range(a.runs))),))
     sweep = Sweep(grid, n_devices=1, segment_points=10**9)  # the whole run in one call

@@ -1,8 +1,8 @@
 """How long does one run take, and what does compiling cost: ``train.py`` from process start to exit, cold and warm.
 
-    python -m bench train_run [--config configs/reach_v0/clfd.yaml] [--steps 20000] [section.key=value ...]
+    python -m bench train_run [--task reach_v0 --method clfd] [--steps 20000] [section.key=value ...]
 
-Runs ``python train.py --config C run.total_env_steps=N --no-progress [overrides]`` twice, each
+Runs ``python train.py --task T --method M run.total_env_steps=N --no-progress [overrides]`` twice, each
 in a fresh process, with one new, empty JAX compilation cache folder: ``cold`` (every program
 compiled) and then ``warm`` (the programs loaded from that cache). Per run: the process wall
 time; the wall time (the run's own clock, ``wall_s`` of its evaluation rows) of its first
@@ -74,15 +74,16 @@ def one_run(command: list[str], env: dict, out_dir: Path) -> dict:
 
 def main(argv: list[str]) -> dict:
     p = common.parser(__name__, __doc__)
-    p.add_argument("--config", default="configs/reach_v0/clfd.yaml")
+    common.add_setting(p, "clfd")
     p.add_argument("--steps", type=int, default=20_000, help="run.total_env_steps of each run")
     p.add_argument("overrides", nargs="*")
     a = p.parse_args(argv)
     if a.quick:
-        a.config, a.steps, a.overrides = "configs/reach_v0/awac.yaml", 300, [*QUICK, *a.overrides]
-    command = [sys.executable, "train.py", "--config", a.config, f"run.total_env_steps={a.steps}", "--no-progress",
-               *a.overrides]
-    rec = common.Record(__name__, argv, {"config": a.config, "steps": a.steps, "overrides": a.overrides,
+        a.method, a.steps, a.overrides = "awac", 300, [*QUICK, *a.overrides]
+    command = [sys.executable, "train.py", *(["--config", a.config] if a.config else []), "--task", a.task,
+               "--method", a.method, f"run.total_env_steps={a.steps}", "--no-progress", *a.overrides]
+    rec = common.Record(__name__, argv, {"config": a.config, "task": a.task, "method": a.method, "steps": a.steps,
+                                         "overrides": a.overrides,
                                          "command": " ".join(["python", *command[1:]])}, a.out)
     results = {}
     with tempfile.TemporaryDirectory(prefix="bench_train_run_") as tmp:

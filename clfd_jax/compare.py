@@ -3,11 +3,11 @@
     python -m clfd_jax.compare --task reach_v0 --seeds 3 [--methods clfd,awac] [--protocol shared]
                                [section.key=value ...]
 
-Runs the task's ``configs/<task>/<method>.yaml`` (``envs.tasks``) under ``--protocol`` (``method.protocol``; default
-``paper``: each baseline on its own paper's learner) + the overrides, applied to every method
-alike, for seeds 0..N-1 with ``clfd_jax.running.curves.run_seeds`` and writes, under ``--out`` (default
-``runs/compare/<protocol>/<task>``): ``<method>.json`` (the learning-curve record, rewritten after every
-seed), ``comparison.png`` (mean success vs env steps, min-max band over seeds, one line per
+Runs the paper's setting of the task and each method (``config.paper_setting``) under ``--protocol``
+(``method.protocol``; default ``paper``: each baseline on its own paper's learner) + the overrides,
+applied to every method alike, for seeds 0..N-1 with ``clfd_jax.running.curves.run_seeds`` and
+writes, under ``--out`` (default ``runs/compare/<protocol>/<task>``): ``<method>.json`` (the
+learning-curve record, rewritten after every seed), ``comparison.png`` (mean success vs env steps, min-max band over seeds, one line per
 method, like the paper's Fig. 3) and ``table.md`` (final success, convergence step, first step
 at 95 %). Seeds already recorded are not rerun and an interrupted run resumes from its
 checkpoint, so rerunning the same command continues an interrupted comparison. clfd's config is
@@ -50,13 +50,13 @@ def main(argv=None) -> str:
     seeds = list(range(a.seeds))
     records = {}
     for method in methods:
-        path = str(tasks.TASKS[a.task].config(method))
-        overrides = [f"method.protocol={a.protocol}", *a.overrides, f"run.out_dir={out / 'runs' / method}"]
-        elsewhere = other_protocol.record(out, method, a.protocol, path, overrides, seeds)
+        overrides = [*config.paper_setting(a.task, method), f"method.protocol={a.protocol}", *a.overrides,
+                     f"run.out_dir={out / 'runs' / method}"]
+        elsewhere = other_protocol.record(out, method, a.protocol, overrides, seeds)
         if elsewhere is not None:
             print(f"{method}: the record {elsewhere} (its config is the same under every protocol)")
         else:
-            run_seeds(path, seeds, overrides, out / f"{method}.json", progress=not a.no_progress)
+            run_seeds(None, seeds, overrides, out / f"{method}.json", progress=not a.no_progress)
         records[method] = elsewhere or out / f"{method}.json"
     title = f"{tasks.TASKS[a.task].env}, {a.seeds} seeds, protocol {a.protocol}"
     table = report.main([f"{m}={records[m]}" for m in methods] + ["--out", str(out / "comparison.png"),

@@ -1,13 +1,13 @@
 """Run configuration: YAML files loaded into the schema's typed, frozen, validated settings.
 
-    cfg = load_config("configs/push_v1/awac.yaml", ["learner.utd=2", "run.seed=3"])
+    cfg = load_config(None, [*paper_setting("push_v1", "awac"), "learner.utd=2", "run.seed=3"])
     cfg.learner.batch_size        # 1024 (int), cfg.learner.policy_hidden -> (256, 256, 256, 256)
     save_config(cfg, "runs/x/config.yaml")   # the fully resolved config, loadable again
 
 Layering (keep it simple): ``configs/defaults.yaml`` holds every key; the protocol layer of the
 chosen method (``configs/protocols/<protocol>/<method>.yaml``, where one exists) comes next; any
 other file is merged over them, section by section, and holds only what differs
-(``configs/<task>/<method>.yaml``); ``section.key=value`` overrides come last, each value parsed
+(``configs/quickstart.yaml``); ``section.key=value`` overrides come last, each value parsed
 with ``yaml.safe_load`` (so ``learner.policy_hidden=[128,128]`` is a list and ``demos.noise=null``
 is None).
 
@@ -71,6 +71,13 @@ def __getattr__(name: str):
     if name.isupper() and name.lower() in (found := registries()):
         return found[name.lower()]
     raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+
+
+def paper_setting(task: str | None = None, method: str | None = None) -> list[str]:
+    """The overrides that make the defaults the paper's setting of ``task`` and ``method`` (either
+    left out: the defaults' own), for every command that takes ``--task`` / ``--method``; the
+    names are checked where the config is loaded."""
+    return [*([f"env.task={task}"] if task else []), *([f"method.name={method}"] if method else [])]
 
 
 def _resolve_task(task: str, where: str) -> str:
@@ -209,6 +216,7 @@ def run_name(cfg: Config) -> str:
 # the registries in capitals (METHODS, ...) are looked up on access by ``__getattr__``, so not listed
 __all__ = [
     "CONFIG_DIR", "DEFAULTS_PATH", "PROTOCOLS",
-    "Config", "ConfigError", "config_to_dict", "load_config", "parse_override", "protocol_free", "protocol_layer",
+    "Config", "ConfigError", "config_to_dict", "load_config", "paper_setting", "parse_override", "protocol_free",
+    "protocol_layer",
     "read_yaml", "registries", "run_name", "runs_of", "save_config", "under_other_protocols",
 ]

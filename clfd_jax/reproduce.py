@@ -7,7 +7,7 @@
     python -m clfd_jax.reproduce --report-only --out runs/reproduce/paper --docs docs/reproduction/paper
 
 Each (task, method) is ``train.py sweep`` over ``run.seed`` with
-``configs/<task>/<method>.yaml`` under ``--protocol`` (``method.protocol``: ``paper``, each
+the paper's setting ``--task <task> --method <method>`` under ``--protocol`` (``method.protocol``: ``paper``, each
 baseline on its own paper's learner, or ``shared``, every method on clfd's) and the task's
 env-step budget (``envs.tasks``), so its seeds run as one vmapped program. ``--budget-axis
 training`` counts clfd's budget in training and demo steps only
@@ -114,8 +114,9 @@ def task_grid(task: str, method: str, seeds: list[int], budget: int, overrides: 
     """The seed sweep of one (task, method) under ``protocol``; ``budget_axis`` ``training``
     leaves clfd's curriculum-evaluation steps out of its budget and x-axis."""
     axis = ["curriculum.count_eval_steps=false"] if budget_axis == "training" and method == "clfd" else []
-    return Grid(name=f"{task}_{method}", config=str(task_records.TASKS[task].config(method)),
-                overrides=(f"run.total_env_steps={budget}", f"method.protocol={protocol}", *axis, *overrides),
+    return Grid(name=f"{task}_{method}", config=None,
+                overrides=(*config.paper_setting(task, method), f"run.total_env_steps={budget}",
+                           f"method.protocol={protocol}", *axis, *overrides),
                 axes=(("run.seed", tuple(seeds)),))
 
 

@@ -30,7 +30,7 @@ DEFAULTS_PATH = CONFIG_DIR / "defaults.yaml"
 
 # Which learner each baseline trains (``method.protocol``): ``paper`` gives every baseline its own
 # paper's learner and hyperparameters (``configs/protocols/paper/<method>.yaml``, merged over the
-# defaults before the task file), as the paper ran its comparison; ``shared`` runs every method on
+# defaults before a run's own file), as the paper ran its comparison; ``shared`` runs every method on
 # clfd's stabilised learner (``configs/defaults.yaml [learner]``: LayerNorm critics, 50/50 demo /
 # roll-out batches), the ablation that separates the curriculum from the learner. clfd itself
 # runs the same learner under both.

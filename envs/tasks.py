@@ -8,8 +8,8 @@ panda-gym tasks).
     tasks.register(Task("toy", PointReach, dataclasses.replace(TASKS["point_reach_v0"].spec, name="Toy"),
                         budget=2_000, checkpoints=(500, 1_000)))
 
-A task's short name names its config folder (``configs/<short>/<method>.yaml``, or ``configs``
-given), the ``--task`` / ``--tasks`` of the commands and the runs' folders; its env name
+A task's short name names it in the ``--task`` / ``--tasks`` of the commands and in the runs'
+folders (its paper setting: ``configs/defaults.yaml`` with ``env.task=<short>``); its env name
 (``spec.name``) is what ``envs.make`` builds and a demo pool records; either names it in a config
 (``find``). Its kind is its env class (``envs/reach.py``, ``envs/push.py``): a new task is one
 entry here (or one ``register`` call), a new kind of task one class beside it.
@@ -18,7 +18,6 @@ entry here (or one ``register`` call), a new kind of task one class beside it.
 from __future__ import annotations
 
 import dataclasses
-import pathlib
 from typing import Mapping
 
 from envs.base import ObstacleEnv
@@ -27,12 +26,10 @@ from envs.push import PushWithObstacle
 from envs.reach import ReachWithObstacle
 from envs.task_spec import Box, TaskSpec
 
-CONFIG_DIR = pathlib.Path(__file__).resolve().parents[1] / "configs"
-
 
 @dataclasses.dataclass(frozen=True)
 class Task:
-    short: str  # config folder, CLI and run-folder name
+    short: str  # CLI and run-folder name
     kind: type[ObstacleEnv]  # the env class ``envs.make`` builds with ``spec``
     spec: TaskSpec  # the env's parameters; ``spec.name`` is the env's name
     budget: int  # env-step budget of the reproduction's sweeps
@@ -40,19 +37,10 @@ class Task:
     # method -> the paper's result, quoted, never used
     paper: Mapping[str, str] = dataclasses.field(default_factory=dict)
     in_paper: bool = False  # one of the paper's tasks: ``reproduce`` runs it by default
-    configs: pathlib.Path | None = None  # the folder of its method files; None: configs/<short>
 
     @property
     def env(self) -> str:
         return self.spec.name
-
-    @property
-    def config_dir(self) -> pathlib.Path:
-        return self.configs if self.configs is not None else CONFIG_DIR / self.short
-
-    def config(self, method: str) -> pathlib.Path:
-        """The task x method config file."""
-        return self.config_dir / f"{method}.yaml"
 
 
 _WALL = Box(center=(-0.05, -0.1, 0.075), size=(0.02, 0.2, 0.15))
@@ -117,4 +105,4 @@ def paper_tasks() -> list[str]:
     return [t.short for t in TASKS.values() if t.in_paper]
 
 
-__all__ = ["CONFIG_DIR", "TASKS", "Task", "find", "names", "paper_tasks", "register"]
+__all__ = ["TASKS", "Task", "find", "names", "paper_tasks", "register"]

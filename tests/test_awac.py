@@ -18,14 +18,14 @@ import numpy as np
 import pytest
 
 from clfd_jax.agents import awac, networks
-from clfd_jax.config import ConfigError, load_config
+from clfd_jax.config import ConfigError, load_config, paper_setting
 
 OBS, ACT, B = 5, 3, 16
 LN_EPS = 1e-6  # flax LayerNorm default
 ADAM_B1, ADAM_B2, ADAM_EPS = 0.9, 0.999, 1e-8
 
 # clfd's learner (twin LayerNorm critics, softmax weights) with tiny networks, as a run builds it
-LEARNER = awac.learner(load_config("configs/reach_v0/awac.yaml", [
+LEARNER = awac.learner(load_config(None, [*paper_setting("reach_v0", "awac"),
     "method.protocol=shared", "learner.policy_hidden=[8, 8]", "learner.critic_hidden=[8, 8]"]))
 TINY, HP = LEARNER.static, LEARNER.hparams
 CFGS = {

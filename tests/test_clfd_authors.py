@@ -8,7 +8,7 @@ import jax.numpy as jnp
 import numpy as np
 import pytest
 
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.methods import curriculum as C
 from envs import demo_pool
@@ -35,7 +35,7 @@ def test_the_variant_sets_every_rule():
     cur = load_config(VARIANT, [POINT]).curriculum
     assert (cur.update_on_eval, cur.base_candidate, cur.fixed_eval_starts, cur.score_at_w, cur.budget_counts_base,
             cur.disk_draw, cur.base_start) == (True, "in_place", True, "edge", True, "radius", "centre")
-    default = load_config("configs/reach_v0/clfd.yaml", [POINT]).curriculum
+    default = load_config(None, [*paper_setting("reach_v0", "clfd"), POINT]).curriculum
     assert (default.update_on_eval, default.base_candidate, default.fixed_eval_starts) == (False, "added", False)
 
 

@@ -30,17 +30,16 @@ def test_compare_writes_figure_and_table_and_continues(tmp_path, capsys, tiny):
 def test_clfd_recorded_under_the_other_protocol_is_tabled_not_run_again(tmp_path, monkeypatch):
     """clfd's config is the same under both protocols: its record of the same runs is reused."""
     from clfd_jax import reproduce
-    from clfd_jax.config import CONFIG_DIR
     from clfd_jax.core.grid import Grid
 
     steps = list(range(0, 60_001, 1000))
     point = {"run.seed": 0, "final_success": 1.0, "best_success": 1.0, "env_steps": 60_000, "env_steps_curve": steps,
              "success_curve": [0.0 if t < 20_000 else 1.0 for t in steps], "last_iteration": {},
              "diverged_at_step": None}
-    config = str(CONFIG_DIR / "reach_v0" / "clfd.yaml")
     paper = tmp_path / "paper" / "reach_v0"
-    rec = reproduce.seed_record([point], Grid(name="r", config=config, overrides=(), axes=(("run.seed", (0,)),)), {})
-    rec["overrides"] = ["method.protocol=paper", *RUN, f"run.out_dir={paper / 'runs' / 'clfd'}"]
+    rec = reproduce.seed_record([point], Grid(name="r", config=None, overrides=(), axes=(("run.seed", (0,)),)), {})
+    rec["overrides"] = ["env.task=reach_v0", "method.name=clfd", "method.protocol=paper", *RUN,
+                        f"run.out_dir={paper / 'runs' / 'clfd'}"]
     paper.mkdir(parents=True)
     (paper / "clfd.json").write_text(json.dumps(rec))
 

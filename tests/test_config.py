@@ -10,8 +10,7 @@ import pytest
 import envs
 from clfd_jax import config as C
 from clfd_jax import config_keys, schema
-from clfd_jax.config import ConfigError, load_config
-from envs import tasks
+from clfd_jax.config import ConfigError, load_config, paper_setting
 
 SHIPPED = sorted(p for p in C.CONFIG_DIR.glob("*/*.yaml") if p.parent.name != "sweeps")  # (grids: test_sweep.py)
 
@@ -37,26 +36,86 @@ def test_defaults_load_with_the_documented_values():
         cfg.learner.utd = 3
 
 
-def test_shipped_configs_cover_the_four_tasks():
-    assert {p.parent.name for p in SHIPPED} >= set(tasks.paper_tasks())
-
-
 @pytest.mark.parametrize("path", SHIPPED, ids=lambda p: f"{p.parent.name}/{p.name}")
 def test_every_shipped_config_loads(path):
     cfg = load_config(path)
     assert cfg.env.task in envs.names()
     assert cfg.method.name in C.METHODS
-    if path.parent.name in tasks.TASKS:
-        assert cfg.env.task == tasks.TASKS[path.parent.name].env
-        assert cfg.method.name == path.stem
-    # A task file overrides only what differs: everything else is the default (and its protocol layer).
+    # A file overrides only what differs: everything else is the default (and its protocol layer).
     assert cfg.learner == load_config(overrides=[f"method.name={cfg.method.name}"]).learner
+
+
+ENV_NAMES = {"reach_v0": "ReachWithObstacleV0", "reach_v1": "ReachWithObstacleV1",
+             "push_v0": "PushWithObstacleV0", "push_v1": "PushWithObstacleV1"}
+
+
+class _Started(Exception):
+    """Raised in place of a run: the config it was given is its argument."""
+
+
+def train_config(monkeypatch, argv: list[str]):
+    """The config ``train.py argv`` runs (the run itself is not started)."""
+    import train
+    from clfd_jax.running import runner
+
+    def run(cfg, **kwargs):
+        raise _Started(cfg)
+
+    monkeypatch.setattr(runner, "run", run)
+    with pytest.raises(_Started) as e:
+        train.main(argv)
+    return e.value.args[0]
+
+
+def _flat(cfg) -> dict:
+    return {(section, key): v for section, body in C.config_to_dict(cfg).items() for key, v in body.items()}
+
+
+@pytest.mark.parametrize("method", ["clfd", "awac", "early", "ddpgfd_bc"])
+@pytest.mark.parametrize("task", list(ENV_NAMES))
+def test_task_and_method_give_the_paper_setting(monkeypatch, task, method):
+    """``train.py --task T --method M``: the defaults with env.task and method.name set, nothing else
+    (the method's protocol layer comes with its name)."""
+    cfg = train_config(monkeypatch, ["--task", task, "--method", method])
+    assert cfg == load_config(C.DEFAULTS_PATH, [f"env.task={task}", f"method.name={method}"])
+    on_the_default_task = _flat(load_config(C.DEFAULTS_PATH, [f"method.name={method}"]))
+    differences = {k: v for k, v in _flat(cfg).items() if v != on_the_default_task[k]}
+    assert differences == ({} if task == "reach_v0" else {("env", "task"): ENV_NAMES[task]})
+    assert on_the_default_task[("env", "task")] == "ReachWithObstacleV0"
+
+
+def test_task_and_method_are_overrides_over_a_config_file_and_refused_by_a_resume(monkeypatch, tmp_path, capsys):
+    quick = str(C.CONFIG_DIR / "quickstart.yaml")
+    assert train_config(monkeypatch, []) == load_config(quick)  # no option: the quickstart
+    on_push = load_config(quick, ["env.task=push_v0"])
+    assert train_config(monkeypatch, ["--config", quick, "--task", "push_v0"]) == on_push
+    early = load_config(None, [*paper_setting(None, "early"), "run.seed=2"])
+    assert train_config(monkeypatch, ["--method", "early", "run.seed=2"]) == early
+    import train
+
+    (tmp_path / "config.yaml").write_text("")
+    assert train.main(["--resume", str(tmp_path), "--task", "push_v0", "--method", "clfd"]) == 2
+    assert "--resume uses the run's own config.yaml; drop --task and --method" in capsys.readouterr().err
+
+
+def test_an_unknown_task_or_method_on_the_command_line_is_a_config_error(tmp_path, capsys):
+    import train
+
+    assert train.main(["--task", "bogus", f"run.out_dir={tmp_path}"]) == 2
+    err = capsys.readouterr().err
+    assert "config error: env.task (set in override 'env.task=bogus'): unknown task 'bogus'" in err
+    assert all(name in err for name in ENV_NAMES)
+    assert train.main(["--task", "push_v0", "--method", "dagger", f"run.out_dir={tmp_path}"]) == 2
+    err = capsys.readouterr().err
+    assert "config error: method.name" in err and all(f"'{m}'" in err for m in C.METHODS)
+    assert not any(tmp_path.iterdir())
 
 
 def test_overrides_are_typed():
     cfg = load_config(
-        C.CONFIG_DIR / "push_v1" / "awac.yaml",
+        None,
         [
+            *paper_setting("push_v1", "awac"),
             "learner.utd=4",
             "learner.actor_lr=1e-4",  # PyYAML reads this as a string; still a float
             "learner.max_weight=20",  # int where a float is expected
@@ -85,7 +144,7 @@ def test_overrides_are_typed():
 
 
 def test_save_and_load_round_trip(tmp_path):
-    cfg = load_config(C.CONFIG_DIR / "reach_v0" / "awac.yaml", ["learner.critic_hidden=[8]", "demos.speed=0.7"])
+    cfg = load_config(None, ["learner.critic_hidden=[8]", "demos.speed=0.7"])
     out = tmp_path / "sub" / "config.yaml"
     C.save_config(cfg, out)
     assert load_config(out) == cfg
@@ -139,12 +198,12 @@ def test_bad_values():
 
 
 def test_a_bad_ddpgfd_bc_clip_is_refused_before_the_run_writes_anything(tmp_path, capsys):
-    path = C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml"
-    msg = _err(["ddpgfd_bc.target_low=1000", "ddpgfd_bc.target_high=-1120"], path)
+    msg = _err(["method.name=ddpgfd_bc", "ddpgfd_bc.target_low=1000", "ddpgfd_bc.target_high=-1120"])
     assert "ddpgfd_bc.target_low (1000.0) must be below ddpgfd_bc.target_high (-1120.0)" in msg
     import train
 
-    argv = ["--config", str(path), f"run.out_dir={tmp_path}", "ddpgfd_bc.target_low=0", "ddpgfd_bc.target_high=0"]
+    argv = ["--task", "reach_v0", "--method", "ddpgfd_bc", f"run.out_dir={tmp_path}", "ddpgfd_bc.target_low=0",
+            "ddpgfd_bc.target_high=0"]
     assert train.main(argv) == 2
     assert "config error: ddpgfd_bc.target_low (0.0) must be below" in capsys.readouterr().err
     assert not any(tmp_path.iterdir())  # no run folder, no config.yaml
@@ -183,7 +242,7 @@ def test_malformed_yaml(tmp_path):
 
 def test_missing_file_lists_the_configs(tmp_path):
     msg = _err(path=tmp_path / "nope.yaml")
-    assert "not found" in msg and "reach_v0/awac.yaml" in msg
+    assert "not found" in msg and "quickstart.yaml" in msg and "protocols/paper/awac.yaml" in msg
 
 
 def test_incomplete_defaults_are_reported(tmp_path):
@@ -201,8 +260,8 @@ def test_demo_fraction_null_means_uniform_over_both_buffers():
 
 
 def test_paper_protocol_gives_each_baseline_its_own_learner():
-    shared = {m: load_config(C.CONFIG_DIR / "reach_v1" / f"{m}.yaml", ["method.protocol=shared"]) for m in C.METHODS}
-    paper = {m: load_config(C.CONFIG_DIR / "reach_v1" / f"{m}.yaml") for m in C.METHODS}
+    shared = {m: load_config(None, [*paper_setting("reach_v1", m), "method.protocol=shared"]) for m in C.METHODS}
+    paper = {m: load_config(None, paper_setting("reach_v1", m)) for m in C.METHODS}
     assert all(c.method.protocol == "paper" for c in paper.values())  # the default
     # clfd: its stabilised learner under both; under shared every method has it.
     assert paper["clfd"] == dataclasses.replace(shared["clfd"], method=schema.MethodConfig("clfd", "paper"))
@@ -229,8 +288,8 @@ def test_paper_protocol_gives_each_baseline_its_own_learner():
         (256, 256), (256, 256), False, 0.01, 128, 0.5)
 
 
-def test_overrides_and_the_task_file_win_over_the_protocol_layer(tmp_path):
-    assert load_config(C.CONFIG_DIR / "reach_v0" / "awac.yaml", ["learner.layer_norm=true"]).learner.layer_norm
+def test_overrides_and_a_file_win_over_the_protocol_layer(tmp_path):
+    assert load_config(None, ["method.name=awac", "learner.layer_norm=true"]).learner.layer_norm
     f = tmp_path / "mine.yaml"
     f.write_text("method:\n  name: awac\nlearner:\n  demo_fraction: 0.25\n")
     cfg = load_config(f)
@@ -245,27 +304,25 @@ def test_unknown_protocol_lists_the_protocols():
 
 # ------------------------------------------------------------------ keys a method does not read
 def test_a_key_the_method_does_not_read_is_refused_with_what_to_do(tmp_path):
-    msg = _err(["learner.lam=0.5"], C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml")
+    msg = _err(["method.name=ddpgfd_bc", "learner.lam=0.5"])
     assert "learner.lam (set in override 'learner.lam=0.5') is not read by a run of method 'ddpgfd_bc'" in msg
     assert "drop it, or set method.name=awac or method.name=clfd or method.name=early" in msg
-    assert "set curriculum.demonstrator=human" in _err(["human.port=9"], C.CONFIG_DIR / "reach_v0" / "clfd.yaml")
-    assert "early.learner=sac" in _err(["method.protocol=shared", "sac.alpha=0.5"],
-                                       C.CONFIG_DIR / "reach_v0" / "early.yaml")
+    assert "set curriculum.demonstrator=human" in _err(["method.name=clfd", "human.port=9"])
+    assert "early.learner=sac" in _err(["method.name=early", "method.protocol=shared", "sac.alpha=0.5"])
     f = tmp_path / "mine.yaml"
     f.write_text("method:\n  name: clfd\nearly:\n  rho: 0.5\n")
     assert f"early.rho (set in {f})" in _err(path=f)
     # the value the run has anyway, and a setting given to several methods at once, are accepted
-    assert load_config(C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml", ["learner.lam=0.3"]).learner.lam == 0.3
-    cfg = load_config(C.CONFIG_DIR / "reach_v0" / "ddpgfd_bc.yaml", ["learner.lam=0.5"], unread="ignore")
-    assert cfg.learner.lam == 0.5
+    assert load_config(None, ["method.name=ddpgfd_bc", "learner.lam=0.3"]).learner.lam == 0.3
+    assert load_config(None, ["method.name=ddpgfd_bc", "learner.lam=0.5"], unread="ignore").learner.lam == 0.5
     # the pool must hold the offline demos only where a method takes them
-    assert load_config(C.CONFIG_DIR / "reach_v0" / "clfd.yaml", ["demos.pool_size=4"]).demos.pool_size == 4
+    assert load_config(None, ["method.name=clfd", "demos.pool_size=4"]).demos.pool_size == 4
 
 
 @pytest.mark.parametrize("method", ["awac", "clfd", "early", "ddpgfd_bc"])
 def test_a_saved_config_loads_again(tmp_path, method, tiny):
     """A run's config.yaml holds every key: the unread ones at the values it got them with."""
-    cfg = load_config(C.CONFIG_DIR / "push_v1" / f"{method}.yaml", tiny(method))
+    cfg = load_config(None, [*paper_setting("push_v1", method), *tiny(method)])
     C.save_config(cfg, tmp_path / "config.yaml")
     assert load_config(tmp_path / "config.yaml") == cfg
 

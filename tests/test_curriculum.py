@@ -9,7 +9,7 @@ import pytest
 from scipy import stats
 
 import envs
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.methods import curriculum as C
 from clfd_jax.methods.clfd import CLfD
 from envs.push import BEHIND_GAP
@@ -246,7 +246,7 @@ def test_base_demo_starts_from_rho0_or_the_start_line_centre(reach, base_start):
                       next_obs=zeros(horizon, reach.observation_size), done=zeros(horizon),
                       valid=jnp.asarray(np.arange(horizon) < length)[None].repeat(61, 0), states=jnp.asarray(states),
                       length=jnp.full((61,), length, jnp.int32), success=jnp.ones((61,), bool))
-    clfd = CLfD(load_config("configs/reach_v0/clfd.yaml", [f"curriculum.base_start={base_start}"]), reach)
+    clfd = CLfD(load_config(None, [*paper_setting("reach_v0", "clfd"), f"curriculum.base_start={base_start}"]), reach)
     y = np.array([float(clfd.init(jax.random.PRNGKey(seed), pool)[0].base_states[0, 1]) for seed in range(30)])
     if base_start == "centre":
         np.testing.assert_array_equal(y, 0.0)

@@ -13,14 +13,14 @@ import pytest
 
 from clfd_jax.agents import ddpgfd_bc as G
 from clfd_jax.agents import networks
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 from envs import demo_pool
 
 OBS, ACT, B = 5, 3, 8
 # the shared protocol's DDPGfD-BC (twin LayerNorm critics, Gaussian exploration alone, unclipped
 # targets) with tiny networks, as a run builds it
-LEARNER = G.learner(load_config("configs/reach_v0/ddpgfd_bc.yaml", [
+LEARNER = G.learner(load_config(None, [*paper_setting("reach_v0", "ddpgfd_bc"),
     "method.protocol=shared", "learner.policy_hidden=[8, 8]", "learner.critic_hidden=[8]"]))
 CFG, HP = LEARNER.static, LEARNER.hparams
 IS_DEMO = jnp.arange(B) < 3
@@ -150,7 +150,7 @@ def test_act_noise_and_determinism():
 
 @pytest.fixture(scope="module")
 def ddpgfd(tiny):
-    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", tiny("ddpgfd_bc"))
+    cfg = load_config(None, [*paper_setting("reach_v0", "ddpgfd_bc"), *tiny("ddpgfd_bc")])
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool)
@@ -225,11 +225,13 @@ def test_td_targets_are_clipped_to_the_configured_range_and_unbounded_under_the_
     np.testing.assert_allclose(free, y, rtol=1e-5, atol=1e-6)
     # from a run config: null is no clip, a number is the bound (a traced value: no recompile);
     # the paper protocol clips to the tasks' return range, the shared one does not
-    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", ["method.protocol=shared"])
+    cfg = load_config(None, [*paper_setting("reach_v0", "ddpgfd_bc"), "method.protocol=shared"])
     assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-np.inf, np.inf)
-    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml", ["ddpgfd_bc.target_low=null", "ddpgfd_bc.target_high=null"])
+    cfg = load_config(None, [*paper_setting("reach_v0", "ddpgfd_bc"),
+                             "ddpgfd_bc.target_low=null", "ddpgfd_bc.target_high=null"])
     assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-np.inf, np.inf)
-    cfg = load_config("configs/reach_v0/ddpgfd_bc.yaml")
+    cfg = load_config(None, paper_setting("reach_v0", "ddpgfd_bc"))
     assert (float(G.learner(cfg).hparams.target_low), float(G.learner(cfg).hparams.target_high)) == (-1120.0, 1000.0)
     with pytest.raises(ValueError, match=r"target_low\b.* must be below"):
-        G.learner(load_config("configs/reach_v0/ddpgfd_bc.yaml", ["ddpgfd_bc.target_low=5", "ddpgfd_bc.target_high=5"]))
+        G.learner(load_config(None, [*paper_setting("reach_v0", "ddpgfd_bc"),
+                                     "ddpgfd_bc.target_low=5", "ddpgfd_bc.target_high=5"]))

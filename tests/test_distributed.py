@@ -44,8 +44,7 @@ sys.exit(train.main(sys.argv[1:]))
 
 
 def write_grid(path, *extra):
-    doc = {"name": "duo", "config": "configs/reach_v0/awac.yaml",
-           "overrides": tiny_overrides("awac", *RUN, POINT, *extra), "grid": GRID}
+    doc = {"name": "duo", "overrides": ["method.name=awac", *tiny_overrides("awac", *RUN, POINT, *extra)], "grid": GRID}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 

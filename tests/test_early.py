@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from clfd_jax.agents import awac, sac
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.methods import early as E
 from envs import demo_pool
@@ -105,8 +105,8 @@ def test_mean_abs_td_counts_real_steps_only():
 
 def test_episode_uncertainty_on_constant_critics():
     """Critics with zero output kernels are constants: online (2, 3) -> min 2, target (5, 1) -> V' = 1."""
-    learner = awac.learner(load_config("configs/reach_v0/awac.yaml",
-                                       ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
+    learner = awac.learner(load_config(None, [*paper_setting("reach_v0", "awac"),
+                                              "learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
     cfg = learner.static  # twin critics, discount 0.99 (configs/defaults.yaml)
     state = awac.init(jax.random.key(0), 5, 3, cfg)
 
@@ -137,7 +137,7 @@ def test_episode_uncertainty_on_constant_critics():
 @pytest.fixture(scope="module")
 def early(tiny):
     # pool of 2 = the 2 episodes of one iteration: the pool is full from the first iteration on.
-    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2", POINT))
+    cfg = load_config(None, [*paper_setting("reach_v0", "early"), *tiny("early", "early.pool_size=2", POINT)])
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool), pool
@@ -216,8 +216,8 @@ def test_a_speculative_iteration_simulates_and_updates_nothing(early):
 
 def test_episode_uncertainty_with_sac_uses_the_value_target():
     """SAC-v1's critic target is V'(s'): constant Q's (2, 3) -> min 2, constant V' = 1."""
-    learner = sac.learner(load_config("configs/reach_v0/early.yaml",
-                                      ["learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
+    learner = sac.learner(load_config(None, [*paper_setting("reach_v0", "early"),
+                                             "learner.policy_hidden=[4]", "learner.critic_hidden=[4]"]))
     cfg = learner.static  # twin Q networks, discount 0.99 (configs/protocols/paper/early.yaml)
     state = sac.init(jax.random.key(0), 5, 3, cfg)
     q_out = state.critic_params["params"]["ensemble"]["mlp"]["out"]
@@ -240,14 +240,15 @@ def test_early_learner_picks_the_learner(early, tiny):
     trainer, _, _ = early
     picked = {}
     for name in ("awac", "sac"):
-        cfg = load_config("configs/reach_v0/early.yaml", tiny("early", f"early.learner={name}", POINT))
+        cfg = load_config(None, [*paper_setting("reach_v0", "early"), *tiny("early", f"early.learner={name}", POINT)])
         picked[name] = E.Early(cfg, trainer.env).learner().metrics
     assert picked == {"awac": awac.AWACMetrics, "sac": sac.SACMetrics}
 
 
 def test_an_iteration_trains_sac(early, tiny):
     trainer, _, pool = early
-    cfg = load_config("configs/reach_v0/early.yaml", tiny("early", "early.pool_size=2", "early.learner=sac", POINT))
+    cfg = load_config(None, [*paper_setting("reach_v0", "early"),
+                             *tiny("early", "early.pool_size=2", "early.learner=sac", POINT)])
     trainer = trainer.for_config(cfg)  # the fixture's compiled program when it already trains SAC
     state = trainer.init(jax.random.PRNGKey(1), pool)
     assert isinstance(state.learner, sac.SACState) and isinstance(trainer.hp.learner, sac.SACHparams)

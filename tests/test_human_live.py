@@ -10,7 +10,7 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.human.live import ReplayTeacher, demos_of
 from clfd_jax.running import metrics_log, runner
 
@@ -40,8 +40,8 @@ def test_interrupted_human_session_resumes_with_its_demos(fns, tmp_path, method,
     f = fns("ReachWithObstacleV0")
     starts = jax.vmap(f.env.start_line)(np.linspace(-0.12, 0.12, 6).astype(np.float32))
     demos = jax.tree.map(np.asarray, f.demos(starts, jax.random.split(jax.random.PRNGKey(0), 6), 0.0, 0.5))
-    cfg = load_config(f"configs/reach_v0/{method}.yaml",
-                      tiny(method, *HUMAN, *METHOD[method], f"run.out_dir={tmp_path}"))
+    cfg = load_config(None, [*paper_setting("reach_v0", method),
+                             *tiny(method, *HUMAN, *METHOD[method], f"run.out_dir={tmp_path}")])
     with pytest.raises(KeyboardInterrupt):
         runner.run(cfg, progress=False, teacher=InterruptedTeacher(demos, at=2))
     run_dir = tmp_path / f"reach_v0_{method}_s0"

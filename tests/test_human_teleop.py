@@ -12,7 +12,7 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.human.live import LiveQueries
 from clfd_jax.human.teleop import Teleop
@@ -99,8 +99,8 @@ def _ready(page, attempt: int):
 
 def test_a_query_with_a_failed_attempt_reaches_the_demo_buffer(fns, teleop, page, tmp_path, host_call, tiny):
     env = fns(TASK).env
-    cfg = load_config("configs/reach_v0/clfd.yaml",
-                      tiny("clfd", "demonstrator=human", POINT, f"run.out_dir={tmp_path}"))
+    cfg = load_config(None, [*paper_setting("reach_v0", "clfd"),
+                             *tiny("clfd", "demonstrator=human", POINT, f"run.out_dir={tmp_path}")])
     trainer = Trainer(cfg)
     starts = jax.vmap(env.start_line)(np.linspace(-0.1, 0.1, 4).astype(np.float32))
     pool = fns(TASK).demos(starts, jax.random.split(jax.random.PRNGKey(0), 4), 0.0, 0.5)

@@ -21,19 +21,26 @@ import jax.numpy as jnp
 import pytest
 
 import train
-from clfd_jax.config import config_to_dict, load_config
+from clfd_jax.config import config_to_dict, load_config, paper_setting
 from clfd_jax.running import metrics_log, runner
 from clfd_jax.running.checkpoint import ResumeError, RunCheckpoints
 from conftest import POINT, POINT_TASK
 
 ARGS = [
-    "--config", "configs/reach_v0/awac.yaml", "learner.policy_hidden=[32]", "learner.critic_hidden=[32]",
+    "--task", "reach_v0", "--method", "awac", "learner.policy_hidden=[32]", "learner.critic_hidden=[32]",
     "learner.batch_size=16", "learner.buffer_capacity=5000", "demos.pool_size=4", "demos.num_offline_demos=2",
     "learner.offline_updates=20",
     "train.episodes_per_iteration=2", "run.total_env_steps=1500", "run.eval_every=50", "run.eval_episodes=4",
     "run.checkpoint_every=100", POINT, "--no-progress",
 ]
-RUN = runner.run_name(load_config(ARGS[1], [a for a in ARGS[2:] if not a.startswith("--")]))  # its folder's name
+
+
+def args_config():
+    """The config train.py builds from ``ARGS``."""
+    return load_config(None, [*paper_setting(ARGS[1], ARGS[3]), *(a for a in ARGS[4:] if not a.startswith("--"))])
+
+
+RUN = runner.run_name(args_config())  # its folder's name
 # Runs train.py in this interpreter after making the second checkpoint save kill the process
 # while orbax is still writing it (the save is asynchronous; the kill lands before it is final).
 KILL_IN_SECOND_SAVE = """
@@ -144,7 +151,7 @@ def test_a_key_newer_than_the_run_must_be_named_on_resume_when_its_method_reads_
     the method does not read (``ddpgfd_bc.lambda1`` under AWAC) is no obstacle."""
     import yaml
 
-    cfg = load_config(ARGS[1], [a for a in ARGS[2:] if not a.startswith("--")])
+    cfg = args_config()
     run_dir = tmp_path / RUN
     (run_dir / "checkpoints" / "100").mkdir(parents=True)
     saved = yaml.safe_load(yaml.safe_dump(config_to_dict(cfg)))

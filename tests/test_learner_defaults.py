@@ -1,5 +1,5 @@
 """Each learner setting has one default, the schema's (``configs/defaults.yaml`` is written from it):
-for every task config x method x protocol the learner a run trains (``Method.learner()``, as the
+for every task x method x protocol the learner a run trains (``Method.learner()``, as the
 Trainer builds it) holds exactly the values that the YAML files give, read here with
 ``yaml.safe_load`` in the documented merge order, not through ``clfd_jax.config``; no agent class
 holds a Python default for a config key; and each learner's divergence advice names only keys it
@@ -21,15 +21,14 @@ from flax import struct
 
 from clfd_jax import config_keys, methods
 from clfd_jax.agents import LEARNERS
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 
 CONFIGS = pathlib.Path(__file__).resolve().parents[1] / "configs"
 TASKS = ("reach_v0", "reach_v1", "push_v0", "push_v1")
 PROTOCOLS = ("paper", "shared")
-CASES = [(task, path.stem, protocol) for task in TASKS for path in sorted((CONFIGS / task).glob("*.yaml"))
-         for protocol in PROTOCOLS]
+CASES = [(task, method, protocol) for task in TASKS for method in methods.REGISTRY for protocol in PROTOCOLS]
 NULL = {"ddpgfd_bc.target_low": -np.inf, "ddpgfd_bc.target_high": np.inf}  # null: unbounded (configs/defaults.yaml)
-# A (task, method file) per learner whose run trains it (EARLY under protocol paper: SAC-v1).
+# A (task, method) per learner whose run trains it (EARLY under protocol paper: SAC-v1).
 LEARNER_CONFIGS = {"awac": ("reach_v0", "awac"), "sac": ("reach_v0", "early"), "ddpgfd_bc": ("reach_v0", "ddpgfd_bc")}
 
 
@@ -37,15 +36,14 @@ def _read(path: pathlib.Path) -> dict:
     return yaml.safe_load(path.read_text()) or {}
 
 
-def yaml_values(task: str, method_file: str, protocol: str) -> dict[str, dict]:
+def yaml_values(task: str, method: str, protocol: str) -> dict[str, dict]:
     """configs/defaults.yaml, then configs/protocols/<protocol>/<method>.yaml if there is one, then the
-    task's method file, merged key by key, with ``method.protocol`` set to ``protocol``."""
-    task_doc = _read(CONFIGS / task / f"{method_file}.yaml")
+    task and the method, merged key by key, with ``method.protocol`` set to ``protocol``."""
     defaults = _read(CONFIGS / "defaults.yaml")
-    method = {**defaults["method"], **task_doc.get("method", {})}["name"]
     layer = CONFIGS / "protocols" / protocol / f"{method}.yaml"
+    setting = {"env": {"task": task}, "method": {"name": method, "protocol": protocol}}
     merged: dict[str, dict] = {}
-    for doc in (defaults, _read(layer) if layer.is_file() else {}, task_doc, {"method": {"protocol": protocol}}):
+    for doc in (defaults, _read(layer) if layer.is_file() else {}, setting):
         for section, body in doc.items():
             merged.setdefault(section, {}).update(body or {})
     return merged
@@ -57,10 +55,10 @@ def learner_name(values: dict[str, dict]) -> str:
     return {"early": values["early"]["learner"], "ddpgfd_bc": "ddpgfd_bc"}.get(method, "awac")
 
 
-def build(task: str, method_file: str, overrides=()):
-    """The learner of a run of ``configs/<task>/<method_file>.yaml``, built as the Trainer builds it
-    (``Method.learner()``)."""
-    cfg = load_config(CONFIGS / task / f"{method_file}.yaml", list(overrides))
+def build(task: str, method: str, overrides=()):
+    """The learner of a run of the paper's setting of ``task`` and ``method``, built as the Trainer
+    builds it (``Method.learner()``)."""
+    cfg = load_config(None, [*paper_setting(task, method), *overrides])
     return methods.make(cfg, None).learner()
 
 
@@ -83,20 +81,15 @@ def mismatches(learner, values: dict[str, dict]) -> tuple[dict[str, tuple], list
     return found, compared
 
 
-@pytest.mark.parametrize("task, method_file, protocol", CASES)
-def test_a_runs_learner_holds_the_yaml_values(task, method_file, protocol):
-    values = yaml_values(task, method_file, protocol)
-    learner = build(task, method_file, [f"method.protocol={protocol}"])
+@pytest.mark.parametrize("task, method, protocol", CASES)
+def test_a_runs_learner_holds_the_yaml_values(task, method, protocol):
+    values = yaml_values(task, method, protocol)
+    learner = build(task, method, [f"method.protocol={protocol}"])
     name = learner_name(values)
     assert type(learner.static).__module__ == LEARNERS[name].__name__
     found, compared = mismatches(learner, values)
     assert found == {}
     assert sorted(compared) == sorted(LEARNERS[name].KEYS)  # every key the learner reads was compared
-
-
-def test_every_task_has_a_config_of_every_method():
-    for task in TASKS:
-        assert {p.stem for p in (CONFIGS / task).glob("*.yaml")} == set(methods.REGISTRY), task
 
 
 def _changed(key: str, value):

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 
 import train
-from clfd_jax.config import METHODS, load_config
+from clfd_jax.config import METHODS, load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.methods import curriculum as C
 from clfd_jax.running import metrics_log
@@ -23,7 +23,7 @@ from conftest import POINT, POINT_TASK
 
 @pytest.fixture(scope="module")
 def clfd(fns, tiny):
-    cfg = load_config("configs/reach_v0/clfd.yaml", tiny("clfd", POINT))
+    cfg = load_config(None, [*paper_setting("reach_v0", "clfd"), *tiny("clfd", POINT)])
     trainer = Trainer(cfg)
     assert trainer.env.spec.name == POINT_TASK
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
@@ -176,7 +176,7 @@ def test_the_progress_bar_shows_what_the_method_names():
     """The runner shows a method's own fields (``Method.progress``); a method that names none adds none."""
     from clfd_jax import methods
 
-    cfg = load_config("configs/reach_v0/awac.yaml", [POINT])
+    cfg = load_config(None, [*paper_setting("reach_v0", "awac"), POINT])
     assert methods.make(cfg, None).progress({"critic_loss": 1.0}) == {}
     clfd = methods.REGISTRY["clfd"].progress(None, {"stage": 2, "base_length": 9, "candidates": 3, "n_queried": 1})
     assert clfd == {"stage": "2/9", "cands": "3", "queries": "1"}
@@ -200,10 +200,10 @@ def test_train_py_short_run(method, tmp_path, capsys, tiny):
 
     args = [*tiny(method, POINT), "run.total_env_steps=100", "run.eval_every=50", "run.eval_episodes=4",
             f"run.out_dir={tmp_path}"]
-    rc = train.main(["--config", f"configs/reach_v0/{method}.yaml", *args])
+    rc = train.main(["--task", "reach_v0", "--method", method, *args])
     out, err = capsys.readouterr()
     assert rc == 0, err
-    run_dir = tmp_path / runner.run_name(load_config(f"configs/reach_v0/{method}.yaml", args))
+    run_dir = tmp_path / runner.run_name(load_config(None, [*paper_setting("reach_v0", method), *args]))
     summary = json.loads((run_dir / "summary.json").read_text())
     assert out.startswith(f"{run_dir.name}: {method} on {POINT_TASK}") and "success: final" in out
     assert summary["env_steps"] >= 100 and summary["method"] == method
@@ -226,10 +226,9 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
 
     trainer, _ = clfd
     compiled_before = trainer.iteration._cache_size() > 0
-    cfg = load_config("configs/reach_v0/clfd.yaml", [
-        *tiny("clfd", POINT), "curriculum.query_every=1", "curriculum.w=1.0", "run.total_env_steps=150",
-        "run.eval_every=50",
-        "run.eval_episodes=4", "run.checkpoint_every=50", f"run.out_dir={tmp_path}"])
+    cfg = load_config(None, [
+        *paper_setting("reach_v0", "clfd"), *tiny("clfd", POINT), "curriculum.query_every=1", "curriculum.w=1.0",
+        "run.total_env_steps=150", "run.eval_every=50", "run.eval_episodes=4", "run.checkpoint_every=50", f"run.out_dir={tmp_path}"])
     summary = runner.run(cfg, progress=True, trainer=trainer)
     err = capsys.readouterr().err
     ran, run_dir = summary["env_steps"], tmp_path / runner.run_name(cfg)
@@ -262,7 +261,7 @@ def test_train_py_reports_bad_configs(capsys):
     assert "learner.batch_size must be > 0" in capsys.readouterr().err
     assert train.main(["method.name=dagger"]) == 2
     assert "awac" in capsys.readouterr().err
-    assert train.main(["--config", "configs/reach_v0/clfd.yaml", "curriculum.n_train=3"]) == 2
+    assert train.main(["--task", "reach_v0", "--method", "clfd", "curriculum.n_train=3"]) == 2
     assert "multiple of train.episodes_per_iteration" in capsys.readouterr().err
 
 
@@ -276,9 +275,9 @@ def test_a_diverging_run_stops_with_what_to_do(clfd, tmp_path, tiny):
     from clfd_jax.running import runner
 
     trainer, _ = clfd
-    cfg = load_config("configs/reach_v0/clfd.yaml",
-                      [*tiny("clfd", POINT), "learner.critic_lr=1e30", "learner.actor_lr=1e30",
-                                                     "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
+    cfg = load_config(None,
+                      [*paper_setting("reach_v0", "clfd"), *tiny("clfd", POINT), "learner.critic_lr=1e30",
+                       "learner.actor_lr=1e30", "run.total_env_steps=2000", f"run.out_dir={tmp_path}"])
     with pytest.raises(runner.TrainingDiverged,
                        match=r"became NaN/inf between env steps 0 and \d+, first at update \d+ of the iteration's \d+ "
                              r"\((the replay data is finite|non-finite transitions).*learner.critic_lr.*"
@@ -323,14 +322,17 @@ def test_resume_equals_an_uninterrupted_run(clfd, tmp_path, tiny):
     trainer, _ = clfd
     common = [*tiny("clfd", POINT), "run.eval_every=100", "run.eval_episodes=4", "run.checkpoint_every=100000",
               f"run.out_dir={tmp_path}"]
-    whole = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=600", "run.name=whole"])
+    whole = load_config(None, [*paper_setting("reach_v0", "clfd"), *common, "run.total_env_steps=600",
+                               "run.name=whole"])
     runner.run(whole, progress=False, trainer=trainer)
-    first = load_config("configs/reach_v0/clfd.yaml", [*common, "run.total_env_steps=250", "run.name=split"])
+    first = load_config(None, [*paper_setting("reach_v0", "clfd"),
+                               *common, "run.total_env_steps=250", "run.name=split"])
     runner.run(first, progress=False, trainer=trainer)
     with pytest.raises(runner.ResumeError, match="--resume"):  # a fresh start must not clobber it
         runner.run(first, progress=False, trainer=trainer)
-    mismatched = load_config("configs/reach_v0/clfd.yaml",
-                             [*common, "run.total_env_steps=600", "run.name=split", "curriculum.w=0.5"])
+    mismatched = load_config(None,
+                             [*paper_setting("reach_v0", "clfd"), *common, "run.total_env_steps=600", "run.name=split",
+                              "curriculum.w=0.5"])
     with pytest.raises(runner.ResumeError, match="curriculum.w"):
         runner.run(mismatched, progress=False, trainer=trainer, resume=True)
     runner.run(dataclasses.replace(first,
@@ -346,7 +348,7 @@ def test_a_demonstrator_answers_in_the_graph_or_leaves_the_query_to_the_host():
 
     from clfd_jax.methods import demonstrators
 
-    cfg = load_config("configs/reach_v0/clfd.yaml")
+    cfg = load_config(None, paper_setting("reach_v0", "clfd"))
     env = types.SimpleNamespace(human_speed=0.12, human_noise_share=0.4)  # a kind's pace and noise
 
     def made(name):
@@ -364,25 +366,27 @@ def test_a_demonstrator_answers_in_the_graph_or_leaves_the_query_to_the_host():
 def test_awac_s_offline_phase_trains_on_the_demos_before_any_roll_out(tiny):
     """Under the paper's protocol AWAC first updates on D alone (``learner.offline_updates``):
     the learner has done exactly those updates, nothing was simulated or stored in R."""
-    cfg = load_config("configs/reach_v0/awac.yaml", tiny("awac", POINT))
-    assert load_config("configs/reach_v0/awac.yaml").learner.offline_updates == 25_000
+    cfg = load_config(None, [*paper_setting("reach_v0", "awac"), *tiny("awac", POINT)])
+    assert load_config(None, paper_setting("reach_v0", "awac")).learner.offline_updates == 25_000
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     state = trainer.init(jax.random.PRNGKey(1), pool)
     assert int(state.learner.step) == cfg.learner.offline_updates == 20
     assert int(state.env_steps) == 0 and int(state.rollout_buffer.size) == 0 and int(state.demo_buffer.size) > 0
-    online = Trainer(load_config("configs/reach_v0/awac.yaml", [*tiny("awac", POINT), "learner.offline_updates=0"]))
+    online = Trainer(load_config(None, [*paper_setting("reach_v0", "awac"),
+                                        *tiny("awac", POINT), "learner.offline_updates=0"]))
     assert int(online.init(jax.random.PRNGKey(1), pool).learner.step) == 0
 
 
 def test_awac_s_offline_phase_draws_its_own_batch_size(tiny):
     """The offline phase's batches are ``learner.offline_batch_size`` rows (the AWAC code's 128
     under the paper's protocol); null is the online batch size."""
-    assert load_config("configs/reach_v0/awac.yaml").learner.offline_batch_size == 128
+    assert load_config(None, paper_setting("reach_v0", "awac")).learner.offline_batch_size == 128
     pool = None
 
     def params(size):
-        cfg = load_config("configs/reach_v0/awac.yaml", [*tiny("awac", POINT), f"learner.offline_batch_size={size}"])
+        cfg = load_config(None, [*paper_setting("reach_v0", "awac"),
+                                 *tiny("awac", POINT), f"learner.offline_batch_size={size}"])
         trainer = Trainer(cfg)
         nonlocal pool
         pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4) if pool is None else pool

@@ -32,7 +32,7 @@ def _run(f, start, actions):
 def test_it_is_reach_v0_on_a_point_hand():
     """Same TaskSpec but for the name, the same geometry arrays, and a config selects it with
     ``env.task`` (a Reach task: oracle, curricula and sampling treat it so)."""
-    from clfd_jax.config import load_config
+    from clfd_jax.config import load_config, paper_setting
 
     point, reach = envs.make(POINT), envs.make(REACH)
     assert isinstance(point, PointReach) and point.backend == "point" and point.dt == pytest.approx(reach.dt)
@@ -40,7 +40,7 @@ def test_it_is_reach_v0_on_a_point_hand():
     for name in ("hand_offsets", "hand_halves", "obstacle_centers", "obstacle_halves", "goal", "ee_low", "ee_high"):
         np.testing.assert_array_equal(getattr(point, name), getattr(reach, name), err_msg=name)
     assert (point.observation_size, point.action_size, point.start_size, point.time_index) == (10, 3, 3, 6)
-    assert load_config("configs/reach_v0/clfd.yaml", [f"env.task={POINT}"]).env.task == POINT
+    assert load_config(None, [*paper_setting("reach_v0", "clfd"), f"env.task={POINT}"]).env.task == POINT
     with pytest.raises(ValueError, match="unknown override"):
         envs.make(POINT, sim="mjx")  # the simulator is part of the task, not an override
 

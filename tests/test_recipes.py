@@ -1,5 +1,5 @@
 """The "How to add" recipes of docs/ARCHITECTURE.md, followed in this process: a new kind of task
-(one class) and a toy task of it (its registry entry, its config file), a toy method (a class,
+(one class) and a toy task of it (its registry entry), a toy method (a class,
 its registry line), then the comparison commands on them. A recipe that needs a step it does not
 name fails here."""
 
@@ -71,11 +71,8 @@ def toy(tmp_path, monkeypatch):
     the documented way; everything is undone after the test."""
     spec = TaskSpec(name="ToyStraight", goal=(-0.15, 0.0, 0.02), obstacles=(), start_x=0.15, horizon=30)
     monkeypatch.setitem(tasks.TASKS, "toy", tasks.Task("toy", Straight, spec, budget=300, checkpoints=(100, 200),
-                                                       paper={"toy": "~50 %"}, configs=tmp_path / "configs" / "toy"))
+                                                       paper={"toy": "~50 %"}))
     monkeypatch.setitem(methods.REGISTRY, Toy.name, Toy)
-    folder = tmp_path / "configs" / "toy"
-    folder.mkdir(parents=True)
-    (folder / "toy.yaml").write_text("env:\n  task: toy\nmethod:\n  name: toy\n")
     return tmp_path
 
 
@@ -124,11 +121,3 @@ def test_tasks_and_methods_are_refused_by_name_when_not_added():
         reproduce.main(["--tasks", "toy", "--report-only"])
     with pytest.raises(SystemExit):
         compare.main(["--task", "toy"])
-
-
-@pytest.mark.parametrize("task", tasks.paper_tasks())
-def test_a_task_s_record_names_its_config_without_a_file(task):
-    """``env.task=<short> method.name=<method>`` over the defaults is the task x method file."""
-    for path in sorted(tasks.TASKS[task].config_dir.glob("*.yaml")):
-        named = load_config(None, [f"env.task={task}", f"method.name={path.stem}"])
-        assert named == load_config(path), path

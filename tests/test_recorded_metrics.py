@@ -35,7 +35,7 @@ import jax
 import numpy as np
 import pytest
 
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 from clfd_jax.running import runner
 
@@ -76,7 +76,7 @@ def checksums(params) -> dict[str, float]:
 
 def short_run(method: str, overrides: list[str] | None = None) -> dict:
     overrides = OVERRIDES[method] if overrides is None else overrides
-    cfg = load_config(f"configs/reach_v0/{method}.yaml", overrides)
+    cfg = load_config(None, [*paper_setting("reach_v0", method), *overrides])
     trainer = Trainer(cfg)
     state = runner.initial_state(trainer, cfg)
     state, first_eval = trainer.evaluate(state)
@@ -125,7 +125,7 @@ def test_the_tolerance_admits_another_processor_and_refuses_a_nudge():
 @pytest.mark.parametrize("method", list(OVERRIDES))
 def test_a_nudged_learning_rate_is_caught(method):
     """The critic learning rate 1e-3 of itself higher: the comparison must see it."""
-    cfg = load_config(f"configs/reach_v0/{method}.yaml", OVERRIDES[method])
+    cfg = load_config(None, [*paper_setting("reach_v0", method), *OVERRIDES[method]])
     nudged = [*OVERRIDES[method], f"learner.critic_lr={cfg.learner.critic_lr * 1.001!r}"]
     got = json.loads(json.dumps(short_run(method, nudged)))
     want = json.loads(RECORD.read_text())[method]

@@ -25,7 +25,7 @@ def _points(finals, diverged=()):
 
 
 def test_side_by_side_puts_our_numbers_next_to_the_papers():
-    grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(),
+    grid = Grid(name="reach_v0_clfd", config=None, overrides=("env.task=reach_v0", "method.name=clfd"),
                 axes=(("run.seed", (0, 1, 2)),))
     rec = reproduce.seed_record(_points([1.0, 1.0, 0.0], diverged={2}), grid, {})
     table = reproduce.side_by_side({("reach_v0", "clfd"): rec}, not_run=[("reach_v0", "awac")])
@@ -39,7 +39,8 @@ def test_side_by_side_puts_our_numbers_next_to_the_papers():
 
 
 def test_clfd_is_also_tabled_on_an_axis_of_training_steps_only():
-    grid = Grid(name="reach_v0_clfd", config="configs/reach_v0/clfd.yaml", overrides=(), axes=(("run.seed", (0,)),))
+    grid = Grid(name="reach_v0_clfd", config=None, overrides=("env.task=reach_v0", "method.name=clfd"),
+                axes=(("run.seed", (0,)),))
     (point,) = _points([1.0])
     # 8k of the first 20k env steps were curriculum evaluation, none after
     point["curriculum_eval_steps_curve"] = [min(2 * t // 5, 8_000) for t in STEPS]
@@ -155,8 +156,9 @@ def test_compiling_ahead_compiles_each_sweep_once(tmp_path, monkeypatch):
 def test_grids_name_their_protocol_and_budget_axis():
     g = reproduce.task_grid("push_v0", "clfd", [0, 1], tasks.TASKS["push_v0"].budget, ["train.rollout_chunk=10"],
                             protocol="shared", budget_axis="training")
-    assert g.overrides == ("run.total_env_steps=1000000", "method.protocol=shared", "curriculum.count_eval_steps=false",
-                           "train.rollout_chunk=10")
+    assert g.config is None and g.overrides == (
+        "env.task=push_v0", "method.name=clfd", "run.total_env_steps=1000000", "method.protocol=shared",
+        "curriculum.count_eval_steps=false", "train.rollout_chunk=10")
     # a baseline simulates no curriculum evaluations: both axes are one, and a sweep refuses keys a method ignores
     assert "curriculum.count_eval_steps=false" not in reproduce.task_grid("push_v0", "awac", [0], 10, [], "paper",
                                                                           "training").overrides

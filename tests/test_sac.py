@@ -17,11 +17,11 @@ from test_awac import _np_tree, make_batch, np_critic_i, np_mlp, np_policy
 
 from clfd_jax.agents import LEARNERS, networks
 from clfd_jax.agents import sac as S
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 
 OBS, ACT, B = 5, 3, 16
 # EARLY's SAC-v1 (protocol paper) with tiny networks and the policy regulariser on, as a run builds it
-CFG = S.learner(load_config("configs/reach_v0/early.yaml", [
+CFG = S.learner(load_config(None, [*paper_setting("reach_v0", "early"),
     "learner.policy_hidden=[8, 8]", "learner.critic_hidden=[8, 8]", "sac.policy_reg=1.0e-3"])).static
 HP = S.SACHparams.create(actor_lr=1e-3, critic_lr=1e-3, discount=0.9, tau=0.1, alpha=0.7)
 jit_update = jax.jit(S.update, static_argnames="cfg")

@@ -20,7 +20,7 @@ import yaml
 
 import train
 from clfd_jax.analysis.sweep_report import read_points
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.grid import GridError, load_grid
 from clfd_jax.running import metrics_log, runner, sweep
 from conftest import POINT, tiny_overrides
@@ -38,10 +38,9 @@ EXTRA = {"early": ["train.episodes_per_iteration=1", "early.pool_size=2"]}
 GRID = GRIDS["clfd"]
 
 
-def write_grid(path, grid=GRID, method="clfd", **extra):
-    doc = {"config": f"configs/reach_v0/{method}.yaml",
-           "overrides": tiny_overrides(method, *RUN, *EXTRA.get(method, []), POINT),
-           "grid": grid, **extra}
+def write_grid(path, grid=GRID, method="clfd", overrides=None, **extra):
+    overrides = tiny_overrides(method, *RUN, *EXTRA.get(method, []), POINT) if overrides is None else overrides
+    doc = {"overrides": [*paper_setting("reach_v0", method), *overrides], "grid": grid, **extra}
     path.write_text(yaml.safe_dump(doc, sort_keys=False))
     return path
 
@@ -231,6 +230,20 @@ def test_shipped_grids_load(path):
     assert len(grid.points()) > 1
 
 
+def test_a_grid_without_a_config_file_is_the_defaults_with_its_overrides(tmp_path, capsys):
+    """The task and method of a grid are overrides (the file's, or ``train.py sweep --task --method``)."""
+    path = tmp_path / "g.yaml"
+    path.write_text(yaml.safe_dump({"overrides": ["method.name=clfd"], "grid": {"curriculum.w": [0.5, 0.7]}}))
+    grid = load_grid(path)
+    assert grid.config is None and grid.configs[0] == load_config(None, ["method.name=clfd", "curriculum.w=0.5"])
+    assert load_grid(path, overrides=tuple(paper_setting("push_v0"))).configs[1].env.task == "PushWithObstacleV0"
+    assert train.main(["sweep", "--grid", str(path), "--task", "bogus"]) == 2
+    assert "unknown task 'bogus'" in capsys.readouterr().err
+    path.write_text(yaml.safe_dump({"config": ["x.yaml"], "grid": {"run.seed": [0, 1]}}))
+    with pytest.raises(GridError, match="`config` must be the path of a run config file"):
+        load_grid(path)
+
+
 @pytest.mark.parametrize("grid, message", [
     ({"learner.batch_size": [16, 32]}, "cannot be swept in one compiled program"),
     ({"curriculum.w": []}, "non-empty list"),
@@ -278,8 +291,9 @@ def test_a_grid_built_for_several_methods_applies_each_override_where_it_is_read
     from clfd_jax.core.grid import Grid
 
     shared = ("early.pool_size=2", "learner.batch_size=8")
-    awac, early = (Grid(name=m, config=f"configs/reach_v0/{m}.yaml", overrides=shared, axes=(("run.seed", (0, 1)),))
-                   for m in ("awac", "early"))
-    assert awac.point_overrides({"run.seed": 1}) == ["learner.batch_size=8", "run.seed=1"]
-    assert early.point_overrides({"run.seed": 1}) == [*shared, "run.seed=1"]
+    awac, early = (Grid(name=m, config=None, overrides=(*paper_setting("reach_v0", m), *shared),
+                        axes=(("run.seed", (0, 1)),)) for m in ("awac", "early"))
+    assert awac.point_overrides({"run.seed": 1}) == [*paper_setting("reach_v0", "awac"), "learner.batch_size=8",
+                                                     "run.seed=1"]
+    assert early.point_overrides({"run.seed": 1}) == [*paper_setting("reach_v0", "early"), *shared, "run.seed=1"]
     assert (awac.static_config().learner.batch_size, early.static_config().early.pool_size) == (8, 2)

@@ -22,7 +22,7 @@ import yaml
 from scipy import stats
 
 from clfd_jax.analysis.sweep_report import read_points
-from clfd_jax.config import load_config
+from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.grid import load_grid
 from clfd_jax.running import metrics_log, runner, sweep
 
@@ -36,7 +36,7 @@ OVERRIDES = ["method.protocol=shared", "learner.policy_hidden=[64,64]", "learner
 
 @pytest.mark.slow
 def test_sweep_and_train_py_learn_the_same_curves_within_a_bound(tmp_path):
-    doc = {"config": "configs/reach_v0/awac.yaml", "overrides": OVERRIDES, "grid": {"run.seed": SEEDS}}
+    doc = {"overrides": [*paper_setting("reach_v0", "awac"), *OVERRIDES], "grid": {"run.seed": SEEDS}}
     (tmp_path / "grid.yaml").write_text(yaml.safe_dump(doc, sort_keys=False))
     grid = load_grid(tmp_path / "grid.yaml")
     summary = sweep.run_sweep(grid, tmp_path / "sweeps", n_devices=4, progress=False)

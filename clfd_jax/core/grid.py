@@ -1,12 +1,14 @@
 """Sweep grids: a YAML file naming values for traced hyperparameters, expanded into run configs.
 
     # configs/sweeps/reach_v0_w_delta_g.yaml
-    config: configs/reach_v0/clfd.yaml        # the run config (``--config`` replaces it)
-    overrides: [run.total_env_steps=40000]    # fixed for every point (optional)
+    overrides: [env.task=reach_v0, method.name=clfd, run.total_env_steps=40000]  # every point's (optional)
     grid:                                     # the cartesian product of these is the sweep
       curriculum.w: [0.5, 0.6, 0.7, 0.8, 0.9]
       curriculum.delta_g: [5, 10, 20]
       run.seed: [0, 1, 2]
+
+The points are the defaults, or the run config file named by ``config:`` (``--config`` replaces
+it), with the overrides and the point's values.
 
 Only knobs that are *traced* (``TRACED_KEYS``: values in ``trainer.Hparams``, and the seed,
 which is the PRNG key) may be swept: every point then runs the same compiled program. A key
@@ -61,7 +63,7 @@ class GridError(ValueError):
 @dataclasses.dataclass(frozen=True)
 class Grid:
     name: str
-    config: str
+    config: str | None  # the run config file; None: the defaults
     overrides: tuple[str, ...]
     axes: tuple[tuple[str, tuple[Any, ...]], ...]  # (key, values) in file order
     # each point's config, as ``load_grid`` checked it (None: loaded when first asked, ``configs``)
@@ -131,8 +133,8 @@ def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tu
     if unknown:
         raise GridError(f"{path}: unknown keys {sorted(unknown)}; allowed: {', '.join(GRID_KEYS)}")
     config = config or doc.get("config")
-    if not config:
-        raise GridError(f"{path}: no run config; give `config: configs/<task>/<method>.yaml` or --config")
+    if config is not None and not isinstance(config, str):
+        raise GridError(f"{path}: `config` must be the path of a run config file, got {config!r}")
     file_overrides = doc.get("overrides") or []
     if not isinstance(file_overrides, list) or not all(isinstance(o, str) for o in file_overrides):
         raise GridError(f"{path}: `overrides` must be a list of section.key=value strings")
@@ -151,7 +153,7 @@ def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tu
         if len(set(map(json.dumps, values))) != len(values):
             raise GridError(f"{path}: grid.{key} repeats a value: {values}")
         axes.append((key, tuple(values)))
-    grid = Grid(name=str(doc.get("name") or path.stem), config=str(config),
+    grid = Grid(name=str(doc.get("name") or path.stem), config=config,
                 overrides=(*file_overrides, *overrides), axes=tuple(axes))
     swept = dict(grid.axes)
     for i, override in enumerate(grid.overrides):

@@ -2,8 +2,9 @@
 clfd) runs the same under every protocol, so the comparison commands use its finished result in
 the other protocol's folder (``config.under_other_protocols``: ``runs/reproduce/shared`` ->
 ``runs/reproduce/paper``) instead of running it again: ``record`` for ``compare``'s learning-curve
-records, ``sweep_root`` for ``reproduce``'s sweeps. The same runs: the same task x method file,
-the same overrides but the protocol's (``config.runs_of``), the seeds asked for.
+records, ``sweep_root`` for ``reproduce``'s sweeps. The same runs: the same config file (or none:
+the defaults), the same overrides but the protocol's (``config.runs_of``; the task and method are
+overrides, ``config.paper_setting``), the seeds asked for.
 """
 
 from __future__ import annotations
@@ -18,10 +19,13 @@ from clfd_jax.config import runs_of, under_other_protocols
 from clfd_jax.core.grid import Grid
 
 
-def same_runs(config: str, overrides, other_config: str, other_overrides) -> bool:
-    """Whether two results come from one task x method file and the same overrides, protocol aside."""
-    return (pathlib.Path(config).parts[-2:], runs_of(overrides)) == \
-        (pathlib.Path(other_config).parts[-2:], runs_of(other_overrides))
+def same_runs(config: str | None, overrides, other_config: str | None, other_overrides) -> bool:
+    """Whether two results come from one config file (None: the defaults) and the same overrides,
+    protocol aside."""
+    def file(c: str | None):  # its folder and name: the same file in another checkout
+        return None if c is None else pathlib.Path(c).parts[-2:]
+
+    return (file(config), runs_of(overrides)) == (file(other_config), runs_of(other_overrides))
 
 
 def _first(out: pathlib.Path, method: str, protocol: str, holds: Callable[[pathlib.Path], bool]) -> pathlib.Path | None:
@@ -29,10 +33,10 @@ def _first(out: pathlib.Path, method: str, protocol: str, holds: Callable[[pathl
     return next((there for there in under_other_protocols(out, method, protocol) if holds(there)), None)
 
 
-def record(out: pathlib.Path, method: str, protocol: str, config: str, overrides: list[str],
+def record(out: pathlib.Path, method: str, protocol: str, overrides: list[str],
            seeds: list[int]) -> pathlib.Path | None:
     """For a method not yet recorded in ``out``: its record ``<method>.json`` under another protocol
-    that holds these seeds of the same runs; else None."""
+    that holds these seeds of the same runs (the defaults with ``overrides``); else None."""
     name = f"{method}.json"
     if (out / name).exists():
         return None
@@ -41,7 +45,7 @@ def record(out: pathlib.Path, method: str, protocol: str, config: str, overrides
         if not (there / name).is_file():
             return False
         rec = json.loads((there / name).read_text())
-        return (same_runs(rec["config"], rec["overrides"], config, overrides)
+        return (same_runs(rec["config"], rec["overrides"], None, overrides)
                 and {str(s) for s in seeds} <= set(rec["seeds"]))
 
     there = _first(out, method, protocol, holds)

@@ -1,6 +1,6 @@
 """A sweep: every point of a grid (``clfd_jax.core.grid``) as one vmapped, compiled program.
 
-    python train.py sweep --config configs/reach_v0/clfd.yaml --grid configs/sweeps/reach_v0_w_delta_g.yaml
+    python train.py sweep --grid configs/sweeps/reach_v0_w_delta_g.yaml
     python train.py --resume runs/<sweep>          # continues an interrupted sweep
     python train.py sweep --grid G --coordinator host-a:9876 --num-processes 2 --process-id 0   # (and 1 on host-b)
 

@@ -40,8 +40,6 @@ from typing import Any, Callable
 
 import numpy as np
 
-from envs import tasks
-
 GROUPS = ("clfd", "early")
 TASKS = {1: "PushWithObstacleV0", 2: "PushWithObstacleV0", 3: "PushWithObstacleV0", 4: "PushWithObstacleV1"}
 # A shorter pilot (and the tests): the same protocol on the Reach tasks.
@@ -147,9 +145,9 @@ def familiarise(teacher, env, out: pathlib.Path, streak: int = 5, limit_s: float
 
 def phase_config(group: str, task: str, overrides: list[str], extra: list[str]):
     """The session's overrides serve every phase's method, each reading what applies to it."""
-    from clfd_jax.config import load_config
+    from clfd_jax.config import load_config, paper_setting
 
-    return load_config(tasks.find(task).config(group), [*overrides, *extra], unread="ignore")
+    return load_config(None, [*paper_setting(task, group), *overrides, *extra], unread="ignore")
 
 
 def run_session(session: Session, teacher_for: Callable[[Any], Any], log: Callable[[str], None] = print,

@@ -3,7 +3,7 @@
 # on mastery and then widened along the start line, fixed evaluation starts per candidate, q == w
 # at the edge, N_d counting the base demo, disk radii drawn uniformly, the base demo from the start
 # line's centre, the farthest-of-10 arc query. Any task: `python train.py --config
-# configs/variants/clfd_authors.yaml env.task=push_v0`.
+# configs/variants/clfd_authors.yaml --task push_v0`.
 method:
   name: clfd
 curriculum:

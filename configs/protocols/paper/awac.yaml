@@ -6,7 +6,7 @@
 # in batches of 128 (its code's dexterous-hand setting, q_num_pretrain2_steps and bc_batch_size;
 # no env step counts for it). Only the four keys below
 # differ from clfd's learner ([learner] in configs/defaults.yaml).
-# Merged over configs/defaults.yaml before configs/<task>/awac.yaml (clfd_jax.config.load_config).
+# Merged over configs/defaults.yaml before a run's own file and overrides (clfd_jax.config.load_config).
 learner:
   layer_norm: false
   demo_fraction: null

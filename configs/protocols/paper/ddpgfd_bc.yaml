@@ -7,7 +7,7 @@
 # its -1/0 rewards; here -1 a step, -1000 for a touch, +1000 for success: [-1120, 1000], 120
 # steps of -1 and a touch undiscounted; null, null: unclipped, the ablation).
 # docs/RESULTS.md lists what differs.
-# Merged over configs/defaults.yaml before configs/<task>/ddpgfd_bc.yaml (clfd_jax.config.load_config).
+# Merged over configs/defaults.yaml before a run's own file and overrides (clfd_jax.config.load_config).
 learner:
   policy_hidden: [256, 256, 256]
   critic_hidden: [256, 256, 256]

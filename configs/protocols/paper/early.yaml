@@ -5,7 +5,7 @@
 # query decision after every episode, with the critics after its updates, and a queried demo
 # trained on before the next episode (one episode per iteration).
 # docs/RESULTS.md lists what differs.
-# Merged over configs/defaults.yaml before configs/<task>/early.yaml (clfd_jax.config.load_config).
+# Merged over configs/defaults.yaml before a run's own file and overrides (clfd_jax.config.load_config).
 early:
   learner: sac
 train:
