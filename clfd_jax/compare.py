@@ -7,12 +7,12 @@ Runs the paper's setting of the task and each method (``config.paper_setting``) 
 (``method.protocol``; default ``paper``: each baseline on its own paper's learner) + the overrides,
 applied to every method alike, for seeds 0..N-1 with ``clfd_jax.running.curves.run_seeds`` and
 writes, under ``--out`` (default ``runs/compare/<protocol>/<task>``): ``<method>.json`` (the
-learning-curve record, rewritten after every seed), ``comparison.png`` (mean success vs env steps, min-max band over seeds, one line per
-method, like the paper's Fig. 3) and ``table.md`` (final success, convergence step, first step
-at 95 %). Seeds already recorded are not rerun and an interrupted run resumes from its
-checkpoint, so rerunning the same command continues an interrupted comparison. clfd's config is
-the same under both protocols: its record of the same runs under the other protocol is tabled,
-not run again (``running.other_protocol``).
+learning-curve record, rewritten after every seed), ``comparison.png`` (mean success vs env steps,
+min-max band over seeds, one line per method, like the paper's Fig. 3) and ``table.md`` (final
+success, convergence step, first step at 95 %). Seeds already recorded are not rerun and an
+interrupted run resumes from its checkpoint, so rerunning the same command continues an interrupted
+comparison. clfd's config is the same under both protocols: its record of the same runs under the
+other protocol is tabled, not run again (``running.other_protocol``).
 """
 
 from __future__ import annotations

@@ -228,7 +228,8 @@ def test_a_run_reports_what_it_ran(clfd, tmp_path, capsys, tiny):
     compiled_before = trainer.iteration._cache_size() > 0
     cfg = load_config(None, [
         *paper_setting("reach_v0", "clfd"), *tiny("clfd", POINT), "curriculum.query_every=1", "curriculum.w=1.0",
-        "run.total_env_steps=150", "run.eval_every=50", "run.eval_episodes=4", "run.checkpoint_every=50", f"run.out_dir={tmp_path}"])
+        "run.total_env_steps=150", "run.eval_every=50", "run.eval_episodes=4", "run.checkpoint_every=50",
+        f"run.out_dir={tmp_path}"])
     summary = runner.run(cfg, progress=True, trainer=trainer)
     err = capsys.readouterr().err
     ran, run_dir = summary["env_steps"], tmp_path / runner.run_name(cfg)
