@@ -60,10 +60,11 @@ if [ ! -e "$STATE/started" ]; then
 fi
 
 # Poll, then bring back everything finished as one archive ($OUT takes at most 8 files): the plan's
-# state (logs, bench records, the trace) and the sweep folders, without checkpoints.
+# state (logs, bench records; the profiler trace, ~60 MB, stays: its summary is in sweep_scaling.json)
+# and the sweep folders, without checkpoints.
 t0=$SECONDS
 while [ $((SECONDS - t0)) -lt "$POLL_S" ] && [ ! -e "$STATE/all.done" ]; do sleep 10; done
-tar -czf "$OUT/plan.tgz" --exclude checkpoints --exclude tb -C "$(dirname "$STATE")" "$(basename "$STATE")" \
+tar -czf "$OUT/plan.tgz" --exclude checkpoints --exclude tb --exclude sweep_scaling_trace -C "$(dirname "$STATE")" "$(basename "$STATE")" \
   2>/dev/null || true
 [ -d runs/reproduce ] && tar -czf "$OUT/sweeps.tgz" --exclude checkpoints --exclude tb runs/reproduce 2>/dev/null
 tail -n 20 "$STATE/plan.log" 2>/dev/null
