@@ -5,6 +5,8 @@ name fails here."""
 
 from __future__ import annotations
 
+import dataclasses
+
 import jax
 import jax.numpy as jnp
 import numpy as np
@@ -12,9 +14,9 @@ import pytest
 
 import envs
 from clfd_jax import claims, compare, methods, reproduce
-from clfd_jax.config import load_config
+from clfd_jax.config import ConfigError, load_config, paper_setting
 from clfd_jax.human import protocol
-from clfd_jax.methods import curriculum
+from clfd_jax.methods import curriculum, demonstrators
 from clfd_jax.methods.clfd import CLfD
 from clfd_jax.methods.offline import OfflineDemos
 from envs import oracle, tasks
@@ -121,3 +123,29 @@ def test_tasks_and_methods_are_refused_by_name_when_not_added():
         reproduce.main(["--tasks", "toy", "--report-only"])
     with pytest.raises(SystemExit):
         compare.main(["--task", "toy"])
+
+
+@dataclasses.dataclass(frozen=True)
+class Steady:
+    """A new demonstrator, the recipe's way: the scripted expert without noise, at full pace."""
+    env: object
+    in_graph = True
+
+    def __call__(self, pool, start, key):
+        return oracle.demonstrate(self.env, start, key, 0.0, 1.0)
+
+
+def test_a_new_demonstrator_is_chosen_by_name_and_answers_from_the_start(toy, monkeypatch):
+    monkeypatch.setitem(demonstrators.REGISTRY, "steady", (lambda cfg, env, from_pool: Steady(env), ()))
+    cfg = load_config(None, [*paper_setting("toy", "clfd"), "curriculum.demonstrator=steady"])
+    env = envs.make(cfg.env.task)
+    demonstrator = demonstrators.make(cfg, env, from_pool=None)
+    assert isinstance(demonstrator, Steady) and demonstrator.in_graph
+    assert "curriculum.demonstrator" in demonstrators.config_keys(cfg)
+    start = env.start_line(jnp.asarray(0.02))
+    demo = jax.jit(demonstrator)(None, start, jax.random.PRNGKey(0))
+    assert bool(demo.success)
+    np.testing.assert_allclose(np.asarray(demo.states[0]), np.asarray(start), atol=1e-6)  # from exactly the start
+    with pytest.raises(ConfigError, match="steady"):  # not added: refused by name
+        monkeypatch.delitem(demonstrators.REGISTRY, "steady")
+        load_config(None, [*paper_setting("toy", "clfd"), "curriculum.demonstrator=steady"])
