@@ -52,6 +52,14 @@ def cost(rows: list[dict], w: float) -> dict:
     }
 
 
+def run_rows(run: pathlib.Path) -> list[dict]:
+    """The rows of a run folder's ``metrics.jsonl``, for the command lines (an exit naming it if absent)."""
+    log = run / "metrics.jsonl"
+    if not log.exists():
+        raise SystemExit(f"error: {log} does not exist; give run folders written by train.py")
+    return [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+
+
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(prog="python -m clfd_jax.analysis.eval_cost", description=__doc__.split("\n\n")[0])
     p.add_argument("runs", nargs="+", type=pathlib.Path, help="run folders (each with a metrics.jsonl)")
@@ -63,10 +71,7 @@ def main(argv: list[str] | None = None) -> None:
               "| q = 0 | 0 < q < w | q >= w |")
         print("|---|---|---|---|---|---|---|---|---|")
     for run in a.runs:
-        log = run / "metrics.jsonl"
-        if not log.exists():
-            raise SystemExit(f"error: {log} does not exist; give run folders written by train.py")
-        rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        rows = run_rows(run)
         try:
             c = cost(rows, a.w)
         except ValueError as e:

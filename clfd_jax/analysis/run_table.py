@@ -9,14 +9,13 @@ first iteration that reaches it), so runs of different lengths compare at the sa
 from __future__ import annotations
 
 import argparse
-import json
 import pathlib
 
 import numpy as np
 import yaml
 
 import envs
-from clfd_jax.analysis.eval_cost import cost
+from clfd_jax.analysis.eval_cost import cost, run_rows
 
 HEADER = ("| run | env steps | updates | candidate / post-update evaluation | stage g of T_b reached | "
           "farthest candidate at q >= w (cm from the goal) | queries | evaluation success: last, best | "
@@ -80,10 +79,7 @@ def main(argv: list[str] | None = None) -> None:
     print(HEADER)
     print("|" + "---|" * HEADER.count(" | ") + "---|")
     for run in a.runs:
-        log = run / "metrics.jsonl"
-        if not log.exists():
-            raise SystemExit(f"error: {log} does not exist; give run folders written by train.py")
-        rows = [json.loads(line) for line in log.read_text().splitlines() if line.strip()]
+        rows = run_rows(run)
         task = yaml.safe_load((run / "config.yaml").read_text())["env"]["task"]
         try:
             print(markdown(run.name, row(within_budget(rows, a.budget), a.w, np.asarray(envs.spec(task).goal[:2]))))
