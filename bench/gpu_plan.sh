@@ -4,7 +4,9 @@
 # call: the first call starts the plan in the background (setsid) and every call polls it for up
 # to POLL_S seconds, then copies what is finished. Rehearse it on the CPU with
 #   PLAN_TINY=1 OUT=/tmp/plan-out bash bench/gpu_plan.sh
-# (a few hundred env steps, 2 seeds, the same commands).
+# (a few hundred env steps, 2 seeds, the same commands). PLAN_SKIP="awac_update train_run" leaves
+# out the named steps (ones whose records are already in docs/data); PLAN_SEEDS and PLAN_REACH_STEPS
+# shrink the Reach sweeps to fit a short sitting.
 set -u
 OUT=${OUT:?set OUT to the folder that comes back}
 POLL_S=${POLL_S:-540}
@@ -22,7 +24,7 @@ if [ -n "${PLAN_TINY:-}" ]; then
   SEEDS=2; REACH=300; PUSH=300; STEPS=600; RUNS=2; BATCH=64; CHUNK=""; XLA_FLAGS=""
   QUICK=--quick
 else
-  SEEDS=10; REACH=100000; PUSH=${PLAN_PUSH_STEPS:-300000}; STEPS=60000; RUNS=64; BATCH=1024
+  SEEDS=${PLAN_SEEDS:-10}; REACH=${PLAN_REACH_STEPS:-100000}; PUSH=${PLAN_PUSH_STEPS:-300000}; STEPS=60000; RUNS=64; BATCH=1024
   CHUNK="train.rollout_chunk=10"; QUICK=""
 fi
 export SEEDS REACH PUSH STEPS RUNS BATCH CHUNK QUICK XLA_FLAGS STATE
@@ -31,6 +33,7 @@ export SEEDS REACH PUSH STEPS RUNS BATCH CHUNK QUICK XLA_FLAGS STATE
 steps() {
   step() { local name=$1; shift
     [ -e "$STATE/$name.done" ] && return 0
+    case " ${PLAN_SKIP:-} " in *" $name "*) return 0;; esac
     echo "$(date -u +%T) start $name" >>"$STATE/plan.log"
     "$@" >"$STATE/$name.log" 2>&1; local rc=$?
     echo "$(date -u +%T) end $name rc=$rc" >>"$STATE/plan.log"
