@@ -46,23 +46,13 @@ steps() {
     --trace-dir "$STATE/bench/sweep_scaling_trace" --out "$STATE/bench/sweep_scaling.json"
   step train_run python -m bench train_run $QUICK --task reach_v0 --method clfd --steps "$STEPS" \
     --out "$STATE/bench/train_run.json"
-  # One (task, method) sweep is one step; PLAN_LANES processes share the GPU, each with its slice of
-  # its memory, because one sweep keeps the GPU busy a tenth of the time (sweep_scaling's trace).
-  # Each writes its own docs folder; `reproduce --report-only` tables them together afterwards.
-  lane() { local pair; for pair in "$@"; do
-    step "$pair" env XLA_PYTHON_CLIENT_MEM_FRACTION=$FRACTION python -m clfd_jax.reproduce --protocol paper \
-      --tasks "${pair%%.*}" --methods "${pair#*.}" --seeds "$SEEDS" --budget "${pair%%.*}=$REACH" --out $R \
-      --docs "$R-docs/$pair" --no-progress $CHUNK
-  done; }
-  local lanes=${PLAN_LANES:-4} i=0 pairs=() task method
-  FRACTION=$(python3 -c "print(round(0.9 / $lanes, 3))")
+  # One (task, method) sweep is one step, so a machine taken away mid-plan returns every pair
+  # finished. One at a time: sweeps in parallel processes time-share the GPU (docs/PERFORMANCE.md).
+  local task method
   for task in reach_v1 reach_v0; do for method in awac clfd early ddpgfd_bc; do
-    pairs+=("$task.$method"); done; done
-  for ((i = 0; i < lanes; i++)); do
-    mine=(); for ((j = i; j < ${#pairs[@]}; j += lanes)); do mine+=("${pairs[j]}"); done
-    lane "${mine[@]}" &
-  done
-  wait
+    step "$task.$method" python -m clfd_jax.reproduce --protocol paper --tasks $task --methods $method \
+      --seeds "$SEEDS" --budget "$task=$REACH" --out $R --docs "$R-docs/$task.$method" --no-progress $CHUNK
+  done; done
   [ -n "${PLAN_PUSH_VARIANT:-}" ] && step push_v0_clfd python -m clfd_jax.reproduce --protocol paper \
     --tasks push_v0 --methods clfd --seeds "$SEEDS" --budget "push_v0=$PUSH" --out $R --docs $R-docs \
     --no-progress $CHUNK $PLAN_PUSH_VARIANT
