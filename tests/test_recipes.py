@@ -1,23 +1,30 @@
 """The "How to add" recipes of docs/ARCHITECTURE.md, followed in this process: a new kind of task
-(one class) and a toy task of it (its registry entry), a toy method (a class,
-its registry line), then the comparison commands on them. A recipe that needs a step it does not
-name fails here."""
+(one class) and a toy task of it (its registry entry), a toy method (a class, its registry line),
+then the comparison commands on them; a new demonstrator; a new learner. A recipe that needs a
+step it does not name fails here."""
 
 from __future__ import annotations
 
 import dataclasses
+import json
+import types
 
 import jax
 import jax.numpy as jnp
 import numpy as np
+import optax
 import pytest
+from flax import struct
 
 import envs
-from clfd_jax import claims, compare, methods, reproduce
+from clfd_jax import agents, claims, compare, config_keys, methods, reproduce
+from clfd_jax.agents import learner as learner_seam
+from clfd_jax.agents import networks, optim
 from clfd_jax.config import ConfigError, load_config, paper_setting
 from clfd_jax.human import protocol
 from clfd_jax.methods import curriculum, demonstrators
 from clfd_jax.methods.clfd import CLfD
+from clfd_jax.methods.early import Early
 from clfd_jax.methods.offline import OfflineDemos
 from envs import oracle, tasks
 from envs.base import ObstacleEnv
@@ -149,3 +156,100 @@ def test_a_new_demonstrator_is_chosen_by_name_and_answers_from_the_start(toy, mo
     with pytest.raises(ConfigError, match="steady"):  # not added: refused by name
         monkeypatch.delitem(demonstrators.REGISTRY, "steady")
         load_config(None, [*paper_setting("toy", "clfd"), "curriculum.demonstrator=steady"])
+
+
+# --------------------------------------------------------------------------- a new learner
+@dataclasses.dataclass(frozen=True, kw_only=True)
+class CloneConfig:
+    """Static: the policy's widths, read from the run's ``[learner]`` section."""
+    SECTION = "learner"
+    policy_hidden: tuple[int, ...] = config_keys.field()
+
+
+@struct.dataclass
+class CloneHparams:
+    """Traced: the step size, so a sweep over it shares one program."""
+    SECTION = "learner"
+    actor_lr: jax.Array = config_keys.field(jnp.float32)
+
+
+@struct.dataclass
+class CloneState:
+    params: dict
+    opt_state: optax.OptState
+
+
+@struct.dataclass
+class CloneMetrics:
+    clone_loss: jax.Array
+    finite: jax.Array
+
+
+def _clone_policy(cfg, action_size):
+    return networks.MLP(cfg.policy_hidden, out_size=action_size)
+
+
+def clone_init(key, obs_size, action_size, cfg):
+    params = _clone_policy(cfg, action_size).init(key, jnp.zeros((1, obs_size)))
+    return CloneState(params, optim.ADAM.init(params))
+
+
+def _clone_error(params, batch, cfg):
+    action = jnp.tanh(_clone_policy(cfg, batch.action.shape[-1]).apply(params, batch.obs))
+    return jnp.sum((action - batch.action) ** 2, axis=-1)
+
+
+def clone_update(state, batch, is_demo, key, hp, cfg):
+    """Behaviour cloning of the demo rows: the smallest learner that learns anything here."""
+    batch = networks.as_batch(batch)
+    loss, grads = jax.value_and_grad(
+        lambda p: jnp.sum(_clone_error(p, batch, cfg) * is_demo) / jnp.maximum(is_demo.sum(), 1))(state.params)
+    params, opt_state = optim.adam_step(state.params, grads, state.opt_state, hp.actor_lr, None)
+    return CloneState(params, opt_state), CloneMetrics(loss, jnp.isfinite(loss))
+
+
+def clone_act(state, obs, key, cfg, deterministic):
+    action_size = state.params["params"]["out"]["kernel"].shape[-1]
+    return jnp.tanh(_clone_policy(cfg, action_size).apply(state.params, obs))
+
+
+def clone_td_error(state, batch, key, hp, cfg):
+    return _clone_error(state.params, networks.as_batch(batch), cfg)  # (no critic: the imitation error)
+
+
+def _clone_learner(cfg):
+    return learner_seam.Bound(clone_init, clone_update, clone_act, clone_td_error,
+                              config_keys.from_config(CloneConfig, cfg), config_keys.from_config(CloneHparams, cfg),
+                              CloneMetrics, "lower learner.actor_lr")
+
+
+# The agent module the recipe asks for: its keys and ``learner(cfg)``.
+CLONE = types.SimpleNamespace(KEYS=config_keys.keys(CloneConfig, CloneHparams), TRACED=config_keys.keys(CloneHparams),
+                              learner=_clone_learner)
+
+
+def test_a_new_learner_runs_under_a_method_that_chooses_it_by_a_key(tmp_path, monkeypatch):
+    """ARCHITECTURE's learner recipe: the agent's functions bound by ``learner.Bound``, its line in
+    ``agents.LEARNERS``, and EARLY choosing it by ``early.learner``; a run trains it end to end."""
+    from clfd_jax.running import runner
+
+    monkeypatch.setitem(agents.LEARNERS, "clone", CLONE)
+    monkeypatch.setitem(Early.LEARNERS, "clone", CLONE)
+    cfg = load_config(None, [*paper_setting("point_reach_v0", "early"), *TINY, *TINY_METHOD["early"],
+                             "early.learner=clone", "run.total_env_steps=200", "run.eval_every=100",
+                             "run.eval_episodes=2", "run.checkpoint_every=100000", f"run.out_dir={tmp_path}"],
+                      unread="ignore")  # (TINY sets critic widths, which the clone has none of)
+    summary = runner.run(cfg, progress=True)
+    run_dir = tmp_path / runner.run_name(cfg)
+    rows = [json.loads(line) for line in (run_dir / "metrics.jsonl").read_text().splitlines()]
+    train = [r for r in rows if r.get("kind") == "train"]
+    assert summary["env_steps"] >= 200 and train and all(r["finite"] == 1.0 for r in train)
+    assert any(r["updates"] > 0 and r["clone_loss"] > 0 for r in train)  # its own metrics, logged
+    read = Early.config_keys(cfg)
+    assert "learner.policy_hidden" in read and "learner.actor_lr" in read and "learner.critic_hidden" not in read
+    with pytest.raises(ConfigError, match="learner.critic_hidden"):  # a key it does not read is refused
+        load_config(None, [*paper_setting("point_reach_v0", "early"), "early.learner=clone",
+                           "learner.critic_hidden=[32]"])
+    with pytest.raises(ConfigError, match="clone"):  # not added: refused by name
+        monkeypatch.delitem(Early.LEARNERS, "clone")
+        load_config(None, [*paper_setting("point_reach_v0", "early"), "early.learner=clone"])

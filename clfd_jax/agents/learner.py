@@ -15,7 +15,7 @@ class Learner(Protocol):
     batch: a ``networks.Batch`` or anything with its five fields (a ``Trajectory``: one episode's steps)
     hparams: the run's traced hyperparameters (``Trainer.hp.learner``)
     metrics: the flax dataclass ``update`` returns; scalar fields, one of them ``finite``,
-    averaged over updates by the Trainer (``critic_loss`` is shown on the progress bar)
+    averaged over updates by the Trainer (``critic_loss``, where there is one, is shown on the progress bar)
     divergence_advice: what to change when its losses become NaN/inf, a clause naming config keys
     that this learner reads (``"lower learner.actor_lr / ..."``), for the run's error message
     """

@@ -297,8 +297,8 @@ class HostLoop:
         self.bar.total = max(self.bar.total, int(m["env_steps"]))
         self.bar.update(int(m["env_steps"]) - self.bar.n)
         success = self.evals[-1]["success_rate"] if self.evals else math.nan
-        self.fix = {"success": f"{success:.2f}", "critic": f"{float(m['critic_loss']):.3g}",
-                    **trainer.method.progress(m)}
+        critic = {"critic": f"{float(m['critic_loss']):.3g}"} if "critic_loss" in m else {}
+        self.fix = {"success": f"{success:.2f}", **critic, **trainer.method.progress(m)}
         self.bar.set_postfix(self.fix, refresh=False)
         return asked
 
