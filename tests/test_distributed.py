@@ -123,6 +123,9 @@ def test_two_processes_give_the_records_of_one(one_process, two_processes):
     assert "compiling" not in log1 and log1.count("summary: ") == 1
 
 
+# Slow (two minutes on 2 cores: four processes compile); the default suite keeps the two-process
+# records and the one-process kill/resume tests (tests/test_kill_resume.py).
+@pytest.mark.slow
 def test_a_killed_process_stops_the_other_and_both_resume_to_the_uninterrupted_records(grid_file, two_processes,
                                                                                        tmp_path, capsys):
     whole, _ = two_processes
