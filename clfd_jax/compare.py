@@ -23,7 +23,7 @@ import pathlib
 from clfd_jax import config
 from clfd_jax.analysis import report
 from clfd_jax.config import PROTOCOLS
-from clfd_jax.running import compile_cache, other_protocol
+from clfd_jax.running import cli, compile_cache, other_protocol
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
 from clfd_jax.running.curves import run_seeds
 from envs import tasks
@@ -42,10 +42,7 @@ def main(argv=None) -> str:
         overrides_help="config overrides for every method and seed, e.g. run.total_env_steps=40000")
     a = p.parse_args(argv)
     compile_cache.enable()
-    methods = [m for m in a.methods.split(",") if m]
-    unknown = [m for m in methods if m not in config.METHODS]
-    if unknown:
-        raise SystemExit(f"error: unknown methods {unknown}; valid methods: {', '.join(config.METHODS)}")
+    methods = cli.names(a.methods, config.METHODS, "methods")
     out = pathlib.Path(a.out or f"runs/compare/{a.protocol}/{a.task}")
     seeds = list(range(a.seeds))
     records = {}

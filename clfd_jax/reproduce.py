@@ -52,7 +52,7 @@ from clfd_jax.analysis import plots, report, stats, sweep_report
 from clfd_jax.analysis.stats import TRAINING_AXIS
 from clfd_jax.config import PROTOCOLS, protocol_free
 from clfd_jax.core.grid import Grid
-from clfd_jax.running import compile_cache, distributed, other_protocol, runner, sweep
+from clfd_jax.running import cli, compile_cache, distributed, other_protocol, runner, sweep
 from clfd_jax.running.cli import HelpFormatter, add_comparison_arguments, run_main
 from clfd_jax.running.curves import first_reaching
 from envs import tasks as task_records
@@ -292,11 +292,7 @@ def main(argv=None) -> str:
 
 def read_arguments(a: argparse.Namespace) -> tuple[list[str], list[str], dict[str, int]]:
     """The tasks, methods and each task's budget the command line names, checked."""
-    tasks, methods = [t for t in a.tasks.split(",") if t], [m for m in a.methods.split(",") if m]
-    bad = [t for t in tasks if t not in task_records.TASKS] + [m for m in methods if m not in config.METHODS]
-    if bad:
-        raise SystemExit(f"error: unknown {bad}; tasks: {', '.join(task_records.TASKS)}; "
-                         f"methods: {', '.join(config.METHODS)}")
+    tasks, methods = cli.names(a.tasks, task_records.TASKS, "tasks"), cli.names(a.methods, config.METHODS, "methods")
     budgets = {t: record.budget for t, record in task_records.TASKS.items()}
     for item in a.budget:
         task, _, steps = item.partition("=")

@@ -1,4 +1,4 @@
-"""What the command-line tools share: their help layout and how they stop."""
+"""What the command-line tools share: their help layout, their lists of names, and how they stop."""
 
 from __future__ import annotations
 
@@ -17,6 +17,16 @@ class HelpFormatter(argparse.RawDescriptionHelpFormatter, argparse.ArgumentDefau
         if action.default in (None, False, []) or action.default is argparse.SUPPRESS:
             return action.help or ""
         return super()._get_help_string(action)
+
+
+def names(text: str, valid, what: str) -> list[str]:
+    """The comma-separated names of ``text`` in order, each one of ``valid``; an unknown one stops
+    the command with the list of ``what`` it may name."""
+    found = [n for n in text.split(",") if n]
+    bad = [n for n in found if n not in valid]
+    if bad:
+        raise SystemExit(f"error: unknown {bad}; {what}: {', '.join(valid)}")
+    return found
 
 
 def add_comparison_arguments(p: argparse.ArgumentParser, protocols, *, out_help: str, progress_help: str,
