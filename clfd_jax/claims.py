@@ -7,7 +7,9 @@ numbers, verdict and its reason); ``cost_table(records)``: one row per sweep (wa
 ``reproduction.md``. One rule per kind of sentence (``Converges``, ``OnlyConverges``, ``Level``,
 ``Better``, ``Faster``; docs/ARCHITECTURE.md, ``claims.py``). Where the seed counts (``smallest_p``)
 or a budget below what the claim needs (``Converges.needs``) cannot decide a claim, its verdict is
-``undecidable here``, never ``not reproduced``; what a short budget can decide still decides.
+``undecidable here``, never ``not reproduced``; what a short budget can decide still decides. A
+claim whose records are not all there is ``not yet run``, unless the records present already
+contradict it: then it is ``not reproduced``.
 """
 
 from __future__ import annotations
@@ -60,12 +62,19 @@ class Part(NamedTuple):
 
 def combine(parts: list[Part]) -> Part:
     """A claim of several parts: not reproduced if any part is (those parts' reasons), else
-    undecidable if any part is (theirs), else reproduced."""
+    undecidable if any part is (theirs), else reproduced; of no part (none had its records), not yet run."""
+    if not parts:
+        return Part(NOT_RUN)
     for v in (NOT_REPRODUCED, UNDECIDABLE):
         reasons = [p.reason for p in parts if p.verdict == v]
         if reasons:
             return Part(v, "; ".join(dict.fromkeys(r for r in reasons if r)))
     return Part(REPRODUCED)
+
+
+def _present(names, recs: list[dict | None]) -> list[tuple[str, dict]]:
+    """The (name, record) pairs whose record is there (a missing one is None)."""
+    return [(m, r) for m, r in zip(names, recs) if r is not None]
 
 
 @functools.lru_cache(maxsize=16)
@@ -136,6 +145,10 @@ def _seeds_converged(rec: dict) -> int:
     return sum(r["convergence_step"] is not None for r in rec["seeds"].values())
 
 
+def _converged_spreads(have: list[tuple[str, dict]]) -> str:
+    return "; ".join(_spread(m, _finals(r), note=f", {_seeds_converged(r)} seeds converged") for m, r in have)
+
+
 def convergence(rec: dict, level: float) -> tuple[bool, str]:
     """Whether the record's mean curve converges at ``level`` or above, and the statistic's words."""
     grid, curve = mean_curve(rec)
@@ -168,14 +181,15 @@ class Level:
     def rule(self) -> str:
         return self.band.rule
 
-    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
-        finals = [_finals(r) for r in recs]
-        stat = ", ".join(f"{m} mean {x.mean():.2f}" for m, x in zip(self.methods, finals))
-        ours = "; ".join(_spread(m, x) for m, x in zip(self.methods, finals))
+    def check(self, recs: list[dict | None]) -> tuple[str, str, Part]:
+        """The statistic, our numbers and the verdict of the methods whose record is there (None: missing)."""
+        have = [(m, r, _finals(r)) for m, r in _present(self.methods, recs)]
+        stat = ", ".join(f"{m} mean {x.mean():.2f}" for m, _, x in have)
+        ours = "; ".join(_spread(m, x) for m, _, x in have)
         parts = [Part(REPRODUCED) if self.band.holds(x.mean()) else
                  Part(NOT_REPRODUCED, f"{m} mean {x.mean():.2f} outside [{self.band.lo:.2f}, {self.band.hi:.2f}] "
                                       f"at {budget(r):,} env steps")
-                 for m, x, r in zip(self.methods, finals, recs)]
+                 for m, r, x in have]
         return stat, ours, combine(parts)
 
 
@@ -237,11 +251,11 @@ class Converges:
                                            f"{budget(rec):,} < {_need_text(need, why)}")
         return stat, Part(NOT_REPRODUCED, f"{method} not converged at ≥ {self.level:.2f} by {budget(rec):,} env steps")
 
-    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
-        stat, parts = zip(*(self.part(m, r) for m, r in zip(self.methods, recs)))
-        ours = "; ".join(_spread(m, _finals(r), note=f", {_seeds_converged(r)} seeds converged")
-                         for m, r in zip(self.methods, recs))
-        return "; ".join(stat), ours, combine(list(parts))
+    def check(self, recs: list[dict | None]) -> tuple[str, str, Part]:
+        """The statistic, our numbers and the verdict of the methods whose record is there (None: missing)."""
+        have = _present(self.methods, recs)
+        decided = [self.part(m, r) for m, r in have]
+        return "; ".join(w for w, _ in decided), _converged_spreads(have), combine([p for _, p in decided])
 
 
 @dataclass(frozen=True)
@@ -259,12 +273,15 @@ class OnlyConverges:
     def rule(self) -> str:
         return f"clfd's mean curve converges at ≥ {SOLVED:.2f} and no baseline's does"
 
-    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
-        conv = Converges(self.text, self.task, ("clfd",))
-        words, clfd = conv.part("clfd", recs[0])
-        stat, parts = [words], [clfd]
+    def check(self, recs: list[dict | None]) -> tuple[str, str, Part]:
+        """The statistic, our numbers and the verdict of clfd's part and each baseline's whose
+        record is there (None: missing)."""
+        stat, parts = [], []
+        if recs[0] is not None:
+            words, clfd = Converges(self.text, self.task, ("clfd",)).part("clfd", recs[0])
+            stat, parts = [words], [clfd]
         need, why = _task_need(self.task)
-        for m, rec in zip(BASELINES, recs[1:]):
+        for m, rec in _present(BASELINES, recs[1:]):
             ok, w = convergence(rec, SOLVED)
             stat.append(f"{m}: {w}")
             if ok:
@@ -274,9 +291,7 @@ class OnlyConverges:
                                   f"{m} not converged in a budget of {budget(rec):,} < {_need_text(need, why)}"))
             else:
                 parts.append(Part(REPRODUCED))
-        ours = "; ".join(_spread(m, _finals(r), note=f", {_seeds_converged(r)} seeds converged")
-                         for m, r in zip(("clfd", *BASELINES), recs))
-        return "; ".join(stat), ours, combine(parts)
+        return "; ".join(stat), _converged_spreads(_present(("clfd", *BASELINES), recs)), combine(parts)
 
 
 def _convergence_steps(rec: dict, ceiling: float) -> np.ndarray:
@@ -332,10 +347,13 @@ class Better:
         return (f"per baseline: one-sided exact U test clfd > it on final success, p < {ALPHA}, or both converge at "
                 f"≥ {SOLVED:.2f} and clfd converges sooner (median and one-sided exact U test, p < {ALPHA})")
 
-    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
-        clfd, *bases = [_finals(r) for r in recs]
+    def check(self, recs: list[dict | None]) -> tuple[str, str, Part]:
+        """The statistic, our numbers and the verdict of each baseline whose record is there
+        (None: missing), none without clfd's."""
         texts, parts = [], []
-        for m, b, rec in zip(BASELINES, bases, recs[1:]):
+        clfd = None if recs[0] is None else _finals(recs[0])
+        for m, rec in [] if clfd is None else _present(BASELINES, recs[1:]):
+            b = _finals(rec)
             u, p = exact_u_test(clfd, b, "greater")
             text = f"vs {m}: U = {u:g}, p = {p:.3g}"
             if (seeds := _seeds_undecided(len(clfd), len(b))) is not None:
@@ -351,7 +369,7 @@ class Better:
                 part = Part(NOT_REPRODUCED, f"not above {m}: p = {p:.3g}")
             texts.append(text)
             parts.append(part)
-        ours = "; ".join(_spread(m, x) for m, x in zip(("clfd", *BASELINES), [clfd, *bases]))
+        ours = "; ".join(_spread(m, _finals(r)) for m, r in _present(("clfd", *BASELINES), recs))
         return "; ".join(texts), ours, combine(parts)
 
 
@@ -379,7 +397,10 @@ class Faster:
         return (f"median convergence step clfd < EARLY and one-sided exact U test clfd < EARLY, p < {ALPHA} "
                 "(a seed that never converged counts as the budget)")
 
-    def check(self, recs: list[dict]) -> tuple[str, str, Part]:
+    def check(self, recs: list[dict | None]) -> tuple[str, str, Part]:
+        """The statistic, our numbers and the verdict; with either record missing (None), no part."""
+        if None in recs:
+            return "", "", combine([])
         steps = [[r["convergence_step"] for r in rec["seeds"].values()] for rec in recs]
         stat, part, clfd, early = faster_test(*recs, self.early_needs, "early")
         mc, me = np.median(clfd), np.median(early)
@@ -431,19 +452,24 @@ CLAIMS = (
 
 def verdicts(records: dict[tuple[str, str], dict], axis: str = "all") -> list[dict]:
     """Each claim checked against ``records`` ((task, method) -> ``reproduce.seed_record``, with
-    ``reproduce.with_training_axis``' rows), whose clfd budget counted ``axis`` (``all`` or ``training``)."""
+    ``reproduce.with_training_axis``' rows), whose clfd budget counted ``axis`` (``all`` or ``training``).
+    A claim with a record missing is not yet run, unless the parts its records present decide are
+    not reproduced: then it is not reproduced, its reason saying what it was decided without."""
     rows = []
     for c in CLAIMS:
         keys = c.needs(axis)
-        missing = [k for k in keys if (c.task, k) not in records]
+        recs = [records.get((c.task, k)) for k in keys]
+        missing = [k or "clfd on all env steps (a --budget-axis all comparison)" for k, r in zip(keys, recs)
+                   if r is None]
         row = {"claim": c.text, "quote": c.quote, "task": c.task,
                "methods": "; ".join(k or "clfd on all env steps" for k in keys), "rule": c.rule()}
-        if missing:
-            names = "; ".join(k or "clfd on all env steps (a --budget-axis all comparison)" for k in missing)
+        stat, ours, part = c.check(recs)
+        if missing and part.verdict != NOT_REPRODUCED:
+            names = "; ".join(missing)
             row.update(statistic="", ours=f"no record of {names}", verdict=NOT_RUN, reason=f"no record of {names}")
         else:
-            stat, ours, part = c.check([records[(c.task, k)] for k in keys])
-            row.update(statistic=stat, ours=ours, verdict=part.verdict, reason=part.reason)
+            note = f"; decided without {', '.join(missing)}" if missing else ""
+            row.update(statistic=stat, ours=ours, verdict=part.verdict, reason=part.reason + note)
         rows.append(row)
     return rows
 

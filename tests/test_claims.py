@@ -53,6 +53,57 @@ def test_a_claim_without_its_records_is_not_yet_run():
     assert _verdict(rows, "AWAC ~70 %", "push_v1")["verdict"] == claims.NOT_RUN
 
 
+REACH_V1_CLAIMS = ("all the baselines fail", "only clfd converges to 100 %", "clfd outperforms all baselines")
+
+
+def test_a_claim_the_present_records_contradict_is_not_reproduced_without_the_missing_ones():
+    """ReachV1 without EARLY's sweep: AWAC at 0.22 and DDPGfD-BC converged at 1.00 already contradict
+    "all the baselines fail", "only clfd converges" and "clfd outperforms all baselines"."""
+    task = "reach_v1"
+    records = {(task, "clfd"): _rec(task, "clfd", [1.0] * 5),
+               (task, "awac"): _rec(task, "awac", [0.0, 0.2, 0.3, 0.3, 0.3], [None] * 5),
+               (task, "ddpgfd_bc"): _rec(task, "ddpgfd_bc", [1.0] * 5)}
+    rows = claims.verdicts(records)
+    fail, only, better = (_verdict(rows, c, task) for c in REACH_V1_CLAIMS)
+    assert fail["verdict"] == claims.NOT_REPRODUCED
+    assert fail["reason"] == ("awac mean 0.22 outside [0.00, 0.10] at 100,000 env steps; ddpgfd_bc mean 1.00 "
+                              "outside [0.00, 0.10] at 100,000 env steps; decided without early")
+    assert fail["statistic"] == "awac mean 0.22, ddpgfd_bc mean 1.00" and "early" not in fail["ours"]
+    assert only["verdict"] == claims.NOT_REPRODUCED
+    assert only["reason"].startswith("ddpgfd_bc converges too") and only["reason"].endswith("; decided without early")
+    assert better["verdict"] == claims.NOT_REPRODUCED and "not above ddpgfd_bc" in better["reason"]
+    assert better["reason"].endswith("; decided without early") and "vs early" not in better["statistic"]
+    assert all(r["methods"] == "clfd; awac; early; ddpgfd_bc" for r in (only, better))
+    # clfd not converged at the task's full budget decides "only clfd converges" without any baseline's sweep
+    records = {(task, "clfd"): _rec(task, "clfd", [0.5] * 5, [None] * 5)}
+    only = _verdict(claims.verdicts(records), "only clfd converges to 100 %", task)
+    assert only["verdict"] == claims.NOT_REPRODUCED
+    assert only["reason"] == ("clfd not converged at ≥ 0.95 by 100,000 env steps; decided without awac, early, "
+                              "ddpgfd_bc")
+
+
+def test_a_claim_the_present_records_agree_with_stays_not_yet_run_until_its_last_record():
+    """ReachV1 with every baseline but EARLY failing: nothing is decided without EARLY's sweep, not
+    even an undecidable part (a baseline's sweep short of the budget); with it, the full-record verdicts."""
+    task = "reach_v1"
+    records = {(task, "clfd"): _rec(task, "clfd", [1.0] * 5),
+               (task, "awac"): _rec(task, "awac", [0.0, 0.05, 0.0, 0.1, 0.0], [None] * 5),
+               (task, "ddpgfd_bc"): _rec(task, "ddpgfd_bc", [0.0] * 5, [None] * 5, budget=20_000)}
+    for claim in REACH_V1_CLAIMS:
+        row = _verdict(claims.verdicts(records), claim, task)
+        assert row["verdict"] == claims.NOT_RUN and row["reason"] == row["ours"] == "no record of early", row
+    records[(task, "early")] = _rec(task, "early", [0.0] * 5, [None] * 5)
+    rows = claims.verdicts(records)
+    assert _verdict(rows, "all the baselines fail", task)["verdict"] == claims.REPRODUCED
+    only = _verdict(rows, "only clfd converges to 100 %", task)
+    assert only["verdict"] == claims.UNDECIDABLE
+    assert only["reason"] == ("ddpgfd_bc not converged in a budget of 20,000 < 100,000 needed (the paper states no "
+                              "step: the task's reproduction budget)")
+    better = _verdict(rows, "clfd outperforms all baselines", task)
+    assert better["verdict"] == claims.REPRODUCED and better["reason"] == ""
+    assert better["statistic"] == ("vs awac: U = 25, p = 0.00397; vs early: U = 25, p = 0.00397; "
+                                   "vs ddpgfd_bc: U = 25, p = 0.00397")
+
 def test_clfd_outperforming_every_baseline_is_tested_per_baseline():
     task = "reach_v1"
     records = {(task, "clfd"): _rec(task, "clfd", [1.0, 0.95, 1.0, 0.9, 1.0])}
@@ -247,7 +298,10 @@ def test_the_verdicts_of_the_committed_sweeps(tmp_path):
                     "reach_v0=60000",
                     "--budget", "reach_v1=100000", "--no-progress", "--out", h100, "--docs", str(tmp_path / "h100")])
     text = (tmp_path / "h100" / "reproduction.md").read_text()
-    assert "1 reproduced, 4 not reproduced, 0 undecidable here, 14 not yet run, of 19" in text
+    assert "1 reproduced, 6 not reproduced, 0 undecidable here, 12 not yet run, of 19" in text
+    # ReachV1 has AWAC's sweep only: its convergence (0.89) already contradicts both of the "baselines fail" claims
+    fail = next(line for line in text.splitlines() if line.startswith("| all the baselines fail | reach_v1 |"))
+    assert "| awac mean 0.89 outside [0.00, 0.10] at 100,000 env steps; decided without early, ddpgfd_bc |" in fail
     assert "| ReachWithObstacleV0 | early | shared | 10 | 0.99 ± 0.02 | 10/10 |" in text
     speed = next(line for line in text.splitlines() if line.startswith(f"| {ORDERING[1]} |"))
     assert "medians 39,138 vs 22,724, U = 75, p = 0.973" in speed and f"| {claims.NOT_REPRODUCED} |" in speed
