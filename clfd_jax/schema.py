@@ -72,7 +72,7 @@ class EnvConfig:
     task: str = _f("ReachWithObstacleV0", "task: an env name (envs.names()) or its short name (reach_v0, ...)")
     physics: str = _f("default", "physics preset (envs.PHYSICS): default, what the tasks are tuned and tested with; "
                                  "lean and fast trade solver accuracy for speed, which Reach tolerates and Push does "
-                                 "not (docs/PERFORMANCE.md)", registry="physics")
+                                 "not; cg swaps in MuJoCo's CG solver (docs/PERFORMANCE.md)", registry="physics")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -13,6 +13,10 @@ ASSETS = pathlib.Path(__file__).parent / "assets"
 HAND_GEOMS = ("palm", "finger_left", "finger_right")
 
 
+# TaskSpec.solver -> MuJoCo's constraint solver (the two MJX implements).
+SOLVERS = {"newton": mujoco.mjtSolver.mjSOL_NEWTON, "cg": mujoco.mjtSolver.mjSOL_CG}
+
+
 def build_model(spec: TaskSpec, add_bodies: Callable[[mujoco.MjsBody], None]) -> mujoco.MjModel:
     """Table + hand from ``assets/scene.xml``; obstacles (visual only) and goal marker added here, then
     the kind's own bodies (``add_bodies(world)``: Push's cube).
@@ -24,6 +28,9 @@ def build_model(spec: TaskSpec, add_bodies: Callable[[mujoco.MjsBody], None]) ->
     mj.option.timestep = spec.timestep
     mj.option.iterations = spec.solver_iterations
     mj.option.ls_iterations = spec.ls_iterations
+    if spec.solver not in SOLVERS:
+        raise ValueError(f"unknown solver {spec.solver!r}; valid solvers (MJX's): {', '.join(SOLVERS)}")
+    mj.option.solver = SOLVERS[spec.solver]
     world = mj.worldbody
     for i, box in enumerate(spec.obstacles):
         world.add_geom(

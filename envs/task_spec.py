@@ -44,6 +44,7 @@ class TaskSpec:
     substeps: int = 5  # physics steps per control step: 5 x 8 ms = 0.04 s
     solver_iterations: int = 10  # MuJoCo's constraint-solver iterations per physics step
     ls_iterations: int = 10  # and line-search iterations per solver iteration
+    solver: str = "newton"  # MuJoCo's constraint solver: "newton" (a Cholesky per step) or "cg"
     # Valid starts: the moving object's xy inside this square, clear of obstacles by the margin.
     start_area_half: float = 0.25
     start_margin: float = 0.01
@@ -61,9 +62,11 @@ class TaskSpec:
 # Every preset keeps the 0.04 s control step. ``default`` is what the tasks are tuned and tested
 # with. ``lean`` cuts the solver iterations, ``fast`` also takes 2 x 20 ms substeps: Reach (no
 # contacts) keeps its oracle success under both, Push does not (the cube is launched), so Push
-# needs ``default``. ``python -m bench physics`` measures speed and fidelity per preset.
+# needs ``default``. ``cg`` keeps ``default``'s steps with MuJoCo's CG solver, which factorises
+# nothing. ``python -m bench physics`` measures speed and fidelity per preset.
 PHYSICS: dict[str, dict] = {
     "default": {},  # the TaskSpec field defaults above
     "lean": dict(timestep=0.008, substeps=5, solver_iterations=4, ls_iterations=4),
     "fast": dict(timestep=0.02, substeps=2, solver_iterations=4, ls_iterations=4),
+    "cg": dict(solver="cg"),  # no factorisation: on a GPU the Newton solver's batched Cholesky dominates
 }

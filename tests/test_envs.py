@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import jax
 import jax.numpy as jnp
+import mujoco
 import numpy as np
 import pytest
 
@@ -37,10 +38,13 @@ def test_physics_presets_reach_the_mujoco_model_and_keep_the_control_step():
         s, opt = env.spec, env.mj_model.opt
         assert {k: getattr(s, k) for k in preset} == preset
         assert (opt.timestep, opt.iterations, opt.ls_iterations) == (s.timestep, s.solver_iterations, s.ls_iterations)
+        assert opt.solver == (mujoco.mjtSolver.mjSOL_CG if name == "cg" else mujoco.mjtSolver.mjSOL_NEWTON)
         assert env.dt == pytest.approx(0.04)  # one control step, whatever the substeps
     assert envs.make("ReachWithObstacleV0", physics="fast", substeps=4).spec.substeps == 4  # overrides win
     with pytest.raises(ValueError, match="unknown physics preset 'quick'; valid presets: default"):
         envs.make("ReachWithObstacleV0", physics="quick")
+    with pytest.raises(ValueError, match="unknown solver 'pgs'; valid solvers"):
+        envs.make("ReachWithObstacleV0", solver="pgs")
 
 
 @pytest.mark.parametrize("name", REACH)
