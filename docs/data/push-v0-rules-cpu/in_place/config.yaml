@@ -1,4 +1,4 @@
-run: {name: in_place, seed: 0, out_dir: runs/rules45, total_env_steps: 30000, eval_every: 1000,
+run: {name: in_place, seed: 0, out_dir: runs/rules45, total_env_steps: 150000, eval_every: 1000,
   eval_episodes: 20, checkpoint_every: 10000}
 env: {task: PushWithObstacleV0, physics: default}
 method: {name: clfd, protocol: paper}
