@@ -159,11 +159,11 @@ def test_a_key_newer_than_the_run_must_be_named_on_resume_when_its_method_reads_
     (run_dir / "config.yaml").write_text(yaml.safe_dump(saved))
     with pytest.raises(ResumeError, match=r"learner\.offline_batch_size: \(absent\) -> .*came to clfd-jax after "
                                           r"this run began.*--resume .* learner\.offline_batch_size=\.\.\."):
-        runner._check_resumable(cfg, run_dir, resume=True)
-    runner._check_resumable(cfg, run_dir, resume=True, declared=["learner.offline_batch_size"])
+        runner.check_resumable(cfg, run_dir, resume=True)
+    runner.check_resumable(cfg, run_dir, resume=True, declared=["learner.offline_batch_size"])
     with pytest.raises(ResumeError, match=r"learner\.lam: [0-9.]+ -> 2\.0"):  # a key it has may not change
-        runner._check_resumable(dataclasses.replace(cfg, learner=dataclasses.replace(cfg.learner, lam=2.0)),
-                                run_dir, resume=True, declared=["learner.offline_batch_size", "learner.lam"])
+        runner.check_resumable(dataclasses.replace(cfg, learner=dataclasses.replace(cfg.learner, lam=2.0)),
+                               run_dir, resume=True, declared=["learner.offline_batch_size", "learner.lam"])
 
 
 def _truncate_largest_array_file(step_dir):

@@ -110,9 +110,11 @@ def has_checkpoint(out_dir: pathlib.Path) -> bool:
     return (out_dir / "checkpoints").is_dir() and any((out_dir / "checkpoints").glob("*"))
 
 
-def _check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool, declared=()) -> None:
-    """``declared``: keys the resume command sets itself; one the saved config lacks (added to the
-    schema since the run began) is taken as the value the run used, so its record stays true."""
+def check_resumable(cfg: Config, out_dir: pathlib.Path, resume: bool, declared=()) -> None:
+    """Raises ``ResumeError`` unless ``out_dir`` may take this run: a fresh folder, or (``resume``) a
+    checkpointed one whose saved config differs only in ``RESUMABLE_CHANGES``. ``declared``: keys
+    the resume command sets itself; one the saved config lacks (added to the schema since the run
+    began) is taken as the value the run used, so its record stays true."""
     has_ckpt = has_checkpoint(out_dir)
     if has_ckpt and not resume:
         raise ResumeError(
@@ -171,9 +173,9 @@ def run(cfg: Config, progress: bool = True, trainer: Trainer | None = None, resu
     compiled functions. ``curriculum.demonstrator=human``: queries are answered between
     iterations by ``teacher`` (default: the web interface, ``clfd_jax.human``), each answered
     query is checkpointed; ``stop_after_budget`` ends the run once the demo budget is used.
-    ``declared``: the ``section.key`` names the resume command sets (``_check_resumable``)."""
+    ``declared``: the ``section.key`` names the resume command sets (``check_resumable``)."""
     out_dir = pathlib.Path(cfg.run.out_dir) / run_name(cfg)
-    _check_resumable(cfg, out_dir, resume, declared)
+    check_resumable(cfg, out_dir, resume, declared)
     out_dir.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out_dir / "config.yaml")
     trainer = Trainer(cfg) if trainer is None else trainer.for_config(cfg)
