@@ -156,7 +156,19 @@ def curriculum_trace(spec, rows: Sequence[Mapping], path: str | pathlib.Path, w:
     evals = [r for r in rows if r["kind"] == "eval"]
     its = [r for r in rows if r["kind"] == "train" and "stage" in r]
     fig, axes = plt.subplots(2, 2, figsize=(12, 8))
-    ax = axes[0, 0]
+    _success_panel(axes[0, 0], evals, its)
+    if its:
+        _stages_panel(axes[0, 1], its)
+        _candidates_panel(fig, axes[1, 0], spec, its, w)
+        _cost_panel(axes[1, 1], its)
+    fig.suptitle(title or f"{spec.name}: curriculum trace")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _success_panel(ax, evals: Sequence[Mapping], its: Sequence[Mapping]) -> None:
+    """The evaluation success against all simulated steps and, given iterations, the training axis."""
     x_all = np.array([r["env_steps"] for r in evals], float)
     success = np.array([r["success_rate"] for r in evals], float)
     ax.plot(x_all, success, marker="o", ms=3, label="all simulated steps")
@@ -168,54 +180,59 @@ def curriculum_trace(spec, rows: Sequence[Mapping], path: str | pathlib.Path, w:
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7)
     ax.set_title("learning curve (evaluation protocol)")
-    if its:
-        k = np.arange(1, len(its) + 1)
-        T = np.array([r["base_length"] for r in its], float)
-        ax = axes[0, 1]
-        ax.plot(k, np.array([r["stage"] for r in its]) / T, label="base-demo stage g / T_b")
-        ax.plot(k, np.array([r["query_stage"] for r in its]) / T, ls="--", label="query stage g~ / T_b")
-        q = [i for i, r in zip(k, its) if r.get("queried")]
-        ax.plot(q, np.full(len(q), 1.04), "v", color="tab:red", label=f"query ({len(q)})")
-        rm = [i for i, r in zip(k, its) if r.get("removed")]
-        ax.plot(rm, np.full(len(rm), -0.04), "^", color="tab:green", label=f"candidate removed ({len(rm)})")
-        ax2 = ax.twinx()
-        ax2.step(k, [r["candidates"] for r in its], where="post", color="0.5", lw=1)
-        ax2.set_ylabel("active candidates", color="0.5")
-        ax.set_xlabel("iteration")
-        ax.set_ylim(-0.08, 1.08)
-        ax.legend(fontsize=7, loc="center right")
-        ax.set_title("stages, queries, removals")
-        ax = axes[1, 0]
-        goal = np.asarray(spec.goal[:2])
-        if "candidate_xy" in its[0]:
-            pts = [(i, np.linalg.norm(np.asarray(xy) - goal), o, s)
-                   for i, r in zip(k, its)
-                   for xy, o, s in zip(r["candidate_xy"], r["candidate_origin"], r["candidate_success"]) if o >= 0]
-            it, dist, origin, q = (np.array(v, float) for v in zip(*pts)) if pts else (np.zeros(0),) * 4
-            q = np.nan_to_num(q, nan=0.0)
-            for o, marker, name in ((0, "o", "from the base demo"), (1, "*", "from a query"),
-                                    (2, "s", "start-line segment")):
-                m = origin == o
-                if o == 2 and not m.any():  # only the in-place base candidate becomes one
-                    continue
-                sc = ax.scatter(it[m], dist[m], c=q[m], cmap="RdYlGn", vmin=0, vmax=1, marker=marker,
-                                s=70 if o == 1 else 25, edgecolors="k", linewidths=0.3, label=name)
-            fig.colorbar(sc, ax=ax, label=f"candidate success q (removed at q' >= w = {w})")
-            ax.legend(fontsize=7)
-        start = np.linalg.norm(np.array([spec.start_x, 0.0]) - goal)
-        ax.axhline(start, color="tab:blue", ls=":", lw=1, label="start line (centre)")
-        ax.set_xlabel("iteration")
-        ax.set_ylabel("candidate centre's distance to the goal [m]")
-        ax.set_title("candidates as evaluated each iteration")
-        ax = axes[1, 1]
-        steps = np.array([r["env_steps"] for r in its], float)
-        ax.plot(steps, np.array([r["curriculum_eval_steps"] for r in its]) / np.maximum(steps, 1))
-        ax.set_xlabel("env steps")
-        ax.set_ylabel("share of env steps on curriculum evaluation")
-        ax.set_ylim(0, 1)
-        ax.grid(alpha=0.3)
-        ax.set_title("cost of the curriculum")
-    fig.suptitle(title or f"{spec.name}: curriculum trace")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
+
+
+def _stages_panel(ax, its: Sequence[Mapping]) -> None:
+    """Per iteration: both stages over T_b, the queries and removals, the active candidates."""
+    k = np.arange(1, len(its) + 1)
+    T = np.array([r["base_length"] for r in its], float)
+    ax.plot(k, np.array([r["stage"] for r in its]) / T, label="base-demo stage g / T_b")
+    ax.plot(k, np.array([r["query_stage"] for r in its]) / T, ls="--", label="query stage g~ / T_b")
+    q = [i for i, r in zip(k, its) if r.get("queried")]
+    ax.plot(q, np.full(len(q), 1.04), "v", color="tab:red", label=f"query ({len(q)})")
+    rm = [i for i, r in zip(k, its) if r.get("removed")]
+    ax.plot(rm, np.full(len(rm), -0.04), "^", color="tab:green", label=f"candidate removed ({len(rm)})")
+    ax2 = ax.twinx()
+    ax2.step(k, [r["candidates"] for r in its], where="post", color="0.5", lw=1)
+    ax2.set_ylabel("active candidates", color="0.5")
+    ax.set_xlabel("iteration")
+    ax.set_ylim(-0.08, 1.08)
+    ax.legend(fontsize=7, loc="center right")
+    ax.set_title("stages, queries, removals")
+
+
+def _candidates_panel(fig, ax, spec, its: Sequence[Mapping], w: float) -> None:
+    """Every evaluated candidate's distance to the goal per iteration, coloured by its success q."""
+    k = np.arange(1, len(its) + 1)
+    goal = np.asarray(spec.goal[:2])
+    if "candidate_xy" in its[0]:
+        pts = [(i, np.linalg.norm(np.asarray(xy) - goal), o, s)
+               for i, r in zip(k, its)
+               for xy, o, s in zip(r["candidate_xy"], r["candidate_origin"], r["candidate_success"]) if o >= 0]
+        it, dist, origin, q = (np.array(v, float) for v in zip(*pts)) if pts else (np.zeros(0),) * 4
+        q = np.nan_to_num(q, nan=0.0)
+        for o, marker, name in ((0, "o", "from the base demo"), (1, "*", "from a query"),
+                                (2, "s", "start-line segment")):
+            m = origin == o
+            if o == 2 and not m.any():  # only the in-place base candidate becomes one
+                continue
+            sc = ax.scatter(it[m], dist[m], c=q[m], cmap="RdYlGn", vmin=0, vmax=1, marker=marker,
+                            s=70 if o == 1 else 25, edgecolors="k", linewidths=0.3, label=name)
+        fig.colorbar(sc, ax=ax, label=f"candidate success q (removed at q' >= w = {w})")
+        ax.legend(fontsize=7)
+    start = np.linalg.norm(np.array([spec.start_x, 0.0]) - goal)
+    ax.axhline(start, color="tab:blue", ls=":", lw=1, label="start line (centre)")
+    ax.set_xlabel("iteration")
+    ax.set_ylabel("candidate centre's distance to the goal [m]")
+    ax.set_title("candidates as evaluated each iteration")
+
+
+def _cost_panel(ax, its: Sequence[Mapping]) -> None:
+    """The share of env steps spent on candidate evaluation, against env steps."""
+    steps = np.array([r["env_steps"] for r in its], float)
+    ax.plot(steps, np.array([r["curriculum_eval_steps"] for r in its]) / np.maximum(steps, 1))
+    ax.set_xlabel("env steps")
+    ax.set_ylabel("share of env steps on curriculum evaluation")
+    ax.set_ylim(0, 1)
+    ax.grid(alpha=0.3)
+    ax.set_title("cost of the curriculum")

@@ -1,18 +1,10 @@
-"""The teleoperation demonstrator: a local web page served by the trainer's process.
-
-A person opens ``Teleop.url``, sees the scene live and drives the hand with the keyboard or a
-gamepad; the host calls blocking methods from its own (training) thread:
+"""The teleoperation demonstrator: a person answers queries through a local web page the trainer serves.
 
     t = Teleop(env, host="127.0.0.1", port=8765); t.start(); print(t.url)
     result = t.demonstrate(start, label="query 3 of 10")     # a DemoResult
     start = t.choose_start(label="free demo 1 of 10")         # the person picks cube / hand
     answers = t.ask(form)                                     # questionnaire (NASA-TLX, ...)
     t.close()
-
-The teaching session on top of ``server.PageServer`` (server, access checks, connection) and
-``protocol`` (messages): the attempt loop (success, touch, time-out, retry from the same start; a
-disconnect discards the attempt), the start choice, the questionnaires, the demo as a
-``Trajectory``; human time and attempts as docs/HUMAN_STUDY.md defines them.
 """
 
 from __future__ import annotations
@@ -43,7 +35,8 @@ class Attempt:
 @dataclasses.dataclass
 class DemoResult:
     """One query's answer: the successful demo (numpy ``Trajectory`` padded to the horizon;
-    None if the person gave up after ``max_attempts``) and what it cost."""
+    None if the person gave up after ``max_attempts``) and what it cost, in human time and
+    attempts as docs/HUMAN_STUDY.md defines them."""
 
     start: np.ndarray
     demo: Trajectory | None
@@ -71,7 +64,9 @@ class DemoResult:
 
 
 class Teleop(PageServer):
-    """A person's demos, start choices and questionnaire answers through the page (module docstring)."""
+    """A person's demos, start choices and questionnaire answers through the page at ``url`` (the
+    scene live, the hand driven by keyboard or gamepad); the host calls these blocking methods from
+    its own (training) thread."""
 
     def __init__(
         self, env, host: str = "127.0.0.1", port: int = 8765, token: str | None = None, rate: float = 25.0,
@@ -102,69 +97,81 @@ class Teleop(PageServer):
     # ------------------------------------------------------------------ host-side calls
     def demonstrate(self, start, label: str = "", chosen: bool = False) -> DemoResult:
         """Asks the person for a demo from exactly ``start``; blocks until it succeeds or
-        ``max_attempts`` attempts failed (the result's ``demo`` is then None)."""
+        ``max_attempts`` attempts failed (the result's ``demo`` is then None). A touch or a
+        time-out is retried from the same start; a disconnect discards the attempt."""
         start = np.asarray(start, np.float32)
-        T, dt = self.env.spec.horizon, 1.0 / self.rate
         prompt = {"type": "prompt", "mode": "demo", "label": label, "start": start.tolist(), "chosen": chosen,
                   "max_attempts": self.max_attempts}
         self._send(prompt, remember=True)
         t_present = time.monotonic()
         attempts: list[Attempt] = []
         while sum(a.outcome != "disconnected" for a in attempts) < self.max_attempts:
-            self.wait_for_teacher()
-            state = self._reset(jnp.zeros((1, 2), jnp.uint32), jnp.asarray(start)[None])
-            qpos = np.asarray(state.pipeline_state.qpos[0])
+            attempt, rec, qpos = self._attempt(start, attempts)
+            attempts.append(attempt)
             failed = sum(a.outcome in ("touch", "timeout") for a in attempts)
-            base = {"attempt": len([a for a in attempts if a.outcome != "disconnected"]) + 1, "failed": failed}
-            self._send({"type": "frame", "t": 0, "phase": "ready", **base, **self.env.page_view(qpos)})
-            # The attempt starts with the first non-zero input (the person is ready).
-            while True:
-                axes, conn = self._input()
-                if np.any(axes != 0) and self._connected.is_set():
-                    break
-                self._raise_if_closed()
-                time.sleep(0.01)
-            rec = {k: [] for k in ("obs", "action", "reward", "next_obs", "done", "states")}
-            t0 = next_t = t_last = time.monotonic()
-            outcome = None
-            for t in range(T):
-                axes, now_conn = self._input()
-                if now_conn != conn:
-                    outcome = "disconnected"
-                    break
-                action = np.clip(axes, -1.0, 1.0).astype(np.float32)
-                rec["obs"].append(np.asarray(state.obs[0]))
-                rec["states"].append(self._start_of(qpos))
-                state = self._step(state, jnp.asarray(action)[None])
-                obs, reward, qpos, succ, touch = jax.device_get(
-                    (state.obs[0], state.reward[0], state.pipeline_state.qpos[0], state.metrics["success"][0],
-                     state.metrics["touched"][0]))
-                rec["action"].append(action)
-                rec["reward"].append(np.float32(reward))
-                rec["next_obs"].append(np.asarray(obs))
-                rec["done"].append(np.float32(max(succ, touch)))
-                self._send({"type": "frame", "t": t + 1, "phase": "run", **base,
-                            **self.env.page_view(np.asarray(qpos))})
-                t_last = time.monotonic()
-                if succ > 0 or touch > 0:
-                    outcome = "success" if succ > 0 else "touch"
-                    break
-                next_t += dt
-                time.sleep(max(0.0, next_t - time.monotonic()))
-            else:
-                outcome = "timeout"
-            n = len(rec["action"])
-            rate = (n - 1) / (t_last - t0) if n > 1 and t_last > t0 else 0.0  # t0: just before the first step
-            attempts.append(Attempt(outcome, n, time.monotonic() - t0, rate))
-            failed = sum(a.outcome in ("touch", "timeout") for a in attempts)
-            self._send({"type": "outcome", "outcome": outcome, "attempt": len(attempts), "failed": failed,
-                        "steps": n, "elapsed_s": round(time.monotonic() - t_present, 2)})
-            if outcome == "success":
+            self._send({"type": "outcome", "outcome": attempt.outcome, "attempt": len(attempts), "failed": failed,
+                        "steps": attempt.steps, "elapsed_s": round(time.monotonic() - t_present, 2)})
+            if attempt.outcome == "success":
                 rec["states"].append(self._start_of(np.asarray(qpos)))
-                return DemoResult(start, _pad(rec, n, T), time.monotonic() - t_present, attempts)
-            if outcome != "disconnected":
+                demo = _pad(rec, attempt.steps, self.env.spec.horizon)
+                return DemoResult(start, demo, time.monotonic() - t_present, attempts)
+            if attempt.outcome != "disconnected":
                 time.sleep(0.3)  # let the person see what happened before the reset
         return DemoResult(start, None, time.monotonic() - t_present, attempts)
+
+    def _attempt(self, start: np.ndarray, attempts: list[Attempt]) -> tuple[Attempt, dict[str, list], np.ndarray]:
+        """One attempt from ``start`` once the person is connected and ready: the attempt, its
+        recorded steps and the last joint positions."""
+        self.wait_for_teacher()
+        state = self._reset(jnp.zeros((1, 2), jnp.uint32), jnp.asarray(start)[None])
+        qpos = np.asarray(state.pipeline_state.qpos[0])
+        failed = sum(a.outcome in ("touch", "timeout") for a in attempts)
+        base = {"attempt": len([a for a in attempts if a.outcome != "disconnected"]) + 1, "failed": failed}
+        self._send({"type": "frame", "t": 0, "phase": "ready", **base, **self.env.page_view(qpos)})
+        conn = self._first_input()
+        outcome, rec, qpos, t0, t_last = self._drive(state, qpos, conn, base)
+        n = len(rec["action"])
+        rate = (n - 1) / (t_last - t0) if n > 1 and t_last > t0 else 0.0  # t0: just before the first step
+        return Attempt(outcome, n, time.monotonic() - t0, rate), rec, qpos
+
+    def _first_input(self):
+        """Waits for the first non-zero input (the person is ready); returns its connection."""
+        while True:
+            axes, conn = self._input()
+            if np.any(axes != 0) and self._connected.is_set():
+                return conn
+            self._raise_if_closed()
+            time.sleep(0.01)
+
+    def _drive(self, state, qpos: np.ndarray, conn, base: dict[str, int]):
+        """Steps the env on the person's input at ``rate`` until success, a touch, the horizon or a
+        change of connection; returns the outcome, the recorded steps, the last joint positions
+        and the times just before the first step and after the last one."""
+        dt = 1.0 / self.rate
+        rec = {k: [] for k in ("obs", "action", "reward", "next_obs", "done", "states")}
+        t0 = next_t = t_last = time.monotonic()
+        for t in range(self.env.spec.horizon):
+            axes, now_conn = self._input()
+            if now_conn != conn:
+                return "disconnected", rec, qpos, t0, t_last
+            action = np.clip(axes, -1.0, 1.0).astype(np.float32)
+            rec["obs"].append(np.asarray(state.obs[0]))
+            rec["states"].append(self._start_of(qpos))
+            state = self._step(state, jnp.asarray(action)[None])
+            obs, reward, qpos, succ, touch = jax.device_get(
+                (state.obs[0], state.reward[0], state.pipeline_state.qpos[0], state.metrics["success"][0],
+                 state.metrics["touched"][0]))
+            rec["action"].append(action)
+            rec["reward"].append(np.float32(reward))
+            rec["next_obs"].append(np.asarray(obs))
+            rec["done"].append(np.float32(max(succ, touch)))
+            self._send({"type": "frame", "t": t + 1, "phase": "run", **base, **self.env.page_view(np.asarray(qpos))})
+            t_last = time.monotonic()
+            if succ > 0 or touch > 0:
+                return ("success" if succ > 0 else "touch"), rec, qpos, t0, t_last
+            next_t += dt
+            time.sleep(max(0.0, next_t - time.monotonic()))
+        return "timeout", rec, qpos, t0, t_last
 
     def choose_start(self, label: str = "", default=None) -> np.ndarray:
         """The person picks a start (cube and hand positions) on the page; returns it once it
