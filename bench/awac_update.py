@@ -110,12 +110,13 @@ def _row(updates: int, t: dict, update_gflop: float, floor: float, finite) -> di
 
 def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_gflops: float,
                  seed: int = 0, log=print) -> dict:
+    """One learner config: its update's FLOPs and floor, and the updates/s of its timed programs."""
     trainer = Trainer(load_config(None, [*SETTING, *overrides]))
-    cfg, env, batch = trainer.learner.static, trainer.env, trainer.cfg.learner.batch_size
+    cfg, env = trainer.learner.static, trainer.env
     obs_size, action_size = env.observation_size, env.action_size
     log(f"  policy {cfg.policy_hidden}, critics {cfg.num_critics} x {cfg.critic_hidden}, layer norm "
         f"{cfg.layer_norm}, demo fraction {trainer.cfg.learner.demo_fraction}")
-    k_init, k_data, k_update = jax.random.split(jax.random.PRNGKey(seed), 3)
+    keys = jax.random.split(jax.random.PRNGKey(seed), 3)  # init, data, update
     fresh = jax.jit(lambda k: trainer.learner.init(k, obs_size, action_size))
     rollout_rows = min(trainer.cfg.learner.buffer_capacity, ROLLOUT_ROWS)
 
@@ -124,37 +125,18 @@ def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_
         return (random_buffer(k_demo, DEMO_ROWS, obs_size, action_size),
                 random_buffer(k_roll, rollout_rows, obs_size, action_size))
 
-    demo, rollout = jax.block_until_ready(data(k_data))
-    state0 = fresh(k_init)
-    one, is_demo = buffers.sample_balanced_tagged(demo, rollout, k_data, batch, 0.5)
-    t = time.perf_counter()
-    compiled = jax.jit(trainer.learner.update).lower(state0, one, is_demo, k_update, trainer.hp.learner).compile()
-    aot_compile_s = time.perf_counter() - t
-    flops_xla = xla_flops(compiled)
-    flops_analytic = analytic_update_flops(cfg, batch, obs_size, action_size)
-    update_gflop = (flops_xla or flops_analytic) / 1e9
-    floor = floor_gflops / update_gflop
-    xla_text = f"{flops_xla / 1e9:.3f}" if flops_xla else "n/a"
-    log(f"  update: XLA {xla_text} GFLOP, analytic {flops_analytic / 1e9:.3f} GFLOP, floor {floor:.1f} updates/s")
-
-    def loop(learner, demo, rollout, n_updates, key, hp):
-        return trainer.steps.update_loop(learner, demo, rollout, n_updates, key, hp, trainer.steps.new_tally())
-
-    single = jax.jit(loop, donate_argnums=0)
-    vmapped = jax.jit(jax.vmap(loop), donate_argnums=0)
-    v_demo, v_rollout = jax.vmap(data)(jax.random.split(jax.random.fold_in(k_data, 1), runs))
-    v_keys = jax.random.split(k_update, runs)
-    v_hp = sweep_hparams(trainer, overrides, runs)
-    n_updates, v_n_updates = jnp.int32(utd), jnp.full((runs,), utd, jnp.int32)
-    programs = {
-        f"utd{utd}": (utd, lambda c: single(c[0], demo, rollout, n_updates, k_update, trainer.hp), (state0, None)),
-        f"vmap{runs}": (runs * utd, lambda c: vmapped(c[0], v_demo, v_rollout, v_n_updates, v_keys, v_hp),
-                        (jax.jit(jax.vmap(fresh))(jax.random.split(k_init, runs)), None)),
-    }
+    demo, rollout = jax.block_until_ready(data(keys[1]))
+    state0 = fresh(keys[0])
+    cost = update_cost(trainer, state0, demo, rollout, keys, floor_gflops)
+    xla_text = f"{cost['update_flops_xla'] / 1e9:.3f}" if cost["update_flops_xla"] else "n/a"
+    log(f"  update: XLA {xla_text} GFLOP, analytic {cost['update_flops_analytic'] / 1e9:.3f} GFLOP, "
+        f"floor {cost['floor_updates_per_s']:.1f} updates/s")
     rows = {}
-    for name, (updates, run, carry) in programs.items():
+    for name, (updates, run, carry) in loop_programs(trainer, overrides, utd, runs, fresh, data,
+                                                     state0, demo, rollout, keys).items():
         t, (_, tally) = common.timed(run, carry, repeats=repeats, chain=True)
-        rows[name] = _row(updates, t, update_gflop, floor, tally["first_nonfinite_update"] < 0)
+        rows[name] = _row(updates, t, cost["update_gflop"], cost["floor_updates_per_s"],
+                          tally["first_nonfinite_update"] < 0)
         log(f"  {name:<8} {rows[name]['updates_per_s']:8.1f} updates/s  "
             f"({rows[name]['fraction_of_floor']:.2f} of floor, compile {rows[name]['compile_s']:.1f}s)")
     return {
@@ -166,14 +148,54 @@ def bench_config(overrides: list[str], utd: int, runs: int, repeats: int, floor_
         "obs_size": obs_size,
         "action_size": action_size,
         "rollout_rows": rollout_rows,
+        **cost,
+        "modes": rows,
+    }
+
+
+def update_cost(trainer: Trainer, state0, demo, rollout, keys, floor_gflops: float) -> dict:
+    """One ``update``'s FLOPs (XLA's where the backend reports them, else the analytic count), its
+    AOT compile time and the floor updates/s they give at ``floor_gflops``."""
+    cfg, env, batch = trainer.learner.static, trainer.env, trainer.cfg.learner.batch_size
+    _, k_data, k_update = keys
+    one, is_demo = buffers.sample_balanced_tagged(demo, rollout, k_data, batch, 0.5)
+    t = time.perf_counter()
+    compiled = jax.jit(trainer.learner.update).lower(state0, one, is_demo, k_update, trainer.hp.learner).compile()
+    aot_compile_s = time.perf_counter() - t
+    flops_xla = xla_flops(compiled)
+    flops_analytic = analytic_update_flops(cfg, batch, env.observation_size, env.action_size)
+    update_gflop = (flops_xla or flops_analytic) / 1e9
+    return {
         "update_flops_xla": flops_xla,
         "update_flops_analytic": flops_analytic,
         "update_gflop": update_gflop,
         "update_flop_source": "xla" if flops_xla else "analytic",
         "update_aot_compile_s": aot_compile_s,
-        "floor_updates_per_s": floor,
+        "floor_updates_per_s": floor_gflops / update_gflop,
         "floor_updates_per_s_analytic": floor_gflops / (flops_analytic / 1e9),
-        "modes": rows,
+    }
+
+
+def loop_programs(trainer: Trainer, overrides: list[str], utd: int, runs: int, fresh, data, state0, demo, rollout,
+                  keys) -> dict:
+    """name -> (updates per call, call, carry): ``utdN``, ``Steps.update_loop`` of ``utd`` updates
+    (trip count traced as in a run); ``vmapN``, that loop vmapped over ``runs`` learners with their
+    own data and hparams, as a sweep."""
+    k_init, k_data, k_update = keys
+
+    def loop(learner, demo, rollout, n_updates, key, hp):
+        return trainer.steps.update_loop(learner, demo, rollout, n_updates, key, hp, trainer.steps.new_tally())
+
+    single = jax.jit(loop, donate_argnums=0)
+    vmapped = jax.jit(jax.vmap(loop), donate_argnums=0)
+    v_demo, v_rollout = jax.vmap(data)(jax.random.split(jax.random.fold_in(k_data, 1), runs))
+    v_keys = jax.random.split(k_update, runs)
+    v_hp = sweep_hparams(trainer, overrides, runs)
+    n_updates, v_n_updates = jnp.int32(utd), jnp.full((runs,), utd, jnp.int32)
+    return {
+        f"utd{utd}": (utd, lambda c: single(c[0], demo, rollout, n_updates, k_update, trainer.hp), (state0, None)),
+        f"vmap{runs}": (runs * utd, lambda c: vmapped(c[0], v_demo, v_rollout, v_n_updates, v_keys, v_hp),
+                        (jax.jit(jax.vmap(fresh))(jax.random.split(k_init, runs)), None)),
     }
 
 

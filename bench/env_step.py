@@ -106,59 +106,24 @@ def _aot_compile(fn, args) -> tuple[object, float]:
 
 
 def bench_task(name: str, batch_sizes: list[int], steps: int, seed: int = 0, jobs: int = 1, log=print) -> dict:
+    """One task: its compile times, and per batch size the env steps/s of every mode."""
     env = envs.make(name)
     key = jax.random.PRNGKey(seed)
     t = time.perf_counter()
     ct = compile_times(env, key)
     log(f"[{name}] compile: step {ct['step_compile_s']:.1f}s  reset {ct['reset_compile_s']:.1f}s  "
         f"reset_to {ct['reset_to_compile_s']:.1f}s")
-
-    # Inputs for every batch size are slices of one batch of the largest size (one compile each
-    # of sampling, reset_to and raw_init instead of one per batch size).
-    bmax = max(batch_sizes)
-    k_start, k_run, k_noise = jax.random.split(jax.random.fold_in(key, 1), 3)
-    starts, ok = jax.jit(lambda k: sampling.valid_uniform_starts(env, k, bmax))(k_start)
-    run_keys = jax.random.split(k_run, bmax)
-    noise0 = 0.2 * jax.random.normal(k_noise, (bmax, 3))
-    init_all = {"env": jax.jit(jax.vmap(env.reset_to))(run_keys, starts), "raw": raw_init(env, starts)}
-    take = jax.jit(lambda tree, b: jax.tree.map(lambda x: x[:b], tree), static_argnums=1)
-
-    def args_for(mode, b):
-        return take((init_all["raw" if mode == "raw" else "env"], noise0, run_keys), b)
-
+    ok, args_for = rollout_inputs(env, key, max(batch_sizes))
     rollouts = {m: make_rollout(env, m, steps) for m in MODES}
     compiled = {}
-    if jobs > 1:  # XLA compiles release the GIL: compile all (mode, batch) programs concurrently
-        from concurrent.futures import ThreadPoolExecutor
-
+    if jobs > 1:
         tc = time.perf_counter()
-        todo = [(m, b) for b in batch_sizes for m in MODES]
-        with ThreadPoolExecutor(jobs) as ex:
-            futs = {mb: ex.submit(_aot_compile, rollouts[mb[0]], args_for(*mb)) for mb in todo}
-            compiled = {mb: f.result() for mb, f in futs.items()}
-        log(f"[{name}] {len(todo)} rollout programs compiled in {time.perf_counter() - tc:.1f}s with {jobs} threads")
-
+        compiled = compile_ahead(rollouts, args_for, batch_sizes, jobs)
+        log(f"[{name}] {len(MODES) * len(batch_sizes)} rollout programs compiled in {time.perf_counter() - tc:.1f}s "
+            f"with {jobs} threads")
     per_batch = {}
     for b in batch_sizes:
-        row = {"valid_starts": int(ok[:b].sum())}
-        final_qpos = {}
-        for m in MODES:
-            args = args_for(m, b)
-            if (m, b) in compiled:
-                fn, compile_s = compiled[(m, b)]
-                timing, out = common.timed(fn, *args, repeats=REPEATS)
-            else:
-                timing, out = common.timed(rollouts[m], *args, repeats=REPEATS)
-                compile_s = timing["compile_s"]
-            best = timing["best_s"]
-            row[m] = {"steps_per_s": b * steps / best, "best_s": best, "compile_s": compile_s}
-            final_qpos[m] = out[0]
-            del args, out
-        row["env_over_raw_random"] = row["random"]["steps_per_s"] / row["raw"]["steps_per_s"]
-        row["env_over_raw_oracle"] = row["oracle"]["steps_per_s"] / row["raw"]["steps_per_s"]
-        # Same keys, same ctrl rule: raw MJX must retrace the random-action env rollout exactly.
-        row["raw_vs_random_max_qpos_diff"] = float(jnp.max(jnp.abs(final_qpos["raw"] - final_qpos["random"])))
-        del final_qpos
+        row = {"valid_starts": int(ok[:b].sum()), **time_batch(rollouts, compiled, args_for, b, steps)}
         per_batch[str(b)] = row
         log(f"[{name}] batch {b:>6}: oracle {row['oracle']['steps_per_s']:>12,.0f}  random "
             f"{row['random']['steps_per_s']:>12,.0f}  raw {row['raw']['steps_per_s']:>12,.0f} steps/s  "
@@ -175,6 +140,58 @@ def bench_task(name: str, batch_sizes: list[int], steps: int, seed: int = 0, job
         "batches": per_batch,
         "task_wall_s": time.perf_counter() - t,
     }
+
+
+def rollout_inputs(env, key, bmax: int):
+    """Which of ``bmax`` valid uniform starts are valid, and ``args_for(mode, b)``: a roll-out's
+    (state0, carry0, keys) for batch size ``b``. Every batch size's inputs are slices of one batch
+    of the largest size (one compile each of sampling, reset_to and raw_init instead of one per
+    batch size)."""
+    k_start, k_run, k_noise = jax.random.split(jax.random.fold_in(key, 1), 3)
+    starts, ok = jax.jit(lambda k: sampling.valid_uniform_starts(env, k, bmax))(k_start)
+    run_keys = jax.random.split(k_run, bmax)
+    noise0 = 0.2 * jax.random.normal(k_noise, (bmax, 3))
+    init_all = {"env": jax.jit(jax.vmap(env.reset_to))(run_keys, starts), "raw": raw_init(env, starts)}
+    take = jax.jit(lambda tree, b: jax.tree.map(lambda x: x[:b], tree), static_argnums=1)
+
+    def args_for(mode, b):
+        return take((init_all["raw" if mode == "raw" else "env"], noise0, run_keys), b)
+
+    return ok, args_for
+
+
+def compile_ahead(rollouts: dict, args_for, batch_sizes: list[int], jobs: int) -> dict:
+    """(mode, batch) -> (compiled, lower+compile s) of every roll-out program, compiled in ``jobs``
+    threads at once (XLA compiles release the GIL)."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    todo = [(m, b) for b in batch_sizes for m in MODES]
+    with ThreadPoolExecutor(jobs) as ex:
+        futs = {mb: ex.submit(_aot_compile, rollouts[mb[0]], args_for(*mb)) for mb in todo}
+        return {mb: f.result() for mb, f in futs.items()}
+
+
+def time_batch(rollouts: dict, compiled: dict, args_for, b: int, steps: int) -> dict:
+    """Batch size ``b``: env steps/s, best call and compile time per mode, the env's speed over raw
+    MJX, and how far raw MJX ends from the random-action env roll-out."""
+    row, final_qpos = {}, {}
+    for m in MODES:
+        args = args_for(m, b)
+        if (m, b) in compiled:
+            fn, compile_s = compiled[(m, b)]
+            timing, out = common.timed(fn, *args, repeats=REPEATS)
+        else:
+            timing, out = common.timed(rollouts[m], *args, repeats=REPEATS)
+            compile_s = timing["compile_s"]
+        best = timing["best_s"]
+        row[m] = {"steps_per_s": b * steps / best, "best_s": best, "compile_s": compile_s}
+        final_qpos[m] = out[0]
+        del args, out
+    row["env_over_raw_random"] = row["random"]["steps_per_s"] / row["raw"]["steps_per_s"]
+    row["env_over_raw_oracle"] = row["oracle"]["steps_per_s"] / row["raw"]["steps_per_s"]
+    # Same keys, same ctrl rule: raw MJX must retrace the random-action env rollout exactly.
+    row["raw_vs_random_max_qpos_diff"] = float(jnp.max(jnp.abs(final_qpos["raw"] - final_qpos["random"])))
+    return row
 
 
 def print_table(results: dict) -> None:
