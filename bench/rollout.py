@@ -2,17 +2,9 @@
 
     python -m bench rollout [--batch 200] [--chunks 0,10,20]
 
-A training or evaluation roll-out (``Steps.rollouts``) simulates ``env.spec.horizon`` steps
-for every episode of its batch, also after the episode ended (fixed shapes; the frozen steps
-are padding). Once a policy succeeds fast that is most of the work of an iteration: e.g. 20
-ReachV0 episodes of ~20 steps simulate 2,400 steps for ~400 real ones. ``run_episodes(...,
-chunk=k)`` (``train.rollout_chunk``) stops after the first k-step chunk at whose end every
-episode is over, with the same result (``tests/test_rollout.py``). This times one jitted
-roll-out of ``--batch`` episodes of ``--task`` per chunk setting, for two policies: the oracle
-(episodes end at success, the converged regime) and a policy that holds still (every episode
-runs the whole horizon: what the loop costs when nothing can be skipped). Reported per
-(policy, chunk): the compile time (first call minus the best), the best of ``--repeats`` calls,
-the episodes' mean and longest length, and the speed-up over chunk 0.
+A roll-out simulates the whole horizon for every episode, also after it ended (fixed shapes); once a
+policy succeeds fast that is most of an iteration's work (20 ReachV0 episodes of ~20 steps simulate
+2,400 steps for ~400 real ones), which ``run_episodes(..., chunk=k)`` skips.
 """
 
 from __future__ import annotations
@@ -32,6 +24,10 @@ def still(carry, env_state, key):
 
 
 def main(argv: list[str]) -> dict:
+    """Per (policy, chunk), one jitted roll-out of ``--batch`` episodes of ``--task``: the compile time
+    (first call minus the best), the best of ``--repeats`` calls, the episodes' mean and longest
+    length, the speed-up over chunk 0. Policies: the oracle (episodes end at success, the converged
+    regime) and ``still`` (every episode runs the whole horizon: nothing can be skipped)."""
     p = common.parser(__name__, __doc__)
     p.add_argument("--task", default="ReachWithObstacleV0")
     p.add_argument("--batch", type=int, default=200, help="episodes per roll-out (a 10-run sweep's 20 each: 200)")

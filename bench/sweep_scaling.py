@@ -3,19 +3,9 @@
     python -m bench sweep_scaling [--task reach_v0 --method awac] [--runs 1,10,40] [--trace 10] \
         [section.key=value ...]
 
-For each run count R, one sweep over R seeds (``clfd_jax.running.sweep.Sweep``, the program
-``python -m clfd_jax.reproduce`` runs) is compiled, its first ``--warmup-points`` segments run
-untimed (from the initial state), and the next ``--segments`` segments timed (one evaluation
-point, 1,000 env steps, each). Reported per R: compile s, ms per env step of the vmapped program
-(all R runs step together), env steps/s per run and in aggregate. If the cost per step barely
-grows with R, the device is waiting on launches and host round-trips, not computing: more runs
-per program are then nearly free, and fewer kernels or loop trips per step are what speeds a run
-up. ``--warmup-points 15`` on ReachWithObstacleV0 times the converged regime (short episodes).
-
-``--trace R`` also records one timed segment of that sweep with ``jax.profiler`` (a Perfetto
-trace) and summarises it here, without TensorBoard: the device's busy time (the union of its
-kernels' intervals) over the wall time, the kernel count per env step, and the kernels that
-take the most time. The summary goes into the JSON; the trace itself stays in ``--trace-dir``.
+If the cost per step barely grows with R, the device is waiting on launches and host round-trips,
+not computing: more runs per program are then nearly free, and fewer kernels or loop trips per
+step are what speeds a run up.
 """
 
 from __future__ import annotations
@@ -47,7 +37,9 @@ def busy_seconds(intervals: list[tuple[float, float]]) -> float:
 
 
 def summarise_trace(trace_dir: pathlib.Path, wall_s: float, env_steps: int) -> dict:
-    """Device kernel time from the newest Perfetto trace under ``trace_dir``.
+    """Device kernel time from the newest Perfetto trace under ``trace_dir``, without TensorBoard:
+    the device's busy time (the union of its kernels' intervals) over the wall time, the kernel
+    count per env step, and the kernels that take the most time.
 
     A device's process holds a thread per stream ("Stream #N...") and derived lines ("XLA Ops",
     "XLA Modules", ...) that repeat or span the kernels; busy time and kernel statistics come
@@ -89,6 +81,12 @@ def summarise_trace(trace_dir: pathlib.Path, wall_s: float, env_steps: int) -> d
 
 def profile(config: str | None, runs: int, segments: int, overrides: tuple[str, ...], trace_dir: pathlib.Path | None,
             warmup: int = 1) -> dict:
+    """One sweep over ``runs`` seeds (``Sweep``, the program ``python -m clfd_jax.reproduce`` runs),
+    compiled, its first ``warmup`` segments run untimed (from the initial state), the next
+    ``segments`` timed (one evaluation point, 1,000 env steps, each): compile s, ms per env step
+    of the vmapped program (all runs step together), env steps/s per run and in aggregate. With
+    ``trace_dir``, one more segment is traced with ``jax.profiler`` and summarised
+    (``summarise_trace``); the trace itself stays there."""
     grid = Grid(name=f"profile_{runs}", config=config, overrides=overrides,
                 axes=(("run.seed", tuple(range(runs))),))
     sweep = Sweep(grid, n_devices=1, segment_points=1)
@@ -136,7 +134,8 @@ def main(argv: list[str]) -> dict:
     common.add_setting(p, "awac")
     p.add_argument("--runs", default="1,10,40", help="comma-separated run counts")
     p.add_argument("--segments", type=int, default=2, help="timed segments of 1,000 env steps")
-    p.add_argument("--warmup-points", type=int, default=1, help="untimed segments first")
+    p.add_argument("--warmup-points", type=int, default=1,
+                   help="untimed segments first (15 on ReachWithObstacleV0: the converged regime, short episodes)")
     p.add_argument("--trace", type=int, default=None, help="also trace one segment of the sweep of this many runs")
     p.add_argument("--trace-dir", type=pathlib.Path, default=pathlib.Path("runs/bench/sweep_scaling_trace"))
     p.add_argument("overrides", nargs="*")

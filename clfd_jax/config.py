@@ -1,26 +1,11 @@
-"""Run configuration: YAML files loaded into the schema's typed, frozen, validated settings.
+"""Run configuration: the YAML layers loaded into the schema's typed, frozen, validated settings.
 
     cfg = load_config(None, [*paper_setting("push_v1", "awac"), "learner.utd=2", "run.seed=3"])
-    cfg.learner.batch_size        # 1024 (int), cfg.learner.policy_hidden -> (256, 256, 256, 256)
     save_config(cfg, "runs/x/config.yaml")   # the fully resolved config, loadable again
 
-Layering (keep it simple): ``configs/defaults.yaml`` holds every key; the protocol layer of the
-chosen method (``configs/protocols/<protocol>/<method>.yaml``, where one exists) comes next; any
-other file is merged over them, section by section, and holds only what differs
-(``configs/quickstart.yaml``); ``section.key=value`` overrides come last, each value parsed
-with ``yaml.safe_load`` (so ``learner.policy_hidden=[128,128]`` is a list and ``demos.noise=null``
-is None).
-
-The schema (``clfd_jax.schema``) types and checks each key; this loader adds what needs the
-plug-ins' code and the other keys: the names a key may take that code defines (``METHODS``,
-``DEMONSTRATORS``, ``EARLY_LEARNERS``, ``WEIGHTINGS``, the physics presets), the task (an env
-name or a short name of ``envs.tasks.TASKS``; ``env.task`` always holds the env name after
-loading), the checks across keys, and the keys a run would ignore: a key that the run's method
-does not read (``learner.lam`` under ``ddpgfd_bc``), set to another value than the defaults give
-it, is refused (``unread``). Which keys a method reads is declared where they are read
-(``clfd_jax.methods.config_keys``). Every error is a ``ConfigError`` raised here, before a run
-writes anything. The plug-ins are imported on first use (they import JAX and the envs), so
-importing this module stays cheap.
+The schema (``clfd_jax.schema``) types and checks each key without importing the plug-ins; this
+loader adds what needs their code (the names they define, the task, the keys a method reads), so
+every ``ConfigError`` is raised here, before a run writes anything.
 """
 
 from __future__ import annotations
@@ -91,7 +76,8 @@ def _resolve_task(task: str, where: str) -> str:
 
 
 def _build(tree: dict, origin: dict) -> Config:
-    """The schema's ``build``, then the task's name and the checks across keys."""
+    """The schema's ``build``, then the task's name (``env.task`` always holds the env name after
+    loading, whichever name the layers gave) and the checks across keys."""
     cfg = build(tree, origin, registries())
     env = dataclasses.replace(cfg.env, task=_resolve_task(cfg.env.task, f"env.task (set in {origin[('env', 'task')]})"))
     cur, train, dd = cfg.curriculum, cfg.train, cfg.ddpgfd_bc
@@ -151,7 +137,8 @@ def load_config(
 
 
 def _check_read(cfg: Config, origin: dict, base: list[tuple[str, dict]], unread: str) -> None:
-    """The checks that depend on which keys the run's method reads (``clfd_jax.methods.config_keys``)."""
+    """The checks that depend on which keys the run's method reads (declared where they are read:
+    ``clfd_jax.methods.config_keys``), e.g. ``learner.lam`` set under ``ddpgfd_bc`` is refused."""
     from clfd_jax import methods
 
     keys = methods.config_keys(cfg)

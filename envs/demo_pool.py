@@ -1,21 +1,7 @@
 """The paper's demonstration pool: 60 successful demos per task from the task's start line.
 
-The simulated experiments' stand-in for a human expert. It answers a query in the paper's two ways,
-pure JAX: ``closest_start`` (EARLY: the pool demo whose start is closest) and
-``partial_from_closest_state`` (ours: the pool state closest to the query, along any demo, and that
-demo's rest). Distances use the start vector's first three entries, the position that must reach
-the goal, on which curricula and queries are defined.
-
-File schema (``.npz``, written by ``save`` and checked by ``load``):
-    format_version  () int      == FORMAT_VERSION
-    task            () str      task name, must match the env it is loaded for
-    obs, next_obs   [N, T, obs_size] float32
-    action          [N, T, 3] float32
-    reward, done    [N, T] float32
-    valid           [N, T] bool     True for the first ``length`` steps
-    states          [N, T + 1, start_size] float32
-    length          [N] int32       1 <= length <= T
-    success         [N] bool        all True (the pool keeps successful demos only)
+The simulated experiments' stand-in for a human expert; it answers a query in the paper's two
+ways (EARLY's ``closest_start``, our ``partial_from_closest_state``), in pure JAX.
 """
 
 from __future__ import annotations
@@ -76,6 +62,8 @@ def demonstrator(env: ObstacleEnv, noise: float, speed: float):
 
 
 def _position_distance(states: jax.Array, query: jax.Array) -> jax.Array:
+    """Distance on the start vector's first three entries: the position that must reach the goal,
+    on which curricula and queries are defined."""
     return jnp.linalg.norm(states[..., :3] - query[:3], axis=-1)
 
 
@@ -120,6 +108,18 @@ def partial_from_closest_state(pool: Trajectory, query: jax.Array, time_index: i
 
 
 def save(path: str | pathlib.Path, pool: Trajectory, task: str) -> None:
+    """Writes ``pool`` as an ``.npz`` (the schema ``load`` checks):
+
+        format_version  () int      == FORMAT_VERSION
+        task            () str      task name, must match the env it is loaded for
+        obs, next_obs   [N, T, obs_size] float32
+        action          [N, T, 3] float32
+        reward, done    [N, T] float32
+        valid           [N, T] bool     True for the first ``length`` steps
+        states          [N, T + 1, start_size] float32
+        length          [N] int32       1 <= length <= T
+        success         [N] bool        all True (the pool keeps successful demos only)
+    """
     arrays = {f: np.asarray(getattr(pool, f)) for f in _FIELDS}
     np.savez_compressed(path, format_version=FORMAT_VERSION, task=task, **arrays)
 

@@ -5,14 +5,7 @@ per wrapper, keep the PRNG key on the host and return NumPy. Gymnasium is an opt
 (``pip install -e .[gym]``); ``import envs`` never imports this module.
 
     env = GymnasiumEnv("ReachWithObstacleV0", seed=0)
-    obs, info = env.reset(options={"start": [0.15, 0.0, 0.02]})   # start: like env.reset_to
-    vec = GymnasiumVectorEnv("ReachWithObstacleV0", num_envs=8, seed=0)  # jax.vmap, next-step autoreset
     register_gymnasium(); gymnasium.make("clfd/ReachWithObstacleV0-v0", horizon=60)
-    env = GymnasiumEnv("PushWithObstacleV0", render_mode="rgb_array"); env.reset(); frame = env.render()
-
-Observation bounds are finite where the geometry bounds a value, infinite where nothing does
-(velocities, the cube's position), which ``check_env`` notes. Rendering without a display needs
-``MUJOCO_GL=egl`` (or ``osmesa``) set before MuJoCo is imported.
 """
 
 from __future__ import annotations
@@ -64,8 +57,9 @@ JOINT_LIMIT_MARGIN = 0.01  # [m] MuJoCo's joint limits are soft: a hand pushed i
 
 
 def observation_bounds(env: ObstacleEnv) -> tuple[np.ndarray, np.ndarray]:
-    """(low, high) of the observation: finite where the task's geometry bounds the entry (module
-    docstring), +-inf elsewhere. The layouts are in ``envs/reach.py`` and ``envs/push.py``."""
+    """(low, high) of the observation: finite where the task's geometry bounds the entry, +-inf
+    where nothing does (velocities, the cube's position), which ``check_env`` notes. The layouts
+    are in ``envs/reach.py`` and ``envs/push.py``."""
     n = env.observation_size
     low, high = np.full(n, -np.inf, np.float32), np.full(n, np.inf, np.float32)
     hand = np.asarray(env.mj_model.jnt_range[:3], np.float32)  # the hand's slide joints x, y, z
@@ -150,6 +144,7 @@ class GymnasiumEnv(_BraxBacked, gymnasium.Env):
     ``terminated`` = success or touch (no bootstrapping past it); ``truncated`` = the task's own
     time limit (``TaskSpec.horizon``), so no ``TimeLimit`` wrapper is needed. Same seed and same
     actions give the same observations: all randomness comes from the key kept here.
+    ``reset(options={"start": [0.15, 0.0, 0.02]})`` starts from a start vector, like ``reset_to``.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 25}  # one frame per 0.04 s control step
@@ -188,7 +183,8 @@ class GymnasiumEnv(_BraxBacked, gymnasium.Env):
 
     def render(self) -> np.ndarray | None:
         """The current state as an RGB frame [height, width, 3] (``render_mode="rgb_array"``), seen
-        by the camera of ``envs.view``'s GIFs; None for ``render_mode=None``."""
+        by the camera of ``envs.view``'s GIFs; None for ``render_mode=None``. Without a display it
+        needs ``MUJOCO_GL=egl`` (or ``osmesa``) set before MuJoCo is imported."""
         if self.render_mode is None:
             return None
         if self._state is None:

@@ -1,18 +1,8 @@
-"""Scripted demonstrators (the "oracle") for every task, in pure JAX.
+"""Scripted demonstrators (the "oracle") for every task, in pure JAX: the paper's human expert's stand-in.
 
-They stand in for the paper's human expert. Each control step the oracle re-plans the
-shortest planar path of the moving object (hand for Reach, cube for Push) around the
-obstacles (``geometry.shortest_path_next``) and steers toward its first waypoint, so it is
-closed-loop: noise, drift and an imperfect push are corrected on the next step. A kind of task
-names its controller (``oracle_action``: ``reach_action``, ``push_action`` here), built from
-``plan`` and ``toward``.
-
-``noise`` makes it human-like: an AR(1) (temporally correlated, like a hand on a joystick)
-perturbation of the action with standard deviation ``noise`` in action units, faded out within
-a few centimetres of an obstacle (people slow down and take care there). ``speed`` caps the
-action: the demonstrator's pace (a person on a joystick moves at most 1 cm a step; it also sets how
-many steps a demo takes, hence how many stages a base-demo curriculum has). The pool keeps only
-successful demos, but the oracle is meant to succeed with noise too (tests pin >= 98 %).
+Each control step it re-plans the shortest planar path of the moving object (hand for Reach, cube
+for Push) around the obstacles and steers toward its first waypoint, so it is closed-loop: noise,
+drift and an imperfect push are corrected on the next step.
 """
 
 from __future__ import annotations
@@ -61,7 +51,9 @@ def toward(env: ObstacleEnv, target: jax.Array, ee: jax.Array) -> jax.Array:
 
 
 def plan(env: ObstacleEnv, pos_xy: jax.Array, footprint_half: jax.Array, margins) -> tuple[jax.Array, jax.Array]:
-    """Next waypoint of the moving footprint, and its clearance to the nearest obstacle."""
+    """Next waypoint of the moving footprint (``geometry.shortest_path_next``), and its clearance
+    to the nearest obstacle. A kind of task names its controller (``oracle_action``:
+    ``reach_action``, ``push_action`` here), built from this and ``toward``."""
     rect_c = env.obstacle_centers[:, :2]
     rect_h = env.obstacle_halves[:, :2] + footprint_half
     wp, _ = shortest_path_next(pos_xy, env.goal[:2], rect_c, rect_h, *margins, SKIP_RADIUS)
@@ -161,7 +153,14 @@ def human_like(env: ObstacleEnv, noise: float | None = None, speed: float | None
 
 def make_policy(env: ObstacleEnv, noise: float | jax.Array = 0.0, speed: float | jax.Array = 1.0):
     """The oracle as a ``rollout.Policy`` (the kind's ``oracle_action`` at a pace, with noise);
-    its carry is the AR(1) noise state (3,)."""
+    its carry is the AR(1) noise state (3,).
+
+    ``noise`` makes it human-like: an AR(1) (temporally correlated, like a hand on a joystick)
+    perturbation of the action with standard deviation ``noise`` in action units, faded out within
+    a few centimetres of an obstacle (people slow down and take care there). ``speed`` caps the
+    action: the demonstrator's pace (it also sets how many steps a demo takes, hence how many
+    stages a base-demo curriculum has). The pool keeps only successful demos, but the oracle is
+    meant to succeed with noise too (tests pin >= 98 %)."""
     rho = NOISE_CORRELATION
     lo, hi = NOISE_FADE
 

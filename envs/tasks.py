@@ -1,18 +1,8 @@
-"""The tasks, one record each (``Task``: its env's parameters, its kind, what the commands read of
-it), in the one registry every layer reads (``TASKS``, by short name; geometry from the paper's
-panda-gym tasks).
+"""The tasks, one record each (``Task``), in the one registry every layer reads (``TASKS``, by short
+name; geometry from the paper's panda-gym tasks).
 
-    tasks.TASKS["reach_v0"].env        # "ReachWithObstacleV0", the env ``envs.make`` builds
-    tasks.TASKS["reach_v0"].budget     # 100_000 env steps in ``reproduce``
-    tasks.find("PushWithObstacleV0")   # the record of a short or an env name
-    tasks.register(Task("toy", PointReach, dataclasses.replace(TASKS["point_reach_v0"].spec, name="Toy"),
-                        budget=2_000, checkpoints=(500, 1_000)))
-
-A task's short name names it in the ``--task`` / ``--tasks`` of the commands and in the runs'
-folders (its paper setting: ``configs/defaults.yaml`` with ``env.task=<short>``); its env name
-(``spec.name``) is what ``envs.make`` builds and a demo pool records; either names it in a config
-(``find``). Its kind is its env class (``envs/reach.py``, ``envs/push.py``): a new task is one
-entry here (or one ``register`` call), a new kind of task one class beside it.
+A new task is one entry here (or one ``register`` call); a new kind of task, one env class beside
+the others (``envs/reach.py``, ``envs/push.py``).
 """
 
 from __future__ import annotations
@@ -29,9 +19,9 @@ from envs.task_spec import Box, TaskSpec
 
 @dataclasses.dataclass(frozen=True)
 class Task:
-    short: str  # CLI and run-folder name
+    short: str  # CLI (``--task``) and run-folder name
     kind: type[ObstacleEnv]  # the env class ``envs.make`` builds with ``spec``
-    spec: TaskSpec  # the env's parameters; ``spec.name`` is the env's name
+    spec: TaskSpec  # the env's parameters; ``spec.name`` is the env's name, which a demo pool records
     budget: int  # env-step budget of the reproduction's sweeps
     checkpoints: tuple[int, ...]  # env steps at which the reproduction's table reads the mean success
     # method -> the paper's result, quoted, never used
@@ -83,7 +73,8 @@ def names() -> list[str]:
 
 
 def find(name: str) -> Task:
-    """The task of a short name (``push_v0``) or an env name (``PushWithObstacleV0``)."""
+    """The task of a short name (``push_v0``) or an env name (``PushWithObstacleV0``): either names
+    a task in a config or a command."""
     for task in TASKS.values():
         if name in (task.short, task.env):
             return task
@@ -92,7 +83,11 @@ def find(name: str) -> Task:
 
 
 def register(task: Task) -> Task:
-    """Adds ``task`` to ``TASKS`` (a short or env name already taken by another task is refused)."""
+    """Adds ``task`` to ``TASKS`` (a short or env name already taken by another task is refused):
+
+        tasks.register(Task("toy", PointReach, dataclasses.replace(TASKS["point_reach_v0"].spec, name="Toy"),
+                            budget=2_000, checkpoints=(500, 1_000)))
+    """
     for other in TASKS.values():
         if other.short != task.short and other.env == task.env:
             raise ValueError(f"env {task.env!r} already has the short name {other.short!r}")

@@ -2,17 +2,6 @@
 
     python -m envs.view --task ReachWithObstacleV0 --out runs/view/reach.html
     python -m envs.view --task PushWithObstacleV1 --format gif --seed 3 --start=-0.15,0.05,0.02,0.038,0,0.197
-
-The episode is the oracle's (``envs.oracle.demonstrate``). ``write_rollout`` takes any
-``rollout.Policy``, so learned policies can be viewed the same way. A ``Trajectory`` keeps only
-start vectors, while the viewers need full MJX states, so ``replay`` re-runs the episode step by
-step on the host with the same key use as ``rollout.run_episode`` and keeps every state.
-
-The HTML page is Brax's viewer with every script inline (three.js and lil-gui, MIT, shipped in
-``envs/assets/viewer/``; Brax's own viewer modules from the installed brax package), so it opens
-from a file on a machine without network; it needs a browser with WebGL. It shows geoms only, so
-the goal marker (a site) appears in GIF/MP4 but not in HTML.
-GIF/MP4 need an offscreen OpenGL context (EGL, else OSMesa); MP4 also needs imageio-ffmpeg.
 """
 
 from __future__ import annotations
@@ -49,7 +38,8 @@ class RenderUnavailable(RuntimeError):
 
 
 def replay(env: ObstacleEnv, policy: Policy, carry0: Any, start, key: jax.Array) -> tuple[list, dict]:
-    """Runs one episode like ``rollout.run_episode`` but on the host, keeping every pipeline state.
+    """Runs one episode like ``rollout.run_episode`` (the same key use) but on the host, keeping
+    every pipeline state: a ``Trajectory`` keeps only start vectors, the viewers need MJX states.
 
     Returns the ``length + 1`` pipeline states (initial one included) and a summary dict.
     """
@@ -142,7 +132,8 @@ def _import_map() -> str:
 
 def html_page(env: ObstacleEnv, pipeline_states: list, title: str | None = None) -> str:
     """A self-contained page of Brax's viewer showing ``pipeline_states``: its scripts are inline,
-    so it opens from a file with no network (e.g. on an offline lab machine)."""
+    so it opens from a file with no network (e.g. on an offline lab machine); it needs a browser
+    with WebGL. It shows geoms only, so the goal marker (a site) appears in GIF/MP4 but not here."""
     from brax.io import json as brax_json
 
     system = brax_json.dumps(env.sys, pipeline_states).replace("</", "<\\/")  # no early </script>
@@ -236,7 +227,8 @@ def check_video(fmt: str) -> str:
 def write_video(
     env: ObstacleEnv, pipeline_states: list, out: pathlib.Path, fmt: str, width: int = 640, height: int = 480
 ) -> None:
-    """Renders the states with ``mujoco.Renderer`` (one frame per control step) to GIF or MP4."""
+    """Renders the states with ``mujoco.Renderer`` (one frame per control step) to GIF or MP4: an
+    offscreen OpenGL context (EGL, else OSMesa) and, for MP4, imageio-ffmpeg (``check_video``)."""
     gl = check_video(fmt)
     fps = 1.0 / float(env.dt)
     with tempfile.TemporaryDirectory() as tmp:
@@ -268,7 +260,8 @@ def write_rollout(
     out: str | os.PathLike,
     fmt: str | None = None,
 ) -> dict:
-    """Rolls ``policy`` out from ``start`` and writes it to ``out`` as html, gif or mp4.
+    """Rolls ``policy`` (any ``rollout.Policy``: the oracle's, a learned one's) out from ``start``
+    and writes it to ``out`` as html, gif or mp4.
 
     Returns the episode summary (``replay``'s) plus ``path`` and ``format``.
     """

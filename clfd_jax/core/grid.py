@@ -1,22 +1,7 @@
-"""Sweep grids: a YAML file naming values for traced hyperparameters, expanded into run configs.
+"""Sweep grids: values for traced hyperparameters, expanded into run configs that share one program.
 
-    # configs/sweeps/reach_v0_w_delta_g.yaml
-    overrides: [env.task=reach_v0, method.name=clfd, run.total_env_steps=40000]  # every point's (optional)
-    grid:                                     # the cartesian product of these is the sweep
-      curriculum.w: [0.5, 0.6, 0.7, 0.8, 0.9]
-      curriculum.delta_g: [5, 10, 20]
-      run.seed: [0, 1, 2]
-
-The points are the defaults, or the run config file named by ``config:`` (``--config`` replaces
-it), with the overrides and the point's values.
-
-Only knobs that are *traced* (``TRACED_KEYS``: values in ``trainer.Hparams``, and the seed,
-which is the PRNG key) may be swept: every point then runs the same compiled program. A key
-that changes shapes or code (network widths, batch size, the task, the method) would need a
-program of its own and is refused with the list of sweepable keys. A traced key that the
-method never reads (``early.rho`` for clfd) is refused too, as in a single run
-(``config.load_config``), since its points would be copies. ``TRACED_KEYS`` is derived from the
-traced fields of the methods' and learners' hyperparameter dataclasses (``clfd_jax.config_keys``).
+Only traced knobs (``TRACED_KEYS``) may be swept, so that every point runs the same compiled
+program; any other key is refused with the list of sweepable ones.
 """
 
 from __future__ import annotations
@@ -36,7 +21,9 @@ from clfd_jax.config import load_config
 from clfd_jax.schema import BARE_ALIASES, Config, ConfigError, config_to_dict, parse_override
 
 # Config keys whose values reach the compiled program only as traced arguments: the seed (the PRNG
-# key) and every traced field of a method's or a learner's hyperparameters.
+# key) and every traced field of a method's or a learner's hyperparameters (``clfd_jax.config_keys``).
+# A key that changes shapes or code (network widths, batch size, the task, the method) would need a
+# program of its own.
 TRACED_KEYS: tuple[str, ...] = tuple(dict.fromkeys((
     "run.seed",
     *config_keys.keys(*(m.Hparams for m in methods.REGISTRY.values() if m.Hparams is not None)),
@@ -62,6 +49,17 @@ class GridError(ValueError):
 
 @dataclasses.dataclass(frozen=True)
 class Grid:
+    """A sweep's points: each is the defaults, or the run config file named by ``config``, with the
+    overrides and the point's values. As a file (``load_grid``):
+
+        # configs/sweeps/reach_v0_w_delta_g.yaml
+        overrides: [env.task=reach_v0, method.name=clfd, run.total_env_steps=40000]  # every point's (optional)
+        grid:                                     # the cartesian product of these is the sweep
+          curriculum.w: [0.5, 0.6, 0.7, 0.8, 0.9]
+          curriculum.delta_g: [5, 10, 20]
+          run.seed: [0, 1, 2]
+    """
+
     name: str
     config: str | None  # the run config file; None: the defaults
     overrides: tuple[str, ...]
@@ -165,7 +163,9 @@ def load_grid(path: str | pathlib.Path, config: str | None = None, overrides: tu
                 f"{override!r} on {where} sets {key}, which the grid sweeps over {list(swept[key])}: every point "
                 f"would run the grid's values instead; drop it, or sweep other values with a grid file of your own"
             )
-    try:  # every point must be a valid config, each override read by its method, as in a single run
+    # Every point must be a valid config, each override read by its method, as in a single run: a
+    # swept key the method never reads (``early.rho`` for clfd) would make its points copies.
+    try:
         configs = tuple(load_config(grid.config, [*grid.overrides, *(f"{k}={json.dumps(v)}" for k, v in point.items())])
                         for point in grid.points())
     except ConfigError as e:

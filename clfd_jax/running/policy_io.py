@@ -8,12 +8,6 @@
 
     python train.py eval runs/reach_v0_clfd_s0                            # success on the protocol's starts
     python train.py eval runs/reach_v0_clfd_s0 --start=0.15,0.1,0.02 --view runs/view/policy.html
-
-``--view`` writes each evaluated ``--start``'s episode (without ``--start``: the start line's
-centre) as ``envs.view`` does, HTML or GIF/MP4 by the file suffix. A run folder holds the
-resolved config and orbax checkpoints of the whole training state; the policy is restored from
-the newest one that restores (``RunCheckpoints.latest``), into a template built from the config
-with ``jax.eval_shape``, so nothing is simulated or compiled to load it.
 """
 
 from __future__ import annotations
@@ -101,7 +95,9 @@ def _rollouts(trainer):
 
 
 def load_policy(run_dir: str | pathlib.Path) -> Policy:
-    """The policy of the newest checkpoint in ``run_dir`` (a ``train.py`` run folder)."""
+    """The policy of the newest checkpoint in ``run_dir`` (a ``train.py`` run folder) that restores
+    (``RunCheckpoints.latest``), into a state template built from the run's config with
+    ``jax.eval_shape``: nothing is simulated or compiled to load it."""
     from clfd_jax.core.trainer import Trainer
     from clfd_jax.running import runner
 
@@ -160,8 +156,8 @@ def main(argv: list[str] | None = None) -> int:
                    help="a start vector (Reach: ee xyz; Push: cube xyz, ee xyz), repeatable; write --start=-0.1,... "
                         "for a leading minus (default: the evaluation protocol's starts)")
     p.add_argument("--view", metavar="OUT", default=None,
-                   help="write the episodes of the --start's (default: the start line's centre) to OUT (.html, "
-                        ".gif or .mp4; several starts: OUT_<i>)")
+                   help="write the episodes of the --start's (default: the start line's centre) to OUT as "
+                        "envs.view does (.html, .gif or .mp4; several starts: OUT_<i>)")
     p.add_argument("--seed", type=int, default=0, help="key of the --start episodes (the env's reset noise)")
     args = p.parse_args(argv)
     from clfd_jax.running import compile_cache
