@@ -184,10 +184,10 @@ class PageServer:
         with self._lock:
             self._conn += 1
             self._axes[:] = 0
-        self._connected.set()
         await ws.send_json(self._scene)
         if self._prompt is not None:
             await ws.send_json(self._prompt)
+        self._connected.set()  # only now: the host's next frame must come after the page's scene and prompt
         try:
             async for m in ws:
                 if m.type != WSMsgType.TEXT:
