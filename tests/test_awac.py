@@ -180,40 +180,47 @@ def np_update(ref, b, key, hp, cfg):
 # --------------------------------------------------------------------------- fixtures
 
 
-@functools.partial(jax.jit, static_argnames=("dtype", "n"))
-def make_batch(key, dtype=jnp.float32, n=B):
-    k = jax.random.split(key, 5)
-    return {
-        "obs": jax.random.normal(k[0], (n, OBS), dtype),
-        "action": jnp.tanh(1.5 * jax.random.normal(k[1], (n, ACT), dtype)),
-        "reward": 3.0 * jax.random.normal(k[2], (n,), dtype),
-        "next_obs": jax.random.normal(k[3], (n, OBS), dtype),
-        "done": (jax.random.uniform(k[4], (n,)) < 0.3).astype(dtype),
+def make_batch(seed, dtype=np.float32, n=B):
+    """A random batch, drawn on the host (no program to compile)."""
+    rng = np.random.default_rng(seed)
+    batch = {
+        "obs": rng.standard_normal((n, OBS)),
+        "action": np.tanh(1.5 * rng.standard_normal((n, ACT))),
+        "reward": 3.0 * rng.standard_normal(n),
+        "next_obs": rng.standard_normal((n, OBS)),
+        "done": rng.uniform(size=n) < 0.3,
     }
+    return {k: jnp.asarray(v.astype(dtype)) for k, v in batch.items()}
 
 
-@functools.partial(jax.jit, static_argnames=("cfg", "dtype"))
-def perturbed_state(key, cfg, dtype=jnp.float32):
+def noisy(tree, rng, scale):
+    """Every leaf of ``tree`` plus scale * N(0, 1), drawn on the host from ``rng``."""
+    return jax.tree.map(lambda x: jnp.asarray(np.asarray(x) + (scale * rng.standard_normal(x.shape)).astype(x.dtype)),
+                        tree)
+
+
+def cast(tree, dtype):
+    """The floating leaves of ``tree`` as ``dtype``, converted on the host."""
+    return jax.tree.map(lambda x: jnp.asarray(np.asarray(x, dtype)) if jnp.issubdtype(x.dtype, jnp.floating) else x,
+                        tree)
+
+
+@functools.lru_cache(maxsize=None)
+def fresh_state(cfg):
+    """``awac.init`` in float32 (as a run's), one compile per config whatever the tests' dtype."""
+    with jax.enable_x64(False):
+        return jit_init(jax.random.key(0), OBS, ACT, cfg)
+
+
+def perturbed_state(seed, cfg, dtype=np.float32):
     """A learner whose parameters are all O(1) random (so every path carries gradient) and whose
     target critic differs from the online one."""
-    state = awac.init(jax.random.key(0), OBS, ACT, cfg)
-
-    def noisy(tree, k, scale):
-        leaves, treedef = jax.tree.flatten(tree)
-        ks = jax.random.split(k, len(leaves))
-        return treedef.unflatten([x + scale * jax.random.normal(kk, x.shape, x.dtype) for x, kk in zip(leaves, ks)])
-
-    k1, k2, k3 = jax.random.split(key, 3)
-    state = state.replace(
-        policy_params=noisy(state.policy_params, k1, 0.5),
-        critic_params=noisy(state.critic_params, k2, 0.5),
-    )
-    state = state.replace(target_critic_params=noisy(state.critic_params, k3, 0.1))
-
-    def cast(x):
-        return x.astype(dtype) if jnp.issubdtype(x.dtype, jnp.floating) else x
-
-    return jax.tree.map(cast, state)
+    rng = np.random.default_rng(seed)
+    state = fresh_state(cfg)
+    critic = noisy(state.critic_params, rng, 0.5)
+    state = state.replace(policy_params=noisy(state.policy_params, rng, 0.5), critic_params=critic,
+                          target_critic_params=noisy(critic, rng, 0.1))
+    return cast(state, dtype)
 
 
 def to_ref(state):
@@ -249,8 +256,8 @@ def test_matches_numpy_reference_float64(name):
     cfg = CFGS[name]
     with jax.enable_x64(True):
         hp = awac.AWACHparams.create(**HP_TEST, dtype=jnp.float64)
-        state = perturbed_state(jax.random.key(1), cfg, jnp.float64)
-        batch = make_batch(jax.random.key(2), jnp.float64)
+        state = perturbed_state(1, cfg, jnp.float64)
+        batch = make_batch(2, jnp.float64)
         b_np = _np_tree(batch)
         ref = to_ref(state)
         keys = jax.random.split(jax.random.key(3), 2)
@@ -293,8 +300,8 @@ def test_numpy_reference_gradients_by_finite_differences():
     """The hand-written backprop of the reference is itself right (central differences)."""
     cfg, h = CFGS["softmax"], 1e-6
     with jax.enable_x64(True):
-        state = perturbed_state(jax.random.key(4), cfg, jnp.float64)
-        b = _np_tree(make_batch(jax.random.key(5), jnp.float64))
+        state = perturbed_state(4, cfg, jnp.float64)
+        b = _np_tree(make_batch(5, jnp.float64))
     ref = to_ref(state)
     rng = np.random.default_rng(0)
     noise_c = rng.normal(size=(B, ACT))
@@ -323,8 +330,8 @@ def test_numpy_reference_gradients_by_finite_differences():
 def test_float32_losses_match_float64_reference():
     cfg = CFGS["softmax"]
     hp = awac.AWACHparams.create(**HP_TEST)
-    state = perturbed_state(jax.random.key(6), cfg)
-    batch = make_batch(jax.random.key(7))
+    state = perturbed_state(6, cfg)
+    batch = make_batch(7)
     key = jax.random.key(8)
     _, metrics = jit_update(state, batch, key, hp, cfg)
 
@@ -350,14 +357,14 @@ def test_update_does_not_recompile_on_new_data_or_hparams():
     # dtypes), so count the entries this test adds: only the first call may compile.
     cfg = dataclasses.replace(TINY, max_weight=7.0)
     f = jax.jit(awac.update, static_argnames="cfg")
-    state = jit_init(jax.random.key(0), OBS, ACT, cfg)
+    state = fresh_state(cfg)
     n0 = f._cache_size()
-    s1, m1 = f(state, make_batch(jax.random.key(1)), jax.random.key(2), HP, cfg)
+    s1, m1 = f(state, make_batch(1), jax.random.key(2), HP, cfg)
     assert f._cache_size() == n0 + 1
     hp2 = awac.AWACHparams.create(lam=1.0, actor_lr=1e-3, critic_lr=1e-4, discount=0.5, tau=0.5,
                                   policy_weight_decay=0.0)
-    s2, m2 = f(s1, make_batch(jax.random.key(3)), jax.random.key(4), hp2, cfg)
-    s3, _ = f(s2, make_batch(jax.random.key(5)), jax.random.key(6), hp2.replace(lam=jnp.float32(0.05)), cfg)
+    s2, m2 = f(s1, make_batch(3), jax.random.key(4), hp2, cfg)
+    s3, _ = f(s2, make_batch(5), jax.random.key(6), hp2.replace(lam=jnp.float32(0.05)), cfg)
     assert f._cache_size() == n0 + 1
     assert int(s3.step) == 3
 
@@ -365,11 +372,11 @@ def test_update_does_not_recompile_on_new_data_or_hparams():
 def test_hparams_are_traced_and_vmappable():
     """A sweep: two learners with different learning rates in one vmapped program."""
     cfg = TINY
-    state = jit_init(jax.random.key(0), OBS, ACT, cfg)
+    state = fresh_state(cfg)
     frozen_hp = HP.replace(actor_lr=jnp.float32(0.0), critic_lr=jnp.float32(0.0))
     hps = jax.tree.map(lambda *x: jnp.stack(x), frozen_hp, HP)
     states = jax.tree.map(lambda x: jnp.stack([x, x]), state)
-    batch = make_batch(jax.random.key(1))
+    batch = make_batch(1)
     sweep = jax.jit(jax.vmap(lambda s, h: awac.update(s, batch, jax.random.key(2), h, cfg)))
     out, metrics = sweep(states, hps)
     frozen = jax.tree.map(lambda x: x[0], out.policy_params)
@@ -406,9 +413,9 @@ def test_weighting_modes():
 @pytest.mark.parametrize("tau", [0.0, 0.25, 1.0])
 def test_target_moves_by_tau(tau):
     cfg = TINY
-    state = perturbed_state(jax.random.key(0), cfg)
+    state = perturbed_state(0, cfg)
     hp = HP.replace(tau=jnp.float32(tau))
-    new, _ = jit_update(state, make_batch(jax.random.key(1)), jax.random.key(2), hp, cfg)
+    new, _ = jit_update(state, make_batch(1), jax.random.key(2), hp, cfg)
     expected = jax.tree.map(lambda t, o: (1 - tau) * t + tau * o, state.target_critic_params, new.critic_params)
     assert_trees_close(new.target_critic_params, expected, 1e-6, 1e-7, "target")
     if tau == 0.0:
@@ -420,8 +427,8 @@ def test_target_moves_by_tau(tau):
 
 def test_actions_and_finite_flag():
     cfg = TINY
-    state = perturbed_state(jax.random.key(0), cfg)
-    obs = make_batch(jax.random.key(1), n=64)["obs"]
+    state = perturbed_state(0, cfg)
+    obs = make_batch(1, n=64)["obs"]
     det = awac.act(state, obs, jax.random.key(2), cfg, deterministic=True)
     mean, log_std = awac.policy_dist(state.policy_params, obs, cfg)
     np.testing.assert_allclose(det, mean)
@@ -429,10 +436,10 @@ def test_actions_and_finite_flag():
     assert sto.shape == (64, ACT) and float(jnp.abs(sto).max()) <= 1.0 and not np.allclose(sto, det)
     assert bool(jnp.all((log_std > cfg.log_std_min) & (log_std < cfg.log_std_max)))
 
-    fresh = jit_init(jax.random.key(0), OBS, ACT, cfg)
+    fresh = fresh_state(cfg)
     assert float(jnp.mean(awac.policy_dist(fresh.policy_params, obs, cfg)[1])) == pytest.approx(-3.0)
 
-    bad = make_batch(jax.random.key(3))
+    bad = make_batch(3)
     bad["reward"] = bad["reward"].at[0].set(jnp.nan)
     _, m = jit_update(state, bad, jax.random.key(4), HP, cfg)
     assert not bool(m.finite)
