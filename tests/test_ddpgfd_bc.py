@@ -1,21 +1,25 @@
 """DDPGfD-BC learner (clfd_jax/agents/ddpgfd_bc.py): the Q-filter and the BC term on hand-computed
 NumPy cases, the loss composition, targets and Polyak, acting, no recompiles; then the method
-on the Trainer's learner seam; the HER baselines' random_eps and action_l2."""
+on the Trainer's learner seam (on the point hand, ``conftest.POINT``); the HER baselines' random_eps and
+action_l2."""
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
+from test_awac import noisy
 
 from clfd_jax.agents import ddpgfd_bc as G
 from clfd_jax.agents import networks
 from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
 from envs import demo_pool
+from conftest import POINT
 
 OBS, ACT, B = 5, 3, 8
 # the shared protocol's DDPGfD-BC (twin LayerNorm critics, Gaussian exploration alone, unclipped
@@ -40,12 +44,17 @@ def _batch(key) -> networks.Batch:
     )
 
 
+@functools.lru_cache(maxsize=None)
+def _fresh(key=0) -> G.DDPGfDBCState:
+    """``G.init``, compiled once."""
+    return jax.jit(G.init, static_argnums=(1, 2, 3))(jax.random.key(key), OBS, ACT, CFG)
+
+
+@functools.lru_cache(maxsize=None)
 def _state(key=0) -> G.DDPGfDBCState:
     """A learner whose output layers are not near zero (rlkit-style init makes Q and pi ~ 0)."""
-    s = G.init(jax.random.key(key), OBS, ACT, CFG)
-    bump = lambda p, k: jax.tree.map(lambda x: x + 0.5 * jax.random.normal(k, x.shape), p)  # noqa: E731
-    return s.replace(actor_params=bump(s.actor_params, jax.random.key(10)),
-                     critic_params=bump(s.critic_params, jax.random.key(11)))
+    s, rng = _fresh(key), np.random.default_rng(10 + key)
+    return s.replace(actor_params=noisy(s.actor_params, rng, 0.5), critic_params=noisy(s.critic_params, rng, 0.5))
 
 
 # --------------------------------------------------------------------------- the two terms by hand
@@ -89,12 +98,16 @@ def test_actor_loss_composition_against_numpy():
                                rtol=1e-5, atol=1e-6)
 
 
+# the actor loss's gradient in the actor parameters (hparams traced: one compile for every value)
+actor_grad = jax.jit(jax.grad(lambda p, critic, b, hp: G.actor_loss(p, critic, b, IS_DEMO, hp, CFG)[0]))
+
+
 def test_bc_gradient_reaches_only_filtered_demo_rows():
     """With lambda1 = 0 the actor gradient is the BC term's: changing a roll-out row's or a
     filtered-out demo row's action must not change it."""
     s, batch = _state(), _batch(jax.random.key(2))
     hp = _hp(lambda1=0.0)
-    grad = lambda b: jax.grad(lambda p: G.actor_loss(p, s.critic_params, b, IS_DEMO, hp, CFG)[0])(s.actor_params)  # noqa: E731
+    grad = lambda b: actor_grad(s.actor_params, s.critic_params, b, hp)  # noqa: E731
     pi = G.policy(s.actor_params, batch.obs, CFG)
     q_pi = G.min_q(s.critic_params, batch.obs, pi, CFG)
     q_data = G.min_q(s.critic_params, batch.obs, batch.action, CFG)
@@ -136,7 +149,7 @@ def test_update_does_not_recompile():
 
 
 def test_act_noise_and_determinism():
-    s = G.init(jax.random.key(0), OBS, ACT, CFG)  # pi ~ 0 at init: clipping at +-1 is negligible
+    s = _fresh()  # pi ~ 0 at init: clipping at +-1 is negligible
     obs = jax.random.normal(jax.random.key(1), (4000, OBS))
     pi = G.policy(s.actor_params, obs, CFG)
     np.testing.assert_array_equal(G.act(s, obs, jax.random.key(2), CFG, deterministic=True), pi)
@@ -150,7 +163,7 @@ def test_act_noise_and_determinism():
 
 @pytest.fixture(scope="module")
 def ddpgfd(tiny):
-    cfg = load_config(None, [*paper_setting("reach_v0", "ddpgfd_bc"), *tiny("ddpgfd_bc")])
+    cfg = load_config(None, [*paper_setting("reach_v0", "ddpgfd_bc"), *tiny("ddpgfd_bc", POINT)])
     trainer = Trainer(cfg)
     pool = demo_pool.build(trainer.env, jax.random.PRNGKey(0), size=4)
     return trainer, trainer.init(jax.random.PRNGKey(1), pool)
@@ -177,7 +190,7 @@ def test_method_learns_with_ddpgfd_bc_from_offline_demos(ddpgfd):
 
 
 def test_random_eps_replaces_that_share_of_training_actions_by_uniform_ones():
-    s = G.init(jax.random.key(0), OBS, ACT, CFG)
+    s = _fresh()
     obs, key = jax.random.normal(jax.random.key(1), (4000, OBS)), jax.random.key(2)
     pi = G.policy(s.actor_params, obs, CFG)
     gaussian = jnp.clip(pi + CFG.exploration_std * jax.random.normal(key, pi.shape), -1.0, 1.0)
@@ -204,10 +217,8 @@ def test_action_l2_adds_lambda1_times_its_weight_times_the_mean_square_action():
     pi = np.asarray(G.policy(s.actor_params, batch.obs, CFG), np.float64)
     for w in (1.0, 2.5):  # HER baselines: lambda1 * action_l2 * reduce_mean(square(pi / max_u)), max_u = 1
         assert loss[w] - loss[0.0] == pytest.approx(0.3 * w * np.mean(pi**2), rel=1e-4)
-    grad = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, _hp(lambda1=0.0, action_l2=1.0),
-                                           CFG)[0])(s.actor_params)  # lambda1 = 0 switches the penalty off too
-    grad_bc = jax.grad(lambda p: G.actor_loss(p, s.critic_params, batch, IS_DEMO, _hp(lambda1=0.0, action_l2=0.0),
-                                              CFG)[0])(s.actor_params)
+    grad = actor_grad(s.actor_params, s.critic_params, batch, _hp(lambda1=0.0, action_l2=1.0))  # lambda1 = 0: off too
+    grad_bc = actor_grad(s.actor_params, s.critic_params, batch, _hp(lambda1=0.0, action_l2=0.0))
     jax.tree.map(np.testing.assert_array_equal, grad, grad_bc)
 
 

@@ -6,6 +6,7 @@ against its definition."""
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import types
 
@@ -13,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from test_awac import _np_tree, make_batch, np_critic_i, np_mlp, np_policy
+from test_awac import _np_tree, cast, make_batch, noisy, np_critic_i, np_mlp, np_policy
 
 from clfd_jax.agents import LEARNERS, networks
 from clfd_jax.agents import sac as S
@@ -25,24 +26,24 @@ CFG = S.learner(load_config(None, [*paper_setting("reach_v0", "early"),
     "learner.policy_hidden=[8, 8]", "learner.critic_hidden=[8, 8]", "sac.policy_reg=1.0e-3"])).static
 HP = S.SACHparams.create(actor_lr=1e-3, critic_lr=1e-3, discount=0.9, tau=0.1, alpha=0.7)
 jit_update = jax.jit(S.update, static_argnames="cfg")
+jit_init = jax.jit(S.init, static_argnums=(1, 2, 3))
 
 
-def _noisy(state, key, scale=0.5):
+def _noisy(state, seed, scale=0.5):
     """Every network parameter (the ``*_params`` fields) plus scale * N(0, 1), each its own draw
-    (targets then differ from the online nets); optimiser states stay as they are."""
-    params = {f.name: getattr(state, f.name) for f in dataclasses.fields(state) if f.name.endswith("_params")}
-    leaves, treedef = jax.tree.flatten(params)
-    keys = jax.random.split(key, len(leaves))
-    return state.replace(**treedef.unflatten([x + scale * jax.random.normal(k, x.shape, x.dtype)
-                                              for x, k in zip(leaves, keys)]))
+    (targets then differ from the online nets), drawn on the host; optimiser states stay as they are."""
+    rng = np.random.default_rng(seed)
+    return state.replace(**{f.name: noisy(getattr(state, f.name), rng, scale)
+                            for f in dataclasses.fields(state) if f.name.endswith("_params")})
 
 
+@functools.lru_cache(maxsize=None)
 def _state(key=0) -> S.SACState:
-    return _noisy(S.init(jax.random.key(key), OBS, ACT, CFG), jax.random.key(100 + key))
+    return _noisy(jit_init(jax.random.key(key), OBS, ACT, CFG), 100 + key)
 
 
 def _batch(key=1) -> networks.Batch:
-    return networks.as_batch(make_batch(jax.random.key(key)))
+    return networks.as_batch(make_batch(key))
 
 
 def _np(x):
@@ -86,14 +87,11 @@ def np_losses(state, b, noise, hp, cfg):
 # --------------------------------------------------------------------------- the losses
 
 
-def _f64(tree):
-    return jax.tree.map(lambda x: x.astype(jnp.float64) if jnp.issubdtype(x.dtype, jnp.floating) else x, tree)
-
-
 def test_losses_match_numpy_reference():
     """In float64: with O(1) parameters tanh saturates, and float32's 1 - tanh(u)^2 keeps few digits."""
+    state, b = _state(), _batch()  # float32, as a run's: the float64 test casts them
     with jax.enable_x64(True):
-        state, b, hp, key = _f64(_state()), _f64(_batch()), _f64(HP), jax.random.key(7)
+        state, b, hp, key = cast(state, np.float64), cast(b, np.float64), cast(HP, np.float64), jax.random.key(7)
         noise = _np(jax.random.normal(key, (B, ACT), jnp.float64))  # what ``sample`` draws from the update's key
         q_loss, v_loss, p_loss = np_losses(state, b, noise, hp, CFG)
         _, m = jax.jit(S.update, static_argnames="cfg")(state, b, jnp.zeros(B, bool), key, hp, CFG)
@@ -125,7 +123,7 @@ def test_tanh_gaussian_log_prob():
 
 
 def test_log_std_is_state_dependent_and_clamped():
-    state = _noisy(S.init(jax.random.key(0), OBS, ACT, CFG), jax.random.key(1), scale=30.0)
+    state = _noisy(jit_init(jax.random.key(0), OBS, ACT, CFG), 1, scale=30.0)
     _, log_std = S.policy_dist(state.policy_params, jax.random.normal(jax.random.key(2), (256, OBS)), CFG)
     assert float(jnp.min(log_std)) == CFG.log_std_min and float(jnp.max(log_std)) == CFG.log_std_max
     assert float(jnp.std(log_std[:, 0])) > 0  # varies with the state
@@ -159,7 +157,7 @@ def test_polyak_moves_v_target_only():
 
 
 def test_updates_lower_the_critic_loss_on_a_fixed_batch():
-    state, b = S.init(jax.random.key(0), OBS, ACT, CFG), _batch()
+    state, b = jit_init(jax.random.key(0), OBS, ACT, CFG), _batch(3)
     losses = []
     for i in range(50):
         state, m = jit_update(state, b, jnp.zeros(B, bool), jax.random.key(i),
@@ -192,7 +190,7 @@ def _learner_case(name):
     for all three learners, so each ignores the others' keys."""
     cfg = load_config(None, SMALL, unread="ignore")
     learner = LEARNERS[name].learner(cfg)
-    state = _noisy(learner.init(jax.random.key(0), OBS, ACT), jax.random.key(1))
+    state = _noisy(learner.init(jax.random.key(0), OBS, ACT), 1)
     L = cfg.learner
     shapes = types.SimpleNamespace(critic_hidden=L.critic_hidden, layer_norm=L.layer_norm, num_critics=L.num_critics)
     return cfg, learner, state, shapes
@@ -214,4 +212,5 @@ def test_td_error_is_the_learners_own_critic_target(name):
         pi_next = np.tanh(np_mlp(_np_tree(state.target_actor_params)["params"], next_obs, n_hidden, False)[0])
         next_v = np_min_q(state.target_critic_params, next_obs, pi_next, shapes)
     expected = np.abs(r + 0.9 * (1 - d) * next_v - np_min_q(state.critic_params, obs, a, shapes))
-    np.testing.assert_allclose(learner.td_error(state, b, key, learner.hparams), expected, rtol=1e-4, atol=1e-4)
+    td_error = jax.jit(learner.td_error)(state, b, key, learner.hparams)
+    np.testing.assert_allclose(td_error, expected, rtol=1e-4, atol=1e-4)
