@@ -41,7 +41,7 @@ jit_init = jax.jit(awac.init, static_argnums=(1, 2, 3))
 # --------------------------------------------------------------------------- NumPy reference
 
 
-def _np_tree(tree):
+def np_tree(tree):
     return jax.tree.map(lambda x: np.asarray(x, np.float64), tree)
 
 
@@ -225,13 +225,13 @@ def perturbed_state(seed, cfg, dtype=np.float32):
 
 def to_ref(state):
     return {
-        "policy": _np_tree(state.policy_params),
-        "critic": _np_tree(state.critic_params),
-        "target": _np_tree(state.target_critic_params),
-        "policy_m": _np_tree(state.policy_opt_state.mu),
-        "policy_v": _np_tree(state.policy_opt_state.nu),
-        "critic_m": _np_tree(state.critic_opt_state.mu),
-        "critic_v": _np_tree(state.critic_opt_state.nu),
+        "policy": np_tree(state.policy_params),
+        "critic": np_tree(state.critic_params),
+        "target": np_tree(state.target_critic_params),
+        "policy_m": np_tree(state.policy_opt_state.mu),
+        "policy_v": np_tree(state.policy_opt_state.nu),
+        "critic_m": np_tree(state.critic_opt_state.mu),
+        "critic_v": np_tree(state.critic_opt_state.nu),
         "count": int(state.policy_opt_state.count),
     }
 
@@ -258,7 +258,7 @@ def test_matches_numpy_reference_float64(name):
         hp = awac.AWACHparams.create(**HP_TEST, dtype=jnp.float64)
         state = perturbed_state(1, cfg, jnp.float64)
         batch = make_batch(2, jnp.float64)
-        b_np = _np_tree(batch)
+        b_np = np_tree(batch)
         ref = to_ref(state)
         keys = jax.random.split(jax.random.key(3), 2)
 
@@ -301,7 +301,7 @@ def test_numpy_reference_gradients_by_finite_differences():
     cfg, h = CFGS["softmax"], 1e-6
     with jax.enable_x64(True):
         state = perturbed_state(4, cfg, jnp.float64)
-        b = _np_tree(make_batch(5, jnp.float64))
+        b = np_tree(make_batch(5, jnp.float64))
     ref = to_ref(state)
     rng = np.random.default_rng(0)
     noise_c = rng.normal(size=(B, ACT))
@@ -336,7 +336,7 @@ def test_float32_losses_match_float64_reference():
     _, metrics = jit_update(state, batch, key, hp, cfg)
 
     ref = to_ref(state)
-    b = _np_tree(batch)
+    b = np_tree(batch)
     k_critic, k_policy = jax.random.split(key)
     noise_c = np.asarray(jax.random.normal(k_critic, (B, ACT)), np.float64)
     noise_p = np.asarray(jax.random.normal(k_policy, (1, B, ACT)), np.float64)

@@ -14,7 +14,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 import pytest
-from test_awac import _np_tree, cast, make_batch, noisy, np_critic_i, np_mlp, np_policy
+from test_awac import cast, make_batch, noisy, np_critic_i, np_mlp, np_policy, np_tree
 
 from clfd_jax.agents import LEARNERS, networks
 from clfd_jax.agents import sac as S
@@ -54,11 +54,11 @@ def _np(x):
 
 
 def np_v(vp, obs, cfg):
-    return np_mlp(_np_tree(vp)["params"], obs, len(cfg.critic_hidden), cfg.layer_norm)[0][..., 0]
+    return np_mlp(np_tree(vp)["params"], obs, len(cfg.critic_hidden), cfg.layer_norm)[0][..., 0]
 
 
 def np_min_q(cp, obs, action, cfg):
-    cp = _np_tree(cp)
+    cp = np_tree(cp)
     return np.min([np_critic_i(cp, i, obs, action, cfg)[0] for i in range(cfg.num_critics)], axis=0)
 
 
@@ -72,9 +72,9 @@ def np_losses(state, b, noise, hp, cfg):
     obs, a, r, next_obs, d = (_np(getattr(b, k)) for k in ("obs", "action", "reward", "next_obs", "done"))
     alpha, gamma = float(hp.alpha), float(hp.discount)
     y = r + gamma * (1 - d) * np_v(state.target_value_params, next_obs, cfg)  # V', not V
-    cp = _np_tree(state.critic_params)
+    cp = np_tree(state.critic_params)
     q_loss = sum(np.mean((np_critic_i(cp, i, obs, a, cfg)[0] - y) ** 2) for i in range(cfg.num_critics))
-    out = np_mlp(_np_tree(state.policy_params)["params"], obs, len(cfg.policy_hidden), False)[0]
+    out = np_mlp(np_tree(state.policy_params)["params"], obs, len(cfg.policy_hidden), False)[0]
     mean, log_std = out[:, :ACT], np.clip(out[:, ACT:], cfg.log_std_min, cfg.log_std_max)
     u = mean + np.exp(log_std) * noise
     logp = np_tanh_log_prob(mean, log_std, u)
@@ -202,14 +202,14 @@ def test_td_error_is_the_learners_own_critic_target(name):
     b, key = _batch(2), jax.random.key(9)
     obs, a, r, next_obs, d = (_np(getattr(b, k)) for k in ("obs", "action", "reward", "next_obs", "done"))
     if name == "awac":  # r + g (1 - d) min_i Q'_i(s', a'), a' ~ pi(s') clipped, noise N(0, 1) from the key
-        mean, log_std, _ = np_policy(_np_tree(state.policy_params), next_obs, learner.static)
+        mean, log_std, _ = np_policy(np_tree(state.policy_params), next_obs, learner.static)
         a_next = np.clip(mean + np.exp(log_std) * _np(jax.random.normal(key, (B, ACT))), -1, 1)
         next_v = np_min_q(state.target_critic_params, next_obs, a_next, shapes)
     elif name == "sac":  # r + g (1 - d) V'(s')
         next_v = np_v(state.target_value_params, next_obs, shapes)
     else:  # r + g (1 - d) min_i Q'_i(s', pi'(s'))
         n_hidden = len(cfg.learner.policy_hidden)
-        pi_next = np.tanh(np_mlp(_np_tree(state.target_actor_params)["params"], next_obs, n_hidden, False)[0])
+        pi_next = np.tanh(np_mlp(np_tree(state.target_actor_params)["params"], next_obs, n_hidden, False)[0])
         next_v = np_min_q(state.target_critic_params, next_obs, pi_next, shapes)
     expected = np.abs(r + 0.9 * (1 - d) * next_v - np_min_q(state.critic_params, obs, a, shapes))
     td_error = jax.jit(learner.td_error)(state, b, key, learner.hparams)
