@@ -27,6 +27,7 @@ from clfd_jax.agents import buffers
 from clfd_jax.agents.awac import AWACConfig
 from clfd_jax.config import load_config, paper_setting
 from clfd_jax.core.trainer import Trainer
+from clfd_jax.running import cli
 
 SETTING = tuple(paper_setting("reach_v0", "clfd"))  # the paper's clfd on ReachWithObstacleV0
 CONFIGS = {"policy2x256": ("learner.policy_hidden=[256, 256]",), "paper": ()}  # the learners' overrides
@@ -227,7 +228,7 @@ def main(argv: list[str]) -> dict:
     if a.quick:
         a.batch, a.runs, a.utd, a.repeats, a.learners, extra = "32", 2, 2, 1, "policy2x256", QUICK
     batches = [int(b) for b in a.batch.split(",")]
-    learners = {n: CONFIGS[n] for n in a.learners.split(",")}
+    learners = {n: CONFIGS[n] for n in cli.names(a.learners, CONFIGS, "learners")}
     rec = common.Record(__name__, argv, {"setting": list(SETTING), "batch": batches,
                                          "learners": {n: list(o) for n, o in learners.items()},
                                          "overrides": list(extra),
