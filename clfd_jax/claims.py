@@ -350,9 +350,11 @@ class Better:
     def check(self, recs: list[dict | None]) -> tuple[str, str, Part]:
         """The statistic, our numbers and the verdict of each baseline whose record is there
         (None: missing), none without clfd's."""
+        if recs[0] is None:
+            return "", "", combine([])
         texts, parts = [], []
-        clfd = None if recs[0] is None else _finals(recs[0])
-        for m, rec in [] if clfd is None else _present(BASELINES, recs[1:]):
+        clfd = _finals(recs[0])
+        for m, rec in _present(BASELINES, recs[1:]):
             b = _finals(rec)
             u, p = exact_u_test(clfd, b, "greater")
             text = f"vs {m}: U = {u:g}, p = {p:.3g}"
