@@ -40,13 +40,6 @@ steps() {
     [ $rc = 0 ] && touch "$STATE/$name.done"
   }
   R=runs/reproduce/paper
-  # The constraint solver's share of a step (the trace's top kernels are the Newton solver's
-  # batched Cholesky): 10 runs with each solver, one after the other, Reach then Push.
-  local task solver
-  for task in ReachWithObstacleV0 PushWithObstacleV0; do for solver in default cg; do
-    step "solver.$task.$solver" python -m bench sweep_scaling $QUICK --runs 10 \
-      --out "$STATE/bench/sweep_scaling_${task}_$solver.json" env.task=$task env.physics=$solver
-  done; done
   step awac_update python -m bench awac_update $QUICK --batch "$BATCH" --runs "$RUNS" --learners paper \
     --out "$STATE/bench/awac_update.json"
   step sweep_scaling python -m bench sweep_scaling $QUICK --runs 1,10,40 --trace 10 \
@@ -55,7 +48,7 @@ steps() {
     --out "$STATE/bench/train_run.json"
   # One (task, method) sweep is one step, so a machine taken away mid-plan returns every pair
   # finished. One at a time: sweeps in parallel processes time-share the GPU (docs/PERFORMANCE.md).
-  local method
+  local task method
   for task in reach_v1 reach_v0; do for method in awac clfd early ddpgfd_bc; do
     step "$task.$method" python -m clfd_jax.reproduce --protocol paper --tasks $task --methods $method \
       --seeds "$SEEDS" --budget "$task=$REACH" --out $R --docs "$R-docs/$task.$method" --no-progress $CHUNK

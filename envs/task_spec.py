@@ -63,10 +63,11 @@ class TaskSpec:
 # with. ``lean`` cuts the solver iterations, ``fast`` also takes 2 x 20 ms substeps: Reach (no
 # contacts) keeps its oracle success under both, Push does not (the cube is launched), so Push
 # needs ``default``. ``cg`` keeps ``default``'s steps with MuJoCo's CG solver, which factorises
-# nothing. ``python -m bench physics`` measures speed and fidelity per preset.
+# nothing: on an H200 it gains Reach 8 % and halves Push's speed, so it stays an option.
+# ``python -m bench physics`` measures speed and fidelity per preset.
 PHYSICS: dict[str, dict] = {
     "default": {},  # the TaskSpec field defaults above
     "lean": dict(timestep=0.008, substeps=5, solver_iterations=4, ls_iterations=4),
     "fast": dict(timestep=0.02, substeps=2, solver_iterations=4, ls_iterations=4),
-    "cg": dict(solver="cg"),  # no factorisation: on a GPU the Newton solver's batched Cholesky dominates
+    "cg": dict(solver="cg"),
 }
