@@ -1,7 +1,9 @@
 """The Gymnasium view (envs/gym_wrapper.py) and the roll-out viewer (envs/view.py).
 
-MJX compiles are slow on CPU, so everything shares one short-horizon Reach env and one wrapper
-of each kind (module scope): each jitted function compiles once for the whole file.
+Both read only the Brax env interface and the MuJoCo model (for bounds and frames), so they run
+on PointReachV0, ReachWithObstacleV0 with a point hand (``envs/point.py``): its programs compile
+in seconds where an MJX task's take 10-40 s. One short-horizon env and one wrapper of each kind
+serve the whole file (module scope).
 """
 
 from __future__ import annotations
@@ -18,7 +20,7 @@ gymnasium = pytest.importorskip("gymnasium")
 import envs  # noqa: E402
 from envs import gym_wrapper, view  # noqa: E402
 
-TASK = "ReachWithObstacleV0"
+TASK = "PointReachV0"
 HORIZON = 6
 START = np.array([0.15, 0.05, 0.03], dtype=np.float32)
 NEAR_WALL = np.array([0.0, -0.1, 0.02], dtype=np.float32)  # 4 cm in front of the wall (x in [-0.06, -0.04])
@@ -147,7 +149,7 @@ def test_the_registered_spec_carries_the_task_time_limit():
 RENDER_CHILD = """
 import numpy as np
 from envs.gym_wrapper import GymnasiumEnv
-env = GymnasiumEnv("ReachWithObstacleV0", seed=0, render_mode="rgb_array", width=64, height=48, horizon=3)
+env = GymnasiumEnv("PointReachV0", seed=0, render_mode="rgb_array", width=64, height=48, horizon=3)
 env.reset()
 frame = env.render()
 env.close()
@@ -271,12 +273,10 @@ def test_write_rollout_html(env, tmp_path):
     assert states.shape == (n + 1, 3)
     np.testing.assert_allclose(states[0], np.asarray(start), atol=1e-6)
     assert states[-1, 0] < states[0, 0] - 0.1  # the oracle heads for the goal (at x = -0.15)
-    # The page holds every replayed state: the hand body's position is the EE (MuJoCo's body
-    # poses lag qpos by one physics substep, <= 1 cm at full speed).
+    # The page holds every replayed state: the hand body's position is the EE.
     frames = np.array([f["pos"][0] for f in _html_states(text)])
     assert frames.shape == (n + 1, 3)
-    np.testing.assert_allclose(frames[0], states[0], atol=1e-6)
-    np.testing.assert_allclose(frames, states, atol=0.012)
+    np.testing.assert_allclose(frames, states, atol=1e-6)
 
 
 def test_video_needs_a_gl_context(env, tmp_path, monkeypatch):
