@@ -51,20 +51,6 @@ def task_fns(name: str) -> TaskFns:
     return TaskFns(name)
 
 
-# The slowest modules, slowest first, from an empty-cache run's ``--durations=0`` on 2 cores (summed
-# per module). Collection runs them first and the rest after in file order, so that the two xdist
-# workers (``--dist loadfile --no-loadscope-reorder``) finish close together instead of one of them
-# starting a long module last.
-SLOWEST_FIRST = ("test_envs.py", "test_recorded_metrics.py", "test_kill_resume.py", "test_methods.py",
-                 "test_distributed.py", "test_oracle.py", "test_curriculum.py", "test_awac.py", "test_sweep.py",
-                 "test_recipes.py", "test_early.py", "test_clfd_authors.py", "test_ddpgfd_bc.py", "test_sac.py")
-
-
-def pytest_collection_modifyitems(items):
-    rank = {name: i for i, name in enumerate(SLOWEST_FIRST)}
-    items.sort(key=lambda item: rank.get(item.path.name, len(rank)))  # stable: file order otherwise
-
-
 @pytest.fixture(scope="session")
 def fns():
     return task_fns
