@@ -12,6 +12,9 @@ import envs
 from envs.reach import ReachWithObstacle
 
 REACH = ["ReachWithObstacleV0", "ReachWithObstacleV1"]
+# The batch a Reach task is stepped at here, so that each compiles one step and one reset: V0 at 1
+# (as tests/test_point_env.py steps it), V1 at 64 (the mixed-starts tests below).
+BATCH = {"ReachWithObstacleV0": 1, "ReachWithObstacleV1": 64}
 
 
 def _run(fns, starts, actions):
@@ -51,9 +54,9 @@ def test_physics_presets_reach_the_mujoco_model_and_keep_the_control_step():
 def test_straight_line_to_goal_touches_the_wall(fns, name):
     f = fns(name)
     env = f.env
-    start = env.start_line(jnp.array(0.0))[None]
+    start = jnp.tile(env.start_line(jnp.array(0.0))[None], (BATCH[name], 1))
     direction = (env.goal - start[0]) / jnp.linalg.norm(env.goal - start[0])
-    steps = _run(f, start, [direction[None]] * 20)
+    steps = _run(f, start, [jnp.tile(direction[None], (BATCH[name], 1))] * 20)
     first_done = next(i for i, s in enumerate(steps) if s[1][0])
     reward, _, metrics, _ = steps[first_done]
     assert reward[0] == -1000.0 and metrics["touched"][0] == 1.0 and metrics["success"][0] == 0.0
