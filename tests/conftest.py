@@ -2,9 +2,8 @@
 so every test that needs a task's step / oracle uses the same jitted callables; the one tiny
 run config every end-to-end test trains (``tiny``); and ``POINT``, the override that puts a
 run on PointReachV0 (envs/point.py: ReachWithObstacleV0's rules on a pure-JAX point hand, whose
-programs compile in seconds), which the method, trainer, sweep and checkpoint tests train on.
-Tests of the physics, the Push tasks, the Gymnasium / viewer wrappers and the recorded metrics
-stay on the MJX tasks."""
+programs compile in seconds), which the method, trainer, sweep, checkpoint, Gymnasium and viewer
+tests run on. Tests of the physics, the Push tasks and the recorded metrics stay on the MJX tasks."""
 
 from __future__ import annotations
 
