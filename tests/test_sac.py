@@ -94,7 +94,7 @@ def test_losses_match_numpy_reference():
         state, b, hp, key = cast(state, np.float64), cast(b, np.float64), cast(HP, np.float64), jax.random.key(7)
         noise = _np(jax.random.normal(key, (B, ACT), jnp.float64))  # what ``sample`` draws from the update's key
         q_loss, v_loss, p_loss = np_losses(state, b, noise, hp, CFG)
-        _, m = jax.jit(S.update, static_argnames="cfg")(state, b, jnp.zeros(B, bool), key, hp, CFG)
+        _, m = jit_update(state, b, jnp.zeros(B, bool), key, hp, CFG)
         np.testing.assert_allclose([float(m.critic_loss), float(m.value_loss), float(m.policy_loss)],
                                    [q_loss, v_loss, p_loss], rtol=1e-9)
         assert bool(m.finite)
